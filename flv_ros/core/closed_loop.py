@@ -1,0 +1,139 @@
+"""Offline closed loop: plant -> INS -> (estimator) -> controller -> plant, no ROS.
+
+Tick k (t_k = k / rate_hz), the same order as the node graph in lockstep::
+
+    truth_k = plant state;  y_k = INS(truth_k);  est_k = estimator(y_k)
+    u_k = controller(y_k, est_k);  plant advances to k+1 under u_k
+
+The estimator runs when the vibration-control mode needs it or when asked.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flv_ros.core.controller import Controller
+from flv_ros.core.errors import UnstableRunError
+from flv_ros.core.ins import Ins, bending_rate
+from flv_ros.core.plant import Plant
+from flv_ros.core.scenario import Scenario
+from flv_ros.core.vehicle import Vehicle
+
+DIVERGED_RATE = 10.0  # rad/s: a rigid rate beyond this is a lost vehicle
+
+
+@dataclass
+class SimResult:
+    """Time series of one run; index [k, plane(, mode)], plane 0 = pitch, 1 = yaw."""
+
+    mode: str
+    rate_hz: float
+    t: np.ndarray
+    flight_time: np.ndarray
+    rigid: np.ndarray  # (n, 2, 3): alpha, q_r, theta_r
+    g: np.ndarray  # (n, 2, 3)
+    g_dot: np.ndarray  # (n, 2, 3)
+    delta: np.ndarray  # (n, 2) actual deflection
+    command: np.ndarray  # (n, 2) controller output
+    theta_cmd: np.ndarray  # (n, 2)
+    ins_rate: np.ndarray  # (n, 2) q_T
+    ins_angle: np.ndarray  # (n, 2) theta_T
+    q_b: np.ndarray  # (n, 2) bending rate
+    truth_omega: np.ndarray  # (n, 2, 3)
+    omega_hat: np.ndarray | None = None  # (n, 2, 3)
+    amplitude: np.ndarray | None = None
+    lock: np.ndarray | None = None
+    stable: bool = True
+    counters: dict = field(default_factory=dict)
+
+    @property
+    def q_r(self) -> np.ndarray:
+        return self.rigid[:, :, 1]
+
+
+def make_estimators(vehicle: Vehicle, rate_hz: float) -> list:
+    """One sub-band estimator per plane, bands from the vehicle's modal table."""
+    from flv_ros.core.estimator import SubbandEstimator, bands_from_table
+
+    return [
+        SubbandEstimator(bands_from_table(vehicle.times, vehicle.modal_omega(p)), fs=rate_hz)
+        for p in ("pitch", "yaw")
+    ]
+
+
+def simulate(
+    vehicle: Vehicle,
+    scenario: Scenario,
+    *,
+    mode: str = "none",
+    duration: float | None = None,
+    with_estimator: bool | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> SimResult:
+    """Run the offline closed loop for ``duration`` s (default: the scenario's)."""
+    rate = scenario.rate_hz
+    n = int(round((duration or scenario.duration_s) * rate))
+    plant = Plant(vehicle, scenario)
+    ins = Ins(scenario.sensor, seed=scenario.seed)
+    ctrl = Controller(vehicle, scenario, mode=mode)
+    use_est = ctrl.needs_estimator if with_estimator is None else with_estimator
+    estimators = make_estimators(vehicle, rate) if use_est else None
+
+    rigid = np.empty((n, 2, 3))
+    g = np.empty((n, 2, 3))
+    g_dot = np.empty((n, 2, 3))
+    delta = np.empty((n, 2))
+    command = np.empty((n, 2))
+    theta_cmd = np.empty((n, 2))
+    ins_rate = np.empty((n, 2))
+    ins_angle = np.empty((n, 2))
+    q_b = np.empty((n, 2))
+    omega = np.empty((n, 2, 3))
+    t = np.arange(n) / rate
+    flight = np.empty(n)
+    if use_est:
+        omega_hat = np.empty((n, 2, 3))
+        amp = np.empty((n, 2, 3))
+        lock = np.empty((n, 2, 3), dtype=bool)
+    stable = True
+    truth = plant.truth()
+    every = max(1, n // 100)
+    for k in range(n):
+        y = ins.measure(truth)
+        est = None
+        if use_est:
+            est = [estimators[p].update(float(y.rate[p])) for p in (0, 1)]
+            for p in (0, 1):
+                omega_hat[k, p] = est[p].omega_hat
+                amp[k, p] = est[p].amplitude
+                lock[k, p] = est[p].lock
+        u = ctrl.command(y, est)
+        rigid[k], g[k], g_dot[k] = truth.rigid, truth.g, truth.g_dot
+        delta[k], omega[k], flight[k] = truth.delta, truth.omega, truth.flight_time
+        command[k], ins_rate[k], ins_angle[k] = u, y.rate, y.angle
+        theta_cmd[k] = scenario.attitude_command(truth.t)
+        q_b[k] = bending_rate(truth)
+        if not (abs(truth.rigid[0, 1]) < DIVERGED_RATE and abs(truth.rigid[1, 1]) < DIVERGED_RATE):
+            stable = False
+            n = k + 1
+            break
+        truth = plant.step(u)
+        if progress is not None and k % every == 0:
+            progress(k / max(n, 1))
+    sl = slice(0, n)
+    result = SimResult(
+        mode=mode, rate_hz=rate, t=t[sl], flight_time=flight[sl], rigid=rigid[sl], g=g[sl],
+        g_dot=g_dot[sl], delta=delta[sl], command=command[sl], theta_cmd=theta_cmd[sl],
+        ins_rate=ins_rate[sl], ins_angle=ins_angle[sl],
+        q_b=q_b[sl],
+        truth_omega=omega[sl], stable=stable,
+        counters={"command_clamps": plant.command_clamps, "servo_clamps": plant.servo_clamps},
+    )
+    if use_est:
+        result.omega_hat, result.amplitude, result.lock = omega_hat[sl], amp[sl], lock[sl]
+    if not np.all(np.isfinite(result.rigid)):
+        raise UnstableRunError("simulation produced non-finite states")
+    return result

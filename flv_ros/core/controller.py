@@ -1,0 +1,117 @@
+"""Flight controller: the scheduled rigid autopilot plus a vibration-control slot.
+
+Per plane p and tick k::
+
+    (rate_fb, angle_fb) = V.feedback(p, rate_T, angle_T)          # notch modes filter here
+    delta_p = K_theta (theta_c - angle_fb) - K_q rate_fb + V.component(p, rate_T, est_p)
+
+``V`` is the vibration control of the selected mode (:data:`VIBRATION_MODES`); ``none``
+passes the measurement through and adds nothing.  Gains (and V's model) are refreshed
+from the frozen-time vehicle at every model update (``scenario.model_update_s``), keyed
+on the sample's tick so that the offline loop and the ROS node agree exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from flv_ros.core.autopilot import AutopilotGains, design_gains
+from flv_ros.core.errors import InputError
+from flv_ros.core.ins import InsSample
+from flv_ros.core.scenario import Scenario
+from flv_ros.core.vehicle import Vehicle, VehicleState
+
+
+class VibrationControl:
+    """No vibration control (mode ``none``); base class of the other modes."""
+
+    name = "none"
+    needs_estimator = False
+
+    def __init__(self, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float):
+        self.vehicle = vehicle
+        self.scenario = scenario
+        self.rate_hz = rate_hz
+
+    def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
+        """Called at each schedule refresh with the frozen-time vehicle and gains."""
+
+    def feedback(self, plane: int, rate: float, angle: float) -> tuple[float, float]:
+        """Measurement fed to the rigid law (a notch would filter here)."""
+        return rate, angle
+
+    def component(self, plane: int, rate: float, estimate: Any | None) -> float:
+        """Additive vibration-cancelling component of the command (rad)."""
+        return 0.0
+
+
+VIBRATION_MODES: dict[str, Callable[..., VibrationControl]] = {"none": VibrationControl}
+
+
+def make_vibration_control(
+    mode: str, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float
+) -> VibrationControl:
+    if mode not in VIBRATION_MODES:
+        raise InputError(
+            f"unknown vibration-control mode {mode!r}; available: {', '.join(VIBRATION_MODES)}",
+            source="--mode",
+        )
+    return VIBRATION_MODES[mode](vehicle, scenario, rate_hz=rate_hz)
+
+
+class Controller:
+    """Autopilot + vibration control, one call per tick (see module docstring)."""
+
+    def __init__(
+        self, vehicle: Vehicle, scenario: Scenario, *, mode: str = "none",
+        rate_hz: float | None = None,
+    ):
+        self.vehicle = vehicle
+        self.scenario = scenario
+        self.rate_hz = float(rate_hz or scenario.rate_hz)
+        self.dt = 1.0 / self.rate_hz
+        self.update_every = max(1, int(round(scenario.model_update_s * self.rate_hz)))
+        self.vibration = make_vibration_control(mode, vehicle, scenario, rate_hz=self.rate_hz)
+        self.mode = mode
+        self.gains: tuple[AutopilotGains, AutopilotGains] | None = None
+        self._block = -1
+
+    @property
+    def needs_estimator(self) -> bool:
+        return self.vibration.needs_estimator
+
+    def schedule(self, k: int) -> None:
+        block = k // self.update_every
+        if block == self._block:
+            return
+        self._block = block
+        state = self.vehicle.at(self.scenario.flight_time(block * self.update_every * self.dt))
+        v = self.vehicle
+        self.gains = tuple(
+            design_gains(state.plane(p), state.servo, crossover_rad_s=v.crossover_rad_s,
+                         phase_margin_deg=v.phase_margin_deg)
+            for p in ("pitch", "yaw")
+        )
+        self.vibration.update_model(state, self.gains)
+
+    def command(
+        self, sample: InsSample, estimates: Sequence[Any | None] | None = None
+    ) -> np.ndarray:
+        """Deflection command (pitch, yaw; rad) answering the INS sample of tick ``k``."""
+        self.schedule(sample.k)
+        theta_c = self.scenario.attitude_command(sample.t)
+        out = np.empty(2)
+        vib = self.vibration
+        for p in (0, 1):
+            rate, angle = float(sample.rate[p]), float(sample.angle[p])
+            g = self.gains[p]
+            rate_fb, angle_fb = vib.feedback(p, rate, angle)
+            est = estimates[p] if estimates is not None else None
+            out[p] = (
+                g.k_theta * (theta_c[p] - angle_fb) - g.k_q * rate_fb
+                + vib.component(p, rate, est)
+            )
+        return out

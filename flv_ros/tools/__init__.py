@@ -1,0 +1,1 @@
+"""Tools: the ``flv-ros`` command line, bag utilities, reports and plots."""

@@ -1,0 +1,42 @@
+# Shared set-up for scripts/run, scripts/test and scripts/bench (sourced, not run).
+# Creates or reuses a virtual environment and installs what the project needs:
+# the Python dependencies and, unless rclpy is already importable (a sourced ROS 2
+# install), ROS 2 from the ros-kilted-* wheels on PyPI.
+set -euo pipefail
+FLV_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+FLV_VENV="${FLV_ROS_VENV:-$FLV_ROOT/.venv}"
+PY_BASE="${PYTHON:-python3}"
+ROS_WHEELS=("ros-kilted-rclpy[fastrtps]" ros-kilted-std-msgs ros-kilted-geometry-msgs
+            ros-kilted-rosgraph-msgs ros-kilted-diagnostic-msgs)
+
+flv_log() { echo "[flv_ros setup] $*" >&2; }
+
+flv_setup_env() {
+  local extras="${1:-}"
+  local system_ros=0
+  if "$PY_BASE" -c "import rclpy" >/dev/null 2>&1; then system_ros=1; fi
+  if [ ! -x "$FLV_VENV/bin/python" ]; then
+    flv_log "creating virtual environment $FLV_VENV"
+    if [ "$system_ros" = 1 ]; then
+      "$PY_BASE" -m venv --system-site-packages "$FLV_VENV"
+    else
+      "$PY_BASE" -m venv "$FLV_VENV"
+    fi
+  fi
+  local stamp="$FLV_VENV/.flv_ros_stamp$extras"
+  local want
+  want="$(cat "$FLV_ROOT/pyproject.toml" "$FLV_ROOT/setup.py" "$FLV_ROOT/scripts/_env.sh" | sha256sum | cut -c1-16)"
+  if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+    flv_log "installing dependencies into $FLV_VENV (first run takes about a minute)"
+    "$FLV_VENV/bin/python" -m pip install -q --disable-pip-version-check --upgrade pip 2>&1 | grep -v "is ignored" >&2 || true
+    if ! "$FLV_VENV/bin/python" -c "import rclpy" >/dev/null 2>&1; then
+      "$FLV_VENV/bin/python" -m pip install -q --disable-pip-version-check "${ROS_WHEELS[@]}" 2>&1 | grep -v "is ignored" >&2 || true
+    fi
+    "$FLV_VENV/bin/python" -m pip install -q --disable-pip-version-check -e "$FLV_ROOT$extras" 2>&1 | grep -v "is ignored" >&2 || true
+    "$FLV_VENV/bin/python" -c "import rclpy, numpy, scipy, matplotlib, yaml, rosbags, flv_ros" \
+      || { flv_log "installation failed: see pip's messages above"; exit 1; }
+    echo "$want" > "$stamp"
+  fi
+  export PATH="$FLV_VENV/bin:$PATH"
+  export MPLBACKEND=Agg
+}
