@@ -1,0 +1,658 @@
+r"""Sub-band DFT adaptive estimator of the bending frequencies (DESIGN §3).
+
+Input: the INS rate ``q[n]`` of one plane at the graph rate ``fs`` (optionally the
+actuator command ``delta[n]``, see "Rigid-body removal").  Output per mode ``j``: the
+frequency estimate ``omega_hat_j`` (rad/s), the mode's amplitude in ``q`` (rad/s), a lock
+flag and the band SNR (dB).  The per-sample :meth:`SubbandEstimator.update` is the
+reference implementation; it is deterministic (no clock, no randomness) and uses plain
+Python float/complex arithmetic, so the offline simulator and the ROS node get
+bit-identical results from the same sample sequence.
+
+Algorithm
+---------
+1. **Rigid-body removal.**  A 2nd-order Butterworth high-pass at
+   ``omega_hp = 0.5 min_j lo_j`` (biquad, direct form II transposed)::
+
+       x[n] = HP{q}[n]
+
+   Why not a rigid-model reference from ``delta``: the rigid model
+   ``q/delta = (a1 s + a2)/(s^2 + a3 s + a4)`` is open-loop *unstable* where ``a4 < 0``
+   (near max-q), so ``q - G_rigid delta`` run open loop diverges from any model or
+   initial-state error, and a stabilised observer needs the full loop and the scheduled
+   coefficients.  The rigid content sits below ~5 rad/s, a decade under the first band;
+   the high-pass plus the channel low-pass below give > 45 dB rejection of it.
+   ``delta`` is accepted (the API is stable for a later, sound reference) and unused.
+
+2. **DFT filter bank (analysis side, heterodyne form).**  The channel centres lie on the
+   grid of an ``N``-point DFT, ``N = round(2 pi fs / grid)`` (``grid`` = 0.5 rad/s):
+   ``omega_c,b = 2 pi fs k_b / N``, ``k_b`` the bin nearest to the band's midpoint.
+   Channel ``b`` is the DFT-bank channel with prototype low-pass ``h_b``::
+
+       u_b[n] = x[n] W_N^{k_b n},     W_N = exp(-2j pi / N)
+       y_b[n] = (h_b * u_b)[n]
+
+   The twiddle ``W_N^{k_b n}`` is read from one ``N``-entry table at the integer index
+   ``(k_b n) mod N``: there is no recursive oscillator and no comb integrator, so
+   nothing accumulates round-off over a long run (the usual sliding-DFT instability does
+   not arise; the bench and a slow test run one hour).  ``h_b`` is an order-4
+   Butterworth low-pass (two biquads, real coefficients, complex data) with cut-off
+   ``omega_cut,b = 1.25 W_b``, ``W_b = max(hi_b - omega_c,b, omega_c,b - lo_b)`` the
+   half-width of the band around its centre.  Only the channels holding a band are
+   evaluated (a polyphase/FFT evaluation pays off only when all ``N`` channels are
+   needed).  Decimation by ``D`` (common to all channels)::
+
+       z_b[m] = y_b[m D],    D = max(1, floor(2 pi fs / (10 max_b omega_cut,b)))
+
+   so the decimated Nyquist frequency is >= 5 omega_cut (Butterworth-4: > 55 dB alias
+   rejection).
+
+3. **Per-band adaptive estimator: one-pole complex linear predictor at lag ``L_b``.**
+   In band ``b`` the dominant mode is ``z_b[m] ~ (A/2)|H| e^{j(Delta m D/fs + phi)}``
+   with ``Delta = omega - omega_c,b``.  The one-pole predictor
+   ``z_b[m] = a_b z_b[m - L_b]``, fitted by least squares over a sliding window of
+   ``M`` decimated samples (the RLS solution with a rectangular window), is::
+
+       a_b = R_b / P_b,  R_b[m] = sum_{i=m-M+1}^{m} z_b[i] conj(z_b[i - L_b])
+                         P_b[m] = sum_i |z_b[i - L_b]|^2
+
+   and the frequency follows from the pole angle::
+
+       omega_hat_b = clip(omega_c,b + arg(R_b) / tau_b, lo_b, hi_b),  tau_b = L_b D / fs
+
+   The lag ``L_b`` is chosen at construction, subject to ``W_b tau_b <= 2.2 rad`` (no
+   phase wrap inside the band), as the one where the normalised autocorrelation of the
+   channel's noise, ``rho_n(k) = sum h_b[i] h_b[i+k] / sum h_b[i]^2``, is smallest:
+   white noise then adds (almost) nothing to ``R_b`` and the estimate is unbiased
+   (an ordinary lag-1 predictor is biased toward the band centre by ~``rho_n/SNR``).
+   The sums are kept in ring buffers (add newest, subtract oldest) and re-summed from
+   the buffer each time it wraps, so round-off is bounded.
+
+4. **Lock detector (band SNR).**  With ``Pbar = 1/2 sum (|z[i]|^2 + |z[i-L]|^2)``
+   (``|R| <= Pbar`` always), the lag coherence ``c = |R|/Pbar`` is 1 for a pure tone
+   and ~``|rho_n|`` for noise; for a tone of power ``S`` in noise ``N``,
+   ``c = S/(S+N)``, so::
+
+       band_snr = (c - |rho_n|) / (1 - c)       [snr_db = 10 log10 band_snr]
+
+   computed on the estimation window (``window`` = 0.5 s) and on a longer lock window
+   (``lock_window`` = 1.0 s).  Lock is acquired when both are >= ``lock_on_db`` and
+   lost when the short one falls below ``lock_off_db`` (hysteresis).  Adaptation of
+   ``omega_hat`` is frozen while unlocked: before the first lock the band's nominal
+   value is output; after a loss of lock the last locked estimate is held
+   (``on_lock_loss="hold"``, the default: when the vibration control suppresses a mode,
+   its frequency must not jump back) or the nominal value (``"nominal"``).
+
+5. **Amplitude.**  ``A_hat = 2 sqrt(|R_b|/M) / |H_hp(omega_hat) H_b(omega_hat -
+   omega_c,b)|`` (the tone's complex amplitude is ``A/2`` after demodulation; the
+   filter gain is tabulated at construction).
+
+Non-finite input samples are rejected: the sample clock advances (the sample is
+missing, not absent in time, so the demodulator phase stays aligned) but no filter,
+window or estimate state changes; the last output is returned with ``rejected``
+incremented.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from flv_ros.core.errors import InputError
+
+__all__ = ["Band", "EstimatorOutput", "SubbandEstimator", "bands_from_table"]
+
+_FILL_PENALTY_DB = 20.0
+"""Raise of the lock threshold per decade of missing lock-window fill, dB (the noise-only
+band SNR of a window of k products falls ~25 dB per decade of k, measured)."""
+
+
+@dataclass(frozen=True)
+class Band:
+    """Frequency band holding one bending mode.
+
+    Parameters
+    ----------
+    lo, hi : float
+        Band limits, rad/s, ``0 < lo < nominal < hi``.
+    nominal : float
+        Value output when the band has never locked, rad/s.
+    """
+
+    lo: float
+    hi: float
+    nominal: float
+
+    def __post_init__(self) -> None:
+        vals = (self.lo, self.hi, self.nominal)
+        if not all(isinstance(v, (int, float, np.floating, np.integer)) for v in vals):
+            raise InputError(f"band limits must be numbers, got {vals!r}", source="band")
+        if not all(math.isfinite(float(v)) for v in vals):
+            raise InputError(f"band limits must be finite, got {vals!r}", source="band")
+        if not 0.0 < self.lo < self.nominal < self.hi:
+            raise InputError(
+                f"need 0 < lo < nominal < hi, got lo={self.lo:g}, nominal={self.nominal:g}, "
+                f"hi={self.hi:g} rad/s",
+                source="band",
+            )
+        object.__setattr__(self, "lo", float(self.lo))
+        object.__setattr__(self, "hi", float(self.hi))
+        object.__setattr__(self, "nominal", float(self.nominal))
+
+    def contains(self, omega: float) -> bool:
+        """Whether ``lo <= omega <= hi``."""
+        return self.lo <= omega <= self.hi
+
+
+@dataclass(frozen=True)
+class EstimatorOutput:
+    """Estimator output after one sample (arrays are read-only).
+
+    Attributes
+    ----------
+    omega_hat : ndarray (n_modes,)
+        Frequency estimates, rad/s, each inside its band.
+    amplitude : ndarray (n_modes,)
+        Amplitude of each mode in ``q``, rad/s.
+    lock : ndarray of bool (n_modes,)
+        Whether the band is locked on a mode.
+    snr_db : ndarray (n_modes,)
+        Band SNR (short window), dB.
+    rejected : int
+        Number of non-finite samples rejected so far.
+    """
+
+    omega_hat: np.ndarray
+    amplitude: np.ndarray
+    lock: np.ndarray
+    snr_db: np.ndarray
+    rejected: int
+
+
+def bands_from_table(
+    times: Sequence[float] | np.ndarray,
+    omega_table: Sequence[Sequence[float]] | np.ndarray,
+    *,
+    margin: float = 0.15,
+) -> tuple[Band, ...]:
+    """Bands from modal frequencies tabulated over flight time.
+
+    Band ``j`` is ``[min_t omega_j (1 - margin), max_t omega_j (1 + margin)]`` with
+    ``nominal = omega_j`` at the first time point (lift-off, where the estimator starts).
+    Where two neighbouring widened bands overlap, both are cut at the geometric mean of
+    the adjacent *tabulated* range edges, ``sqrt(max_t omega_j * min_t omega_{j+1})``, so
+    each keeps its whole tabulated range and shares the margin.
+
+    Parameters
+    ----------
+    times : array (n_times,)
+        Flight-time points, s (strictly increasing).
+    omega_table : array (n_times, n_modes)
+        Modal frequencies, rad/s, ordered by mode at every time.
+    margin : float
+        Relative dispersion margin, ``0 <= margin < 1``.
+
+    Raises
+    ------
+    InputError
+        Shapes disagree, values are not finite/positive, modes are not ordered, or two
+        tabulated ranges overlap (no band split can separate them).
+    """
+    t = np.asarray(times, dtype=float)
+    w = np.asarray(omega_table, dtype=float)
+    if w.ndim != 2 or t.ndim != 1 or w.shape[0] != t.size or t.size < 1 or w.shape[1] < 1:
+        raise InputError(
+            f"need times (n,) and omega_table (n, n_modes), got {t.shape} and {w.shape}",
+            source="omega_table",
+        )
+    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(t))):
+        raise InputError("non-finite value in the modal table", source="omega_table")
+    if np.any(w <= 0.0):
+        raise InputError("modal frequencies must be positive", source="omega_table")
+    if t.size > 1 and np.any(np.diff(t) <= 0.0):
+        raise InputError("times must be strictly increasing", source="times")
+    if not 0.0 <= margin < 1.0:
+        raise InputError(f"margin must be in [0, 1), got {margin}", source="margin")
+    wmin, wmax = w.min(axis=0), w.max(axis=0)
+    lo = wmin * (1.0 - margin)
+    hi = wmax * (1.0 + margin)
+    if margin == 0.0:  # a band needs lo < nominal < hi
+        lo, hi = wmin * (1.0 - 1e-6), wmax * (1.0 + 1e-6)
+    for j in range(w.shape[1] - 1):
+        if wmax[j] >= wmin[j + 1]:
+            raise InputError(
+                f"tabulated ranges of modes {j + 1} ({wmin[j]:g}..{wmax[j]:g} rad/s) and "
+                f"{j + 2} ({wmin[j + 1]:g}..{wmax[j + 1]:g} rad/s) overlap",
+                source="omega_table",
+                key=f"mode {j + 1}",
+            )
+        if hi[j] > lo[j + 1]:
+            cut = math.sqrt(wmax[j] * wmin[j + 1])
+            hi[j] = cut
+            lo[j + 1] = cut
+    nominal = w[0]
+    bands = []
+    for j in range(w.shape[1]):
+        nom = float(nominal[j])
+        # a constant tabulated frequency with a split edge on it cannot happen (strict
+        # ordering above); keep nominal strictly inside for margin > 0
+        bands.append(Band(float(lo[j]), float(hi[j]), nom))
+    return tuple(bands)
+
+
+def _sos_response(sos: np.ndarray, omega: np.ndarray, fs: float) -> np.ndarray:
+    _, h = signal.sosfreqz(sos, worN=np.asarray(omega, dtype=float) / fs)
+    return h
+
+
+class SubbandEstimator:
+    """Streaming sub-band DFT adaptive estimator (see the module docstring).
+
+    Parameters
+    ----------
+    bands : sequence of Band
+        One band per mode, in increasing frequency, not overlapping.
+    fs : float
+        Sample rate, Hz.
+    window : float
+        Estimation window of the predictor sums, s.
+    lock_window : float
+        Window of the lock-acquisition statistic, s (>= ``window``).
+    lock_on_db, lock_off_db : float
+        Band-SNR thresholds (dB) to acquire and to keep lock.
+    highpass : float or None
+        High-pass corner, rad/s; ``None``: ``0.5 * min(lo)``; ``0``: no high-pass.
+    passband_margin : float
+        Channel low-pass cut-off relative to the band half-width, minus one.
+    filter_order : int
+        Order of the channel low-pass (even).
+    decimation : int or None
+        Decimation factor ``D``; ``None``: from the widest channel (module docstring).
+    grid : float
+        DFT grid spacing of the channel centres, rad/s.
+    on_lock_loss : {"hold", "nominal"}
+        What ``omega_hat`` does after lock is lost.
+    max_phase : float
+        Largest predictor phase ``W tau`` allowed when choosing the lag, rad.
+    """
+
+    def __init__(
+        self,
+        bands: Sequence[Band],
+        fs: float = 500.0,
+        *,
+        window: float = 0.5,
+        lock_tw: float = 25.0,
+        lock_on_db: float = 8.0,
+        lock_off_db: float = 4.0,
+        highpass: float | None = None,
+        passband_margin: float = 0.25,
+        filter_order: int = 4,
+        decimation: int | None = None,
+        grid: float = 0.5,
+        on_lock_loss: str = "hold",
+        max_phase: float = 2.2,
+        fill_penalty_db: float = _FILL_PENALTY_DB,
+        prototype: str = "butter",
+    ) -> None:
+        bands = tuple(bands)
+        if not bands or not all(isinstance(b, Band) for b in bands):
+            raise InputError("need a non-empty sequence of Band", source="bands")
+        if not (isinstance(fs, (int, float)) and math.isfinite(fs) and fs > 0):
+            raise InputError(f"fs must be a positive number, got {fs!r}", source="fs")
+        fs = float(fs)
+        nyq = math.pi * fs
+        for j, b in enumerate(bands):
+            if b.hi >= 0.8 * nyq:
+                raise InputError(
+                    f"band {j + 1} upper limit {b.hi:g} rad/s is too close to Nyquist "
+                    f"({nyq:g} rad/s)",
+                    source="bands",
+                )
+            if j and b.lo < bands[j - 1].hi:
+                raise InputError(
+                    f"bands {j} and {j + 1} overlap or are not in increasing order",
+                    source="bands",
+                )
+        if not window > 0.0:
+            raise InputError("need window > 0", source="window")
+        if not lock_tw > 0.0:
+            raise InputError("need lock_tw > 0", source="lock_tw")
+        if lock_off_db > lock_on_db:
+            raise InputError("need lock_off_db <= lock_on_db", source="lock_off_db")
+        if filter_order < 2 or filter_order % 2:
+            raise InputError("filter_order must be even and >= 2", source="filter_order")
+        if on_lock_loss not in ("hold", "nominal"):
+            raise InputError("on_lock_loss must be 'hold' or 'nominal'", source="on_lock_loss")
+        if grid <= 0:
+            raise InputError("grid must be positive", source="grid")
+
+        self.bands = bands
+        self.fs = fs
+        self.n_modes = len(bands)
+        self.window = float(window)
+        self.lock_tw = float(lock_tw)
+        self.lock_on_db = float(lock_on_db)
+        self.lock_off_db = float(lock_off_db)
+        self.on_lock_loss = on_lock_loss
+        self.fill_penalty_db = float(fill_penalty_db)
+
+        # --- DFT grid and twiddle table
+        n_dft = max(8, int(round(2.0 * math.pi * fs / grid)))
+        self.n_dft = n_dft
+        ang = -2.0 * math.pi * np.arange(n_dft) / n_dft
+        self._twiddle = [complex(c, s) for c, s in zip(np.cos(ang), np.sin(ang))]
+        bin_w = 2.0 * math.pi * fs / n_dft
+        self.bins = tuple(int(round(0.5 * (b.lo + b.hi) / bin_w)) for b in bands)
+        self.centres = tuple(k * bin_w for k in self.bins)
+
+        # --- high-pass
+        hp = 0.5 * min(b.lo for b in bands) if highpass is None else float(highpass)
+        if hp < 0 or hp >= min(b.lo for b in bands):
+            raise InputError("highpass corner must be in [0, min(lo))", source="highpass")
+        self.highpass = hp
+        if hp > 0:
+            sos_hp = signal.butter(2, hp / nyq, btype="highpass", output="sos")
+            self._hp = tuple(float(v) for v in (*sos_hp[0, :3], *sos_hp[0, 4:]))
+        else:
+            sos_hp = np.array([[1.0, 0.0, 0.0, 1.0, 0.0, 0.0]])
+            self._hp = None
+
+        # --- channel prototypes
+        self.half_width = tuple(
+            max(b.hi - c, c - b.lo) for b, c in zip(bands, self.centres)
+        )
+        cut = [w * (1.0 + passband_margin) for w in self.half_width]
+        if decimation is None:
+            decimation = max(1, int(2.0 * math.pi * fs // (10.0 * max(cut))))
+        if int(decimation) < 1:
+            raise InputError("decimation must be >= 1", source="decimation")
+        self.decimation = d = int(decimation)
+        self._sos: list[list[tuple[float, float, float, float, float]]] = []
+        lags, rho_n, gain_tables = [], [], []
+        self.n_window = max(2, int(round(window * fs / d)))
+        self.n_lock = tuple(
+            max(self.n_window, int(round(lock_tw / w * fs / d))) for w in self.half_width
+        )
+        self.lock_window = tuple(n * d / fs for n in self.n_lock)
+        for j, b in enumerate(bands):
+            if prototype == "butter":
+                sos = signal.butter(filter_order, min(cut[j] / nyq, 0.99), output="sos")
+            elif prototype == "bessel":
+                sos = signal.bessel(
+                    filter_order, min(cut[j] / nyq, 0.99), output="sos", norm="mag"
+                )
+            else:
+                raise InputError("prototype must be 'bessel' or 'butter'", source="prototype")
+            self._sos.append([
+                (float(s[0]), float(s[1]), float(s[2]), float(s[4]), float(s[5])) for s in sos
+            ])
+            # noise autocorrelation of the channel from its impulse response
+            n_imp = int(40.0 * fs / cut[j]) + 64
+            imp = np.zeros(n_imp)
+            imp[0] = 1.0
+            h = signal.sosfilt(sos, imp)
+            energy = float(np.dot(h, h))
+            max_lag = max(1, int(max_phase / (self.half_width[j] * d / fs)))
+            best, best_r = 1, None
+            for lag in range(1, max_lag + 1):
+                k = lag * d
+                r = float(np.dot(h[:-k], h[k:]) / energy) if k < n_imp else 0.0
+                if best_r is None or abs(r) < abs(best_r) - 1e-12:
+                    best, best_r = lag, r
+            lags.append(best)
+            rho_n.append(float(best_r))
+            # gain of high-pass x channel low-pass across the band, for the amplitude
+            grid_w = np.linspace(b.lo, b.hi, 257)
+            g = np.abs(_sos_response(sos, grid_w - self.centres[j], fs)) * np.abs(
+                _sos_response(sos_hp, grid_w, fs)
+            )
+            gain_tables.append((float(b.lo), float(grid_w[1] - grid_w[0]), [float(v) for v in g]))
+        self.lags = tuple(lags)
+        self.rho_n = tuple(rho_n)
+        self.tau = tuple(lag * d / fs for lag in lags)
+        self._gain = gain_tables
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Return to the initial state (nominal estimates, no lock, zero counters)."""
+        nb = self.n_modes
+        self._n = 0
+        self._dcount = 0
+        self._idx = [0] * nb
+        self._hs1 = 0.0
+        self._hs2 = 0.0
+        self._fs_state = [[0j, 0j] * len(self._sos[j]) for j in range(nb)]
+        self._y = [0j] * nb
+        self._zring = [[0j] * self.lags[j] for j in range(nb)]
+        self._zpos = [0] * nb
+        self._pring = [[0j] * self.n_lock[j] for j in range(nb)]
+        self._wring = [[0.0] * self.n_lock[j] for j in range(nb)]
+        self._ppos = [0] * nb
+        self._filled = [-lag for lag in self.lags]  # products with a real lagged sample
+        self._r_est = [0j] * nb
+        self._p_est = [0.0] * nb
+        self._r_lock = [0j] * nb
+        self._p_lock = [0.0] * nb
+        self._omega = [b.nominal for b in self.bands]
+        self._amp = [0.0] * nb
+        self._lock = [False] * nb
+        self._ever_locked = [False] * nb
+        self._snr_db = [-30.0] * nb
+        self._rejected = 0
+        self._out: EstimatorOutput | None = None
+
+    @property
+    def rejected(self) -> int:
+        """Number of non-finite samples rejected since the last reset."""
+        return self._rejected
+
+    def state_snapshot(self) -> tuple:
+        """A deep copy of the numerical state (filters, windows, estimates), for tests."""
+        return (
+            self._hs1, self._hs2,
+            [list(s) for s in self._fs_state], list(self._y),
+            [list(r) for r in self._zring], list(self._zpos),
+            [list(r) for r in self._pring], [list(r) for r in self._wring], list(self._ppos),
+            list(self._r_est), list(self._p_est), list(self._r_lock), list(self._p_lock),
+            list(self._omega), list(self._amp), list(self._lock), list(self._snr_db),
+        )
+
+    def _output(self) -> EstimatorOutput:
+        out = self._out
+        if out is None:
+            arrays = (
+                np.array(self._omega, dtype=float),
+                np.array(self._amp, dtype=float),
+                np.array(self._lock, dtype=bool),
+                np.array(self._snr_db, dtype=float),
+            )
+            for a in arrays:
+                a.flags.writeable = False
+            out = EstimatorOutput(*arrays, rejected=self._rejected)
+            self._out = out
+        return out
+
+    # ------------------------------------------------------------------ hot path
+    def update(self, q: float, delta: float | None = None) -> EstimatorOutput:
+        """Process one sample of the INS rate.
+
+        Parameters
+        ----------
+        q : float
+            INS rate, rad/s.  A non-finite value is rejected (module docstring).
+        delta : float or None
+            Actuator command, rad; accepted and unused (module docstring, step 1).
+
+        Returns
+        -------
+        EstimatorOutput
+            The estimates after this sample (the same object until they change).
+        """
+        x = float(q)
+        n_dft = self.n_dft
+        self._n += 1
+        bins = self.bins
+        idx = self._idx
+        nb = self.n_modes
+        for j in range(nb):  # the sample clock advances even for a rejected sample
+            i = idx[j] + bins[j]
+            idx[j] = i - n_dft if i >= n_dft else i
+        dc = self._dcount + 1
+        if dc >= self.decimation:
+            dc = 0
+        self._dcount = dc
+        if not math.isfinite(x):
+            self._rejected += 1
+            self._out = None
+            return self._output()
+        # high-pass (DF-II transposed)
+        hp = self._hp
+        if hp is not None:
+            b0, b1, b2, a1, a2 = hp
+            v = b0 * x + self._hs1
+            self._hs1 = b1 * x - a1 * v + self._hs2
+            self._hs2 = b2 * x - a2 * v
+            x = v
+        tw = self._twiddle
+        ys = self._y
+        for j in range(nb):
+            u = x * tw[idx[j]]
+            st = self._fs_state[j]
+            k = 0
+            for b0, b1, b2, a1, a2 in self._sos[j]:
+                v = b0 * u + st[k]
+                st[k] = b1 * u - a1 * v + st[k + 1]
+                st[k + 1] = b2 * u - a2 * v
+                u = v
+                k += 2
+            ys[j] = u
+        if dc == 0:
+            for j in range(nb):
+                self._decimated_update(j, ys[j])
+            self._out = None
+        return self._output()
+
+    def _decimated_update(self, j: int, z: complex) -> None:
+        zr = self._zring[j]
+        zp = self._zpos[j]
+        zl = zr[zp]
+        zr[zp] = z
+        zp += 1
+        self._zpos[j] = 0 if zp >= len(zr) else zp
+        prod = z * zl.conjugate()
+        pw = abs(prod)
+        pring = self._pring[j]
+        wring = self._wring[j]
+        n_lock = self.n_lock[j]
+        n_win = self.n_window
+        k = self._ppos[j]
+        ke = k - n_win
+        if ke < 0:
+            ke += n_lock
+        r_est = self._r_est[j] + prod - pring[ke]
+        p_est = self._p_est[j] + pw - wring[ke]
+        r_lock = self._r_lock[j] + prod - pring[k]
+        p_lock = self._p_lock[j] + pw - wring[k]
+        pring[k] = prod
+        wring[k] = pw
+        k += 1
+        if k >= n_lock:  # ring wrapped: re-sum exactly so round-off cannot accumulate
+            k = 0
+            r_lock = sum(pring, 0j)
+            p_lock = math.fsum(wring)
+            r_est = sum(pring[n_lock - n_win:], 0j)
+            p_est = math.fsum(wring[n_lock - n_win:])
+        self._ppos[j] = k
+        self._r_est[j] = r_est
+        self._p_est[j] = p_est
+        self._r_lock[j] = r_lock
+        self._p_lock[j] = p_lock
+
+        rho_n = abs(self.rho_n[j])
+        a_est = abs(r_est)
+        filled = self._filled[j]
+        if filled < n_lock:
+            filled += 1
+            self._filled[j] = filled
+        snr_est = self._snr_db_of(a_est, p_est, rho_n)
+        snr_lock = self._snr_db_of(abs(r_lock), p_lock, rho_n)
+        self._snr_db[j] = snr_lock
+        locked = self._lock[j]
+        if locked:
+            locked = snr_lock >= self.lock_off_db
+        else:
+            # a part-filled window has fewer degrees of freedom: raise the bar
+            if filled >= self.n_window:
+                need = self.lock_on_db + self.fill_penalty_db * math.log10(n_lock / filled)
+                locked = snr_lock >= need
+        band = self.bands[j]
+        if locked and snr_est >= self.lock_off_db:
+            om = self.centres[j] + math.atan2(r_est.imag, r_est.real) / self.tau[j]
+            if om < band.lo:
+                om = band.lo
+            elif om > band.hi:
+                om = band.hi
+            self._omega[j] = om
+            self._ever_locked[j] = True
+        elif self._lock[j] and self.on_lock_loss == "nominal":
+            self._omega[j] = band.nominal
+        self._lock[j] = locked
+        # amplitude at the current estimate
+        lo, step, table = self._gain[j]
+        pos = (self._omega[j] - lo) / step
+        i0 = int(pos)
+        if i0 >= len(table) - 1:
+            i0 = len(table) - 2
+        elif i0 < 0:
+            i0 = 0
+        frac = pos - i0
+        gain = table[i0] + frac * (table[i0 + 1] - table[i0])
+        self._amp[j] = 2.0 * math.sqrt(a_est / n_win) / gain if gain > 0 else 0.0
+
+    @staticmethod
+    def _snr_db_of(r_abs: float, p: float, rho_n: float) -> float:
+        if p <= 0.0:
+            return -30.0
+        c = r_abs / p
+        if c >= 1.0:
+            return 60.0
+        snr = (c - rho_n) / (1.0 - c)
+        if snr <= 1e-3:
+            return -30.0
+        db = 10.0 * math.log10(snr)
+        return 60.0 if db > 60.0 else db
+
+    # ------------------------------------------------------------------ batch
+    def process(
+        self, q: Sequence[float] | np.ndarray, delta: Sequence[float] | np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
+        """Run :meth:`update` over a record (exactly the per-sample loop).
+
+        Returns
+        -------
+        dict
+            ``omega_hat``, ``amplitude``, ``snr_db`` (n, n_modes) float, ``lock`` (n,
+            n_modes) bool and ``rejected`` (n,) int, one row per sample.
+        """
+        q = np.asarray(q, dtype=float)
+        n, m = q.size, self.n_modes
+        omega = np.empty((n, m))
+        amp = np.empty((n, m))
+        lock = np.empty((n, m), dtype=bool)
+        snr = np.empty((n, m))
+        rej = np.empty(n, dtype=np.int64)
+        upd = self.update
+        last = None
+        for i, qi in enumerate(q.tolist()):
+            out = upd(qi)
+            if out is not last:
+                last = out
+                row = (out.omega_hat, out.amplitude, out.lock, out.snr_db, out.rejected)
+            omega[i], amp[i], lock[i], snr[i], rej[i] = row
+        return {"omega_hat": omega, "amplitude": amp, "lock": lock, "snr_db": snr,
+                "rejected": rej}
