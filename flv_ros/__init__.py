@@ -7,4 +7,12 @@ Layers (imports go one way only):
 * :mod:`flv_ros.tools` -- command line, bags, reports.
 """
 
+import os as _os
+
+# The loops here are many tiny matrix products: threaded BLAS only oversubscribes the
+# cores (four node processes share two cores).  Effective when flv_ros is imported
+# before numpy, as every entry point does; an explicit setting wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    _os.environ.setdefault(_var, "1")
+
 __version__ = "0.1.0"

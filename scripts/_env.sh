@@ -40,3 +40,5 @@ flv_setup_env() {
   export PATH="$FLV_VENV/bin:$PATH"
   export MPLBACKEND=Agg
 }
+# single-threaded BLAS: tiny matrices, several node processes on few cores
+export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}" OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"

@@ -16,7 +16,6 @@ import yaml
 
 from flv_ros.core.errors import InputError
 
-
 _FLOAT_RE = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 

@@ -38,12 +38,12 @@ class InsSample:
 
 def bending_rate(truth: PlantTruth) -> np.ndarray:
     """q_b = sum_j sigma_j g_j' per plane (rad/s)."""
-    return np.sum(truth.sigma * truth.g_dot, axis=1)
+    return (truth.sigma * truth.g_dot).sum(axis=1)
 
 
 def bending_angle(truth: PlantTruth) -> np.ndarray:
     """theta_b = sum_j sigma_j g_j per plane (rad)."""
-    return np.sum(truth.sigma * truth.g, axis=1)
+    return (truth.sigma * truth.g).sum(axis=1)
 
 
 class Ins:
@@ -84,10 +84,9 @@ class Ins:
     def measure(self, truth: PlantTruth) -> InsSample:
         """The sample published at this tick (noise, bias, quantization, latency)."""
         s = self.sensor
-        ideal = self.ideal(truth)
         n = self._next_noise()
-        rate = ideal.rate + s.rate_bias_rad_s + s.rate_noise_rad_s * n[0:2]
-        angle = ideal.angle + s.angle_noise_rad * n[2:4]
+        rate = truth.q_r - bending_rate(truth) + (s.rate_bias_rad_s + s.rate_noise_rad_s * n[0:2])
+        angle = truth.theta_r - bending_angle(truth) + s.angle_noise_rad * n[2:4]
         if s.quantization_rad_s > 0.0:
             rate = np.round(rate / s.quantization_rad_s) * s.quantization_rad_s
         sample = InsSample(k=truth.k, t=truth.t, rate=rate, angle=angle)

@@ -17,8 +17,9 @@ tau_f seconds and u[k-n] afterwards, so::
     x[k+1] = Phi x[k] + Gamma_old u[k-n-1] + Gamma_new u[k-n] + Gamma_w w[k]
 
 With ``substeps`` > 1 the tick is split so the servo limits (deflection, rate) are
-applied between sub-steps: after each sub-step delta' is clamped to the rate limit and
-delta to the deflection limit (delta' zeroed when pushing outward).  Commands are clamped
+applied between sub-steps: after each sub-step the increment of delta is limited to
+rate_max h, delta' is clamped to the rate limit and delta to the deflection limit
+(delta' zeroed when pushing outward).  Commands are clamped
 to the deflection limit before they enter the delay line; both clamps are counted.
 
 Coefficients vary with flight time; the discretization is refreshed every
@@ -27,6 +28,7 @@ Coefficients vary with flight time; the discretization is refreshed every
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -38,10 +40,11 @@ from flv_ros.core.vehicle import PlaneModel, Servo, Vehicle, VehicleState
 
 NX = 11  # states per plane
 NW = 4  # exogenous inputs per plane: alpha_w, d1, d2, d3
+NOISE_BLOCK = 1024  # buffet noise is drawn in blocks of this many ticks
 I_Q, I_THETA, I_G, I_GDOT, I_DELTA, I_DRATE = 1, 2, slice(3, 6), slice(6, 9), 9, 10
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class PlantTruth:
     """Truth at one tick, both planes (index 0 = pitch, 1 = yaw).
 
@@ -109,14 +112,14 @@ class Discretization:
     """Per-sub-step matrices for both planes (block diagonal)."""
 
     phi: np.ndarray  # (22, 22)
-    gamma_old: np.ndarray  # (substeps, 22, 2)  input u[k-n-1]
-    gamma_new: np.ndarray  # (substeps, 22, 2)  input u[k-n]
-    gamma_w: np.ndarray  # (22, 8)
-    omega: np.ndarray
-    sigma: np.ndarray
+    gamma: np.ndarray  # (substeps, 22, 12): inputs [u[k-n-1] (2), u[k-n] (2), w (8)]
+    omega: np.ndarray  # (2, 3)
+    sigma: np.ndarray  # (2, 3)
 
 
-def discretize(state: VehicleState, *, dt: float, substeps: int, delay_frac: float) -> Discretization:
+def discretize(
+    state: VehicleState, *, dt: float, substeps: int, delay_frac: float
+) -> Discretization:
     """Exact sub-step matrices at one frozen flight time (see module docstring)."""
     h = dt / substeps
     phi = np.zeros((2 * NX, 2 * NX))
@@ -131,18 +134,21 @@ def discretize(state: VehicleState, *, dt: float, substeps: int, delay_frac: flo
         g_w[sl, p * NW:(p + 1) * NW] = gw[:, 1:]
         for i in range(substeps):
             a, b = i * h, (i + 1) * h
-            # old input on [a, min(b, tau_f)), new input on [max(a, tau_f), b)
+            # old input on [a, split), new input on [split, b)
             split = min(max(delay_frac, a), b)
-            if split > a:
-                ph_after, _ = zoh_integral(A, b_u[:, None], b - split)
-                _, g_part = zoh_integral(A, b_u[:, None], split - a)
-                g_old[i, sl, p] = (ph_after @ g_part)[:, 0]
-            if b > split:
-                _, g_part = zoh_integral(A, b_u[:, None], b - split)
-                g_new[i, sl, p] = g_part[:, 0]
+            if split <= a:
+                g_new[i, sl, p] = gw[:, 0]
+            elif split >= b:
+                g_old[i, sl, p] = gw[:, 0]
+            else:
+                ph_after, g_after = zoh_integral(A, b_u[:, None], b - split)
+                _, g_before = zoh_integral(A, b_u[:, None], split - a)
+                g_old[i, sl, p] = (ph_after @ g_before)[:, 0]
+                g_new[i, sl, p] = g_after[:, 0]
     omega = np.stack([state.pitch.omega, state.yaw.omega])
     sigma = np.stack([state.pitch.sigma, state.yaw.sigma])
-    return Discretization(phi, g_old, g_new, g_w, omega, sigma)
+    gamma = np.concatenate([g_old, g_new, np.broadcast_to(g_w, (substeps, *g_w.shape))], axis=2)
+    return Discretization(phi, gamma, omega, sigma)
 
 
 class Plant:
@@ -183,20 +189,30 @@ class Plant:
         self.update_every = max(1, int(round(scenario.model_update_s * self.rate_hz)))
         self.max_deflection = servo.max_deflection_rad
         self.max_rate = servo.max_rate_rad_s
-        self._rng = np.random.default_rng([scenario.seed, 1])
-        self._turb = np.zeros(2)
-        self.command_clamps = 0
-        self.servo_clamps = 0
+        self._has_buffet = bool(np.any(scenario.modal_excitation > 0.0))
+        self._turb_decay = math.exp(-self.dt / scenario.turbulence_tau_s)
+        self._turb_gain = scenario.turbulence_rad * math.sqrt(1.0 - self._turb_decay**2)
         self.reset()
 
     def reset(self) -> None:
+        """Back to tick 0: zero state, empty delay line, generators re-seeded."""
+        seed = self.scenario.seed
+        self._rng_buffet = np.random.default_rng([seed, 1])
+        self._rng_turb = np.random.default_rng([seed, 3])
+        self._buffet_block = np.zeros((0, 6))
+        self._buffet_i = 0
+        self._turb = np.zeros(2)
+        self.command_clamps = 0
+        self.servo_clamps = 0
         self.k = 0
         self.x = np.zeros(2 * NX)
-        self._commands: deque[np.ndarray] = deque(
-            [np.zeros(2)] * (self.delay_ticks + 2), maxlen=self.delay_ticks + 2
+        self._v = np.zeros(4 + 2 * NW)
+        self._commands: deque[tuple[float, float]] = deque(
+            [(0.0, 0.0)] * (self.delay_ticks + 2), maxlen=self.delay_ticks + 2
         )
         self._disc: Discretization | None = None
         self._refresh()
+        self._wind_now = self.wind(0.0)
 
     def _refresh(self) -> None:
         t_flight = self.scenario.flight_time(self.k * self.dt)
@@ -212,77 +228,102 @@ class Plant:
     def wind(self, t: float) -> np.ndarray:
         """Wind angle (pitch, yaw) at scenario time ``t``: gusts plus turbulence (rad)."""
         w = self._turb.copy()
+        if not self.scenario.gusts:
+            return w
         for gust in self.scenario.gusts:
             tau = t - gust.start_s
             if 0.0 <= tau <= gust.duration_s:
                 p = 0 if gust.plane == "pitch" else 1
-                w[p] += 0.5 * gust.amplitude_rad * (1.0 - np.cos(2.0 * np.pi * tau / gust.duration_s))
+                phase = 2.0 * math.pi * tau / gust.duration_s
+                w[p] += 0.5 * gust.amplitude_rad * (1.0 - math.cos(phase))
         return w
 
     def truth(self) -> PlantTruth:
-        """The state at the current tick."""
+        """The state at the current tick (views of a state array that is never mutated)."""
         xs = self.x.reshape(2, NX)
         d = self._disc
+        t = self.k * self.dt
         return PlantTruth(
             k=self.k,
-            t=self.t,
-            flight_time=self.scenario.flight_time(self.t),
-            rigid=xs[:, 0:3].copy(),
-            g=xs[:, I_G].copy(),
-            g_dot=xs[:, I_GDOT].copy(),
-            delta=xs[:, I_DELTA].copy(),
-            delta_rate=xs[:, I_DRATE].copy(),
-            omega=d.omega.copy(),
-            sigma=d.sigma.copy(),
-            wind=self.wind(self.t),
+            t=t,
+            flight_time=self.scenario.flight_time(t),
+            rigid=xs[:, 0:3],
+            g=xs[:, I_G],
+            g_dot=xs[:, I_GDOT],
+            delta=xs[:, I_DELTA],
+            delta_rate=xs[:, I_DRATE],
+            omega=d.omega,
+            sigma=d.sigma,
+            wind=self._wind_now,
         )
+
+    def _buffet(self) -> np.ndarray:
+        """Next white modal force sample (6,), drawn in blocks from its own generator."""
+        if self._buffet_i >= self._buffet_block.shape[0]:
+            self._buffet_block = self._rng_buffet.standard_normal((NOISE_BLOCK, 6)) * np.tile(
+                self.scenario.modal_excitation, 2)
+            self._buffet_i = 0
+        row = self._buffet_block[self._buffet_i]
+        self._buffet_i += 1
+        return row
 
     def step(self, command: np.ndarray) -> PlantTruth:
         """Apply the deflection command (pitch, yaw; rad) for one tick and advance."""
-        u = np.asarray(command, dtype=float).reshape(2)
-        if not np.all(np.isfinite(u)):
-            u = np.where(np.isfinite(u), u, 0.0)  # a non-finite command is treated as 0
+        u0, u1 = float(command[0]), float(command[1])
+        if not (math.isfinite(u0) and math.isfinite(u1)):
+            u0 = u0 if math.isfinite(u0) else 0.0  # a non-finite command is treated as 0
+            u1 = u1 if math.isfinite(u1) else 0.0
             self.command_clamps += 1
-        if self.limits and np.any(np.abs(u) > self.max_deflection):
-            u = np.clip(u, -self.max_deflection, self.max_deflection)
+        lim = self.max_deflection
+        if self.limits and (abs(u0) > lim or abs(u1) > lim):
+            u0, u1 = min(max(u0, -lim), lim), min(max(u1, -lim), lim)
             self.command_clamps += 1
-        self._commands.append(u)
-        u_old, u_new = self._commands[0], self._commands[1]
-        sc = self.scenario
-        w = np.zeros(2 * NW)
-        w[[0, NW]] = self.wind(self.t)
-        if np.any(sc.modal_excitation > 0.0):
-            noise = self._rng.standard_normal(6) * np.tile(sc.modal_excitation, 2)
-            w[1:4], w[NW + 1:NW + 4] = noise[:3], noise[3:]
+        cmds = self._commands
+        cmds.append((u0, u1))
+        v = self._v
+        (v[0], v[1]), (v[2], v[3]) = cmds[0], cmds[1]
+        v[4], v[4 + NW] = self._wind_now
+        if self._has_buffet:
+            b = self._buffet()
+            v[5:8] = b[:3]
+            v[5 + NW:8 + NW] = b[3:]
         d = self._disc
-        xw = d.gamma_w @ w  # exogenous inputs held over the tick, so over each sub-step
         x = self.x
         for i in range(self.substeps):
-            x = d.phi @ x + d.gamma_old[i] @ u_old + d.gamma_new[i] @ u_new + xw
+            prev = (float(x[I_DELTA]), float(x[NX + I_DELTA]))
+            x = d.phi @ x + d.gamma[i] @ v
             if self.limits:
-                x = self._clamp_servo(x)
+                self._clamp_servo(x, prev)
         self.x = x
+        sc = self.scenario
         if sc.turbulence_rad > 0.0:
-            a = np.exp(-self.dt / sc.turbulence_tau_s)
-            kick = sc.turbulence_rad * np.sqrt(1.0 - a * a) * self._rng.standard_normal(2)
-            self._turb = a * self._turb + kick
+            kick = self._turb_gain * self._rng_turb.standard_normal(2)
+            self._turb = self._turb_decay * self._turb + kick
         self.k += 1
-        if self.k % self.update_every == 0:
+        if self.k % self.update_every == 0 and not self.scenario.frozen_time:
             self._refresh()
+        self._wind_now = self.wind(self.k * self.dt)
         return self.truth()
 
-    def _clamp_servo(self, x: np.ndarray) -> np.ndarray:
+    def _clamp_servo(self, x: np.ndarray, prev: tuple[float, float]) -> None:
+        """Rate limit (on delta' and on the sub-step's increment), then deflection limit."""
+        rate_lim, lim = self.max_rate, self.max_deflection
+        step_lim = rate_lim * self.dt / self.substeps
         for p in (0, 1):
             i_d, i_r = p * NX + I_DELTA, p * NX + I_DRATE
             clamped = False
-            if x[i_r] > self.max_rate or x[i_r] < -self.max_rate:
-                x[i_r] = self.max_rate if x[i_r] > 0 else -self.max_rate
+            rate, defl = float(x[i_r]), float(x[i_d])
+            inc = defl - prev[p]
+            if inc > step_lim or inc < -step_lim:
+                x[i_d] = defl = prev[p] + (step_lim if inc > 0.0 else -step_lim)
                 clamped = True
-            if x[i_d] > self.max_deflection or x[i_d] < -self.max_deflection:
-                x[i_d] = self.max_deflection if x[i_d] > 0 else -self.max_deflection
-                if x[i_r] * x[i_d] > 0.0:
+            if rate > rate_lim or rate < -rate_lim:
+                x[i_r] = rate = rate_lim if rate > 0.0 else -rate_lim
+                clamped = True
+            if defl > lim or defl < -lim:
+                x[i_d] = defl = lim if defl > 0.0 else -lim
+                if rate * defl > 0.0:
                     x[i_r] = 0.0
                 clamped = True
             if clamped:
                 self.servo_clamps += 1
-        return x

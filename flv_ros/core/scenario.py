@@ -7,6 +7,7 @@ table.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -67,10 +68,26 @@ class Scenario:
     raw: dict = field(default_factory=dict, compare=False, repr=False)
 
     def attitude_command(self, t: float) -> tuple[float, float]:
-        """Commanded (pitch, yaw) angle at scenario time ``t`` (rad)."""
-        return (
-            float(np.interp(t, self.program_t_s, self.program_rad[:, 0])),
-            float(np.interp(t, self.program_t_s, self.program_rad[:, 1])),
+        """Commanded (pitch, yaw) angle at scenario time ``t`` (rad), piecewise linear.
+
+        Pure-Python interpolation (same values as ``numpy.interp``): it runs every tick.
+        """
+        ts = self._program_times
+        if t <= ts[0]:
+            return self._program_values[0]
+        if t >= ts[-1]:
+            return self._program_values[-1]
+        i = bisect.bisect_right(ts, t) - 1
+        t0, t1 = ts[i], ts[i + 1]
+        (p0, y0), (p1, y1) = self._program_values[i], self._program_values[i + 1]
+        w = (t - t0) / (t1 - t0)
+        return p0 + w * (p1 - p0), y0 + w * (y1 - y0)
+
+    def __post_init__(self) -> None:
+        # plain-Python copies for the per-tick interpolation (frozen dataclass)
+        object.__setattr__(self, "_program_times", [float(x) for x in self.program_t_s])
+        object.__setattr__(
+            self, "_program_values", [(float(a), float(b)) for a, b in self.program_rad]
         )
 
     def flight_time(self, t: float) -> float:

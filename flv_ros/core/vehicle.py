@@ -144,7 +144,8 @@ class Vehicle:
         for plane in PLANES:
             entries = modes.children(plane)
             if len(entries) != N_MODES:
-                raise modes.error(plane, f"needs exactly {N_MODES} bending modes, got {len(entries)}")
+                raise modes.error(
+                    plane, f"needs exactly {N_MODES} bending modes, got {len(entries)}")
             cols = {k: [] for k in MODE_KEYS}
             for entry in entries:
                 for k in MODE_KEYS:

@@ -1,0 +1,6 @@
+"""Benchmarks (``scripts/bench [NAME ...]``): ratios against baselines of the same run.
+
+Each benchmark is a module ``flv_ros.bench.<name>`` with ``main(argv=None) -> int``.
+"""
+
+BENCHMARKS = ("core", "estimator", "montecarlo", "graph", "recorder")
