@@ -75,8 +75,17 @@ Algorithm
        band_snr = (c - |rho_n|) / (1 - c)       [snr_db = 10 log10 band_snr]
 
    computed on the estimation window (``window`` = 0.5 s) and on a longer lock window
-   (``lock_window`` = 1.0 s).  Lock is acquired when both are >= ``lock_on_db`` and
-   lost when the short one falls below ``lock_off_db`` (hysteresis).  Adaptation of
+   of ``lock_tw / W_b`` s (equal time-bandwidth product in every band, ``lock_tw`` = 25,
+   so the noise-only statistic has the same spread in every band).  Lock is acquired
+   when the lock-window SNR is >= ``lock_on_db`` (raised by ``fill_penalty_db`` per
+   decade while that window is still filling after a reset), and
+   lost when it falls below ``lock_off_db`` (hysteresis).  A band whose dominant tone
+   lies outside the band is not locked: the check uses the coarse, unambiguous
+   lag-1 estimate ``omega_c + arg(R1) fs/D``, ``R1[m] = lambda R1[m-1] + z[m] conj(z[m-1])``
+   (``lambda = exp(-D/(fs window))``; the lag-``L`` phase may wrap for out-of-band tones),
+   beyond ``[lo, hi]`` by more than 2 % of the band width: that is a neighbour's
+   leakage through the channel skirt (an absent mode next to a strong one), not a mode
+   of this band.  Adaptation of
    ``omega_hat`` is frozen while unlocked: before the first lock the band's nominal
    value is output; after a loss of lock the last locked estimate is held
    (``on_lock_loss="hold"``, the default: when the vibration control suppresses a mode,
@@ -259,8 +268,8 @@ class SubbandEstimator:
         Sample rate, Hz.
     window : float
         Estimation window of the predictor sums, s.
-    lock_window : float
-        Window of the lock-acquisition statistic, s (>= ``window``).
+    lock_tw : float
+        Time-bandwidth product ``T W_b`` of the lock window (``T`` >= ``window``).
     lock_on_db, lock_off_db : float
         Band-SNR thresholds (dB) to acquire and to keep lock.
     highpass : float or None
@@ -277,6 +286,10 @@ class SubbandEstimator:
         What ``omega_hat`` does after lock is lost.
     max_phase : float
         Largest predictor phase ``W tau`` allowed when choosing the lag, rad.
+    fill_penalty_db : float
+        Lock-threshold raise per decade of missing lock-window fill after a reset, dB.
+    prototype : {"butter", "bessel"}
+        Channel low-pass family.
     """
 
     def __init__(
@@ -344,7 +357,7 @@ class SubbandEstimator:
         n_dft = max(8, int(round(2.0 * math.pi * fs / grid)))
         self.n_dft = n_dft
         ang = -2.0 * math.pi * np.arange(n_dft) / n_dft
-        self._twiddle = [complex(c, s) for c, s in zip(np.cos(ang), np.sin(ang))]
+        self._twiddle = [complex(c, s) for c, s in zip(np.cos(ang), np.sin(ang), strict=True)]
         bin_w = 2.0 * math.pi * fs / n_dft
         self.bins = tuple(int(round(0.5 * (b.lo + b.hi) / bin_w)) for b in bands)
         self.centres = tuple(k * bin_w for k in self.bins)
@@ -363,7 +376,7 @@ class SubbandEstimator:
 
         # --- channel prototypes
         self.half_width = tuple(
-            max(b.hi - c, c - b.lo) for b, c in zip(bands, self.centres)
+            max(b.hi - c, c - b.lo) for b, c in zip(bands, self.centres, strict=True)
         )
         cut = [w * (1.0 + passband_margin) for w in self.half_width]
         if decimation is None:
@@ -411,6 +424,9 @@ class SubbandEstimator:
                 _sos_response(sos_hp, grid_w, fs)
             )
             gain_tables.append((float(b.lo), float(grid_w[1] - grid_w[0]), [float(v) for v in g]))
+        self._edge_tol = tuple(0.02 * (b.hi - b.lo) for b in bands)
+        self._fs_dec = fs / d
+        self._coarse_lambda = math.exp(-d / (fs * window))
         self.lags = tuple(lags)
         self.rho_n = tuple(rho_n)
         self.tau = tuple(lag * d / fs for lag in lags)
@@ -433,6 +449,8 @@ class SubbandEstimator:
         self._pring = [[0j] * self.n_lock[j] for j in range(nb)]
         self._wring = [[0.0] * self.n_lock[j] for j in range(nb)]
         self._ppos = [0] * nb
+        self._zprev = [0j] * nb
+        self._r1 = [0j] * nb
         self._filled = [-lag for lag in self.lags]  # products with a real lagged sample
         self._r_est = [0j] * nb
         self._p_est = [0.0] * nb
@@ -458,6 +476,7 @@ class SubbandEstimator:
             [list(s) for s in self._fs_state], list(self._y),
             [list(r) for r in self._zring], list(self._zpos),
             [list(r) for r in self._pring], [list(r) for r in self._wring], list(self._ppos),
+            list(self._zprev), list(self._r1),
             list(self._r_est), list(self._p_est), list(self._r_lock), list(self._p_lock),
             list(self._omega), list(self._amp), list(self._lock), list(self._snr_db),
         )
@@ -591,8 +610,19 @@ class SubbandEstimator:
                 need = self.lock_on_db + self.fill_penalty_db * math.log10(n_lock / filled)
                 locked = snr_lock >= need
         band = self.bands[j]
+        om = self.centres[j] + math.atan2(r_est.imag, r_est.real) / self.tau[j]
+        # coarse, unambiguous estimate from the lag-1 (one decimated sample) product
+        zp1 = self._zprev[j]
+        self._zprev[j] = z
+        r1 = self._coarse_lambda * self._r1[j] + z * zp1.conjugate()
+        self._r1[j] = r1
+        om1 = self.centres[j] + math.atan2(r1.imag, r1.real) * self._fs_dec
+        tol = self._edge_tol[j]
+        if locked and not (band.lo - tol <= om1 <= band.hi + tol):
+            # the band's dominant tone lies outside the band: a neighbour's leakage (or a
+            # mode that left its band), not a lock
+            locked = False
         if locked and snr_est >= self.lock_off_db:
-            om = self.centres[j] + math.atan2(r_est.imag, r_est.real) / self.tau[j]
             if om < band.lo:
                 om = band.lo
             elif om > band.hi:

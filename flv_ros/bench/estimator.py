@@ -1,0 +1,236 @@
+"""Benchmark: sub-band estimator vs full-band RLS vs windowed IpDFT (``scripts/bench estimator``).
+
+Same signals, same bands, same high-pass for all three.  The true modal frequencies
+(18, 46, 94 rad/s) differ from the bands' nominal values (geometric centres of 12:30,
+35:60, 75:120 rad/s), so an estimator that never locks is not rewarded.
+
+Metrics (DESIGN §7):
+
+- ``err_j`` -- steady relative error of mode j: RMS of ``|omega_hat - omega|/omega`` over
+  the steady window (the last half of the run, or the last 3 s before a step), %.
+- ``settle`` -- for onset/step cases, the time from the event until every mode's error
+  stays <= 2 % (``inf``: never within the run), s.
+- ``track`` -- drift case: RMS relative error over the ramp (from 1 s after its start to
+  its end), worst mode, %.
+- ``us/sample`` -- wall time of ``update`` per sample in this process.
+
+``--hour`` (on by default) also runs the sub-band estimator for one hour of synthetic
+signal at 500 Hz and compares its last minute with a fresh estimator started on that
+minute (same sample-clock phase): any drift of the filter bank would show as a
+difference.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from flv_ros.core.estimator import Band, SubbandEstimator
+from flv_ros.core.reference_estimators import FullbandRLSEstimator, IpDFTEstimator
+from flv_ros.core.signals import DEFAULT_BANDS, TestSignal, modal_signal
+
+SETTLE_TOL = 0.02
+
+
+def default_bands() -> tuple[Band, ...]:
+    """Bench bands: 12:30, 35:60, 75:120 rad/s, nominal at the geometric centre."""
+    return tuple(Band(lo, hi, math.sqrt(lo * hi)) for lo, hi in DEFAULT_BANDS)
+
+
+ESTIMATORS: dict[str, Callable[[Sequence[Band], float], object]] = {
+    "sub-band": lambda b, fs: SubbandEstimator(b, fs),
+    "full-band RLS": lambda b, fs: FullbandRLSEstimator(b, fs),
+    "IpDFT (Hann)": lambda b, fs: IpDFTEstimator(b, fs),
+}
+
+
+def run_estimator(est, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Feed ``q`` sample by sample; return omega_hat (n, m), lock (n, m), µs/sample."""
+    n = q.size
+    m = len(est.bands)
+    omega = np.empty((n, m))
+    lock = np.empty((n, m), dtype=bool)
+    upd = est.update
+    outs = []
+    t0 = time.perf_counter()
+    for v in q.tolist():
+        outs.append(upd(v))
+    dt = time.perf_counter() - t0
+    last, row = None, None
+    for i, o in enumerate(outs):
+        if o is not last:
+            last, row = o, (o.omega_hat, o.lock)
+        omega[i], lock[i] = row
+    return omega, lock, dt / max(n, 1) * 1e6
+
+
+def rel_error(omega_hat: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """``|omega_hat - omega| / omega`` elementwise."""
+    return np.abs(omega_hat - truth) / truth
+
+
+def steady_error(err: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """RMS of the relative error per mode over ``mask``."""
+    return np.sqrt(np.mean(err[mask] ** 2, axis=0))
+
+
+def settle_time(t: np.ndarray, err: np.ndarray, t_event: float, *, tol: float = SETTLE_TOL,
+                t_end: float | None = None, modes: Sequence[int] | None = None) -> float:
+    """Time after ``t_event`` until the error of every mode stays <= ``tol`` (until ``t_end``)."""
+    sel = (t >= t_event) & (t <= (t[-1] if t_end is None else t_end))
+    tt, ee = t[sel], err[sel]
+    if modes is not None:
+        ee = ee[:, list(modes)]
+    bad = np.nonzero(np.any(ee > tol, axis=1))[0]
+    if bad.size == 0:
+        return 0.0
+    if bad[-1] == tt.size - 1:
+        return math.inf
+    return float(tt[bad[-1] + 1] - t_event)
+
+
+def cases(fs: float = 500.0) -> list[tuple[str, TestSignal, dict]]:
+    """The benchmark signals with their scoring windows."""
+    out = []
+    for snr in (20, 10, 6, 3, 0):
+        s = modal_signal(fs=fs, duration=8.0, snr_db=snr, seed=snr + 100)
+        out.append((f"3 modes {snr} dB", s, {"steady": s.t >= 4.0}))
+    s = modal_signal(fs=fs, duration=6.0, snr_db=20, seed=7, onset=1.0)
+    out.append(("onset at 1 s, 20 dB", s, {"steady": s.t >= 3.0, "event": 1.0}))
+    s = modal_signal(fs=fs, duration=10.0, snr_db=20, seed=8, step_time=5.0)
+    out.append(("step +10 %, 20 dB", s, {"steady": (s.t >= 2.0) & (s.t < 5.0), "event": 5.0}))
+    s = modal_signal(fs=fs, duration=16.0, snr_db=20, seed=9, drift_start=3.0)
+    out.append(("drift +20 %/10 s, 20 dB", s,
+                {"steady": s.t >= 14.0, "track": (s.t >= 4.0) & (s.t <= 13.0)}))
+    s = modal_signal(fs=fs, duration=8.0, snr_db=20, seed=10, absent=[1])
+    out.append(("mode 2 absent, 20 dB", s, {"steady": s.t >= 4.0, "absent": 1}))
+    return out
+
+
+def closed_loop_case(duration: float = 12.0) -> tuple[str, TestSignal, dict] | None:
+    """Pitch INS rate of an offline closed-loop run (no vibration control), or None."""
+    try:
+        from flv_ros.core.closed_loop import simulate
+        from flv_ros.core.scenario import load_scenario
+        from flv_ros.core.vehicle import load_vehicle
+    except ImportError:
+        return None
+    vehicle = load_vehicle()
+    scenario = load_scenario(vehicle=vehicle)
+    res = simulate(vehicle, scenario, mode="none", duration=duration)
+    q = np.asarray(res.ins_rate[:, 0], dtype=float)
+    truth = np.asarray(res.truth_omega[:, 0, :], dtype=float)
+    sig = TestSignal(t=np.asarray(res.t), q=q, omega=truth, amplitude=np.zeros_like(truth),
+                     sigma=float("nan"), fs=float(res.rate_hz))
+    return ("closed loop (flv-ros sim, pitch)", sig, {"steady": sig.t >= duration / 2})
+
+
+def score(sig: TestSignal, spec: dict, omega: np.ndarray, lock: np.ndarray, bands) -> dict:
+    """Metrics of one run (see the module docstring)."""
+    err = rel_error(omega, sig.omega)
+    res: dict = {"err": steady_error(err, spec["steady"])}
+    if "event" in spec:
+        t_end = spec.get("event_end")
+        res["settle"] = settle_time(sig.t, err, spec["event"], t_end=t_end)
+    if "track" in spec:
+        res["track"] = float(np.max(steady_error(err, spec["track"])))
+    if "absent" in spec:
+        j = spec["absent"]
+        res["err"][j] = np.nan
+        res["absent_lock"] = float(np.mean(lock[spec["steady"], j]))
+        res["absent_dev"] = float(np.max(np.abs(omega[:, j] - bands[j].nominal)))
+    return res
+
+
+def hour_run(fs: float = 500.0, hours: float = 1.0) -> dict:
+    """One-hour stationary run: last-minute output vs a fresh estimator on that minute."""
+    bands = default_bands()
+    sig = modal_signal(fs=fs, duration=3600.0 * hours, snr_db=20, seed=42)
+    est = SubbandEstimator(bands, fs)
+    n = sig.q.size
+    t0 = time.perf_counter()
+    full = est.process(sig.q)
+    wall = time.perf_counter() - t0
+    # fresh estimator started on a sample-clock period boundary inside the last minute
+    start = ((n - int(60 * fs)) // est.n_dft + 1) * est.n_dft
+    fresh = SubbandEstimator(bands, fs).process(sig.q[start:])
+    tail = slice(start + int(20 * fs), n)  # after the fresh one's windows have filled
+    diff = np.max(np.abs(full["omega_hat"][tail] - fresh["omega_hat"][int(20 * fs):]))
+    err_first = steady_error(rel_error(full["omega_hat"], sig.omega), (sig.t >= 5) & (sig.t < 65))
+    err_last = steady_error(rel_error(full["omega_hat"], sig.omega), sig.t >= sig.t[-1] - 60)
+    return {"samples": n, "wall_s": wall, "max_diff": float(diff),
+            "err_first_min": err_first, "err_last_min": err_last}
+
+
+def _fmt(v: float, spec: str = ".2f") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float) and math.isnan(v):
+        return "-"
+    if isinstance(v, float) and math.isinf(v):
+        return "never"
+    return format(v, spec)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the benchmark and print the table; returns 0."""
+    parser = argparse.ArgumentParser(prog="bench estimator", description=__doc__.split("\n")[0])
+    parser.add_argument("--no-hour", action="store_true", help="skip the one-hour drift run")
+    parser.add_argument("--no-sim", action="store_true", help="skip the closed-loop case")
+    args = parser.parse_args(argv)
+    fs = 500.0
+    bands = default_bands()
+    all_cases = cases(fs)
+    if not args.no_sim:
+        try:
+            cl = closed_loop_case()
+        except Exception as exc:  # the bench reports, never hides, a failing simulator
+            print(f"closed-loop case skipped: {type(exc).__name__}: {exc}")
+            cl = None
+        if cl is not None:
+            all_cases.append(cl)
+    print("Bending-frequency estimators, fs = 500 Hz, bands 12:30, 35:60, 75:120 rad/s")
+    print("err_j: steady RMS relative error (%); settle: s to stay within 2 %; "
+          "track: RMS error over the drift (%)")
+    head = (f"| {'signal':<32} | {'estimator':<14} | {'err_1 %':>7} | {'err_2 %':>7} | "
+            f"{'err_3 %':>7} | {'settle s':>8} | {'track %':>7} | {'us/sample':>9} |")
+    print(head)
+    print("|" + "|".join("-" * (len(c)) for c in head.split("|")[1:-1]) + "|")
+    for name, sig, spec in all_cases:
+        sig_bands = bands
+        for ename, make in ESTIMATORS.items():
+            if name.startswith("closed loop"):
+                from flv_ros.core.estimator import bands_from_table
+                from flv_ros.core.vehicle import load_vehicle
+
+                v = load_vehicle()
+                sig_bands = bands_from_table(v.times, v.modal_omega("pitch"))
+            est = make(sig_bands, sig.fs)
+            omega, lock, us = run_estimator(est, sig.q)
+            r = score(sig, spec, omega, lock, sig_bands)
+            e = [_fmt(100 * float(x), ".3f") for x in r["err"]]
+            track = _fmt(100 * r["track"], ".3f") if "track" in r else "-"
+            extra = ""
+            if "absent_lock" in r:
+                extra = (f"  (absent: lock {100 * r['absent_lock']:.0f} % of steady, "
+                         f"max |w - nominal| {r['absent_dev']:.2f} rad/s)")
+            print(f"| {name:<32} | {ename:<14} | {e[0]:>7} | {e[1]:>7} | {e[2]:>7} | "
+                  f"{_fmt(r.get('settle'), '.2f'):>8} | {track:>7} | "
+                  f"{us:>9.1f} |{extra}")
+    if not args.no_hour:
+        h = hour_run(fs)
+        print(f"\nOne-hour run (sub-band, 20 dB, {h['samples']} samples, "
+              f"{h['wall_s']:.1f} s wall): "
+              f"max |omega_hat(long run) - omega_hat(fresh start)| over the last 40 s = "
+              f"{h['max_diff']:.3e} rad/s; steady error first minute "
+              f"{np.round(100 * h['err_first_min'], 3)} %, last minute "
+              f"{np.round(100 * h['err_last_min'], 3)} %")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
