@@ -28,13 +28,18 @@ flv_setup_env() {
   want="$(cat "$FLV_ROOT/pyproject.toml" "$FLV_ROOT/setup.py" "$FLV_ROOT/scripts/_env.sh" | sha256sum | cut -c1-16)"
   if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     flv_log "installing dependencies into $FLV_VENV (first run takes about a minute)"
-    "$FLV_VENV/bin/python" -m pip install -q --disable-pip-version-check --upgrade pip 2>&1 | grep -v "is ignored" >&2 || true
+    local log="$FLV_VENV/pip-install.log"
+    : > "$log"
+    local pip=("$FLV_VENV/bin/python" -m pip install --disable-pip-version-check)
+    "${pip[@]}" --upgrade pip >>"$log" 2>&1 || true
     if ! "$FLV_VENV/bin/python" -c "import rclpy" >/dev/null 2>&1; then
-      "$FLV_VENV/bin/python" -m pip install -q --disable-pip-version-check "${ROS_WHEELS[@]}" 2>&1 | grep -v "is ignored" >&2 || true
+      "${pip[@]}" "${ROS_WHEELS[@]}" >>"$log" 2>&1 \
+        || { grep -v "is ignored" "$log" | tail -20 >&2; flv_log "installing ROS 2 wheels failed (log: $log)"; exit 1; }
     fi
-    "$FLV_VENV/bin/python" -m pip install -q --disable-pip-version-check -e "$FLV_ROOT$extras" 2>&1 | grep -v "is ignored" >&2 || true
+    "${pip[@]}" -e "$FLV_ROOT$extras" >>"$log" 2>&1 \
+      || { grep -v "is ignored" "$log" | tail -20 >&2; flv_log "installing flv_ros failed (log: $log)"; exit 1; }
     "$FLV_VENV/bin/python" -c "import rclpy, numpy, scipy, matplotlib, yaml, rosbags, flv_ros" \
-      || { flv_log "installation failed: see pip's messages above"; exit 1; }
+      || { flv_log "installation incomplete: see $log"; exit 1; }
     echo "$want" > "$stamp"
   fi
   export PATH="$FLV_VENV/bin:$PATH"
