@@ -2,11 +2,16 @@
 
 Per plane p and tick k::
 
+    V.observe(p, est_p)                                             # estimator output
     (rate_fb, angle_fb) = V.feedback(p, rate_T, angle_T)          # notch modes filter here
     delta_p = K_theta (theta_c - angle_fb) - K_q rate_fb + V.component(p, rate_T, est_p)
 
-``V`` is the vibration control of the selected mode (:data:`VIBRATION_MODES`); ``none``
-passes the measurement through and adds nothing.  Gains (and V's model) are refreshed
+``V`` is the vibration control of the selected mode (:data:`VIBRATION_MODES`): ``none``
+passes the measurement through and adds nothing; ``notch`` filters q_T and theta_T with
+notches scheduled on the nominal modal frequencies; ``adaptive-notch`` centres them on the
+estimator's omega_hat (:mod:`flv_ros.core.notch`); ``proposed`` leaves the feedback
+untouched and adds vibration-cancelling components built from omega_hat and the model
+(:mod:`flv_ros.core.vibration`).  Gains (and V's model) are refreshed
 from the frozen-time vehicle at every model update (``scenario.model_update_s``), keyed
 on the sample's tick so that the offline loop and the ROS node agree exactly.
 """
@@ -21,8 +26,10 @@ import numpy as np
 from flv_ros.core.autopilot import AutopilotGains, design_gains
 from flv_ros.core.errors import InputError
 from flv_ros.core.ins import InsSample
+from flv_ros.core.notch import ADAPTIVE_NOTCH, FIXED_NOTCH, AdaptiveCentres, NotchPlane
 from flv_ros.core.scenario import Scenario
-from flv_ros.core.vehicle import Vehicle, VehicleState
+from flv_ros.core.vehicle import PLANES, Vehicle, VehicleState
+from flv_ros.core.vibration import DEFAULT_DESIGN, ProposedDesign, ProposedPlane
 
 
 class VibrationControl:
@@ -39,6 +46,9 @@ class VibrationControl:
     def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
         """Called at each schedule refresh with the frozen-time vehicle and gains."""
 
+    def observe(self, plane: int, estimate: Any | None) -> None:
+        """Called first at each tick with the plane's EstimatorOutput (or None)."""
+
     def feedback(self, plane: int, rate: float, angle: float) -> tuple[float, float]:
         """Measurement fed to the rigid law (a notch would filter here)."""
         return rate, angle
@@ -48,7 +58,72 @@ class VibrationControl:
         return 0.0
 
 
-VIBRATION_MODES: dict[str, Callable[..., VibrationControl]] = {"none": VibrationControl}
+class NotchControl(VibrationControl):
+    """``notch``: fixed notches at the scheduled nominal modal frequencies (feedback path)."""
+
+    name = "notch"
+    needs_estimator = False
+    design = FIXED_NOTCH
+
+    def __init__(self, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float):
+        super().__init__(vehicle, scenario, rate_hz=rate_hz)
+        self.planes = [NotchPlane(rate_hz, self.design) for _ in range(2)]
+        self.nominal = [vehicle.at(scenario.flight_time(0.0)).plane(p).omega for p in PLANES]
+        for p in (0, 1):
+            self.planes[p].set_centres(self.nominal[p])
+
+    def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
+        self.nominal = [state.plane(p).omega for p in PLANES]
+        for p in (0, 1):
+            self.planes[p].set_centres(self.nominal[p])
+
+    def feedback(self, plane: int, rate: float, angle: float) -> tuple[float, float]:
+        return self.planes[plane].step(rate, angle)
+
+
+class AdaptiveNotchControl(NotchControl):
+    """``adaptive-notch``: the notches follow the estimator's locked omega_hat."""
+
+    name = "adaptive-notch"
+    needs_estimator = True
+    design = ADAPTIVE_NOTCH
+
+    def __init__(self, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float):
+        super().__init__(vehicle, scenario, rate_hz=rate_hz)
+        self.centres = [AdaptiveCentres() for _ in range(2)]
+
+    def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
+        self.nominal = [state.plane(p).omega for p in PLANES]
+
+    def observe(self, plane: int, estimate: Any | None) -> None:
+        self.planes[plane].set_centres(self.centres[plane].centres(self.nominal[plane], estimate))
+
+
+class ProposedControl(VibrationControl):
+    """``proposed``: model-based components at omega_hat, no filter in the feedback path."""
+
+    name = "proposed"
+    needs_estimator = True
+    design: ProposedDesign = DEFAULT_DESIGN
+
+    def __init__(self, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float):
+        super().__init__(vehicle, scenario, rate_hz=rate_hz)
+        self.planes = [ProposedPlane(rate_hz, self.design) for _ in range(2)]
+
+    def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
+        for p, name in enumerate(PLANES):
+            self.planes[p].update_model(state.plane(name), state.servo, gains[p])
+
+    def component(self, plane: int, rate: float, estimate: Any | None) -> float:
+        return self.planes[plane].step(rate, estimate)
+
+
+VIBRATION_MODES: dict[str, Callable[..., VibrationControl]] = {
+    "none": VibrationControl,
+    "notch": NotchControl,
+    "adaptive-notch": AdaptiveNotchControl,
+    "proposed": ProposedControl,
+}
 
 
 def make_vibration_control(
@@ -108,8 +183,9 @@ class Controller:
         for p in (0, 1):
             rate, angle = float(sample.rate[p]), float(sample.angle[p])
             g = self.gains[p]
-            rate_fb, angle_fb = vib.feedback(p, rate, angle)
             est = estimates[p] if estimates is not None else None
+            vib.observe(p, est)
+            rate_fb, angle_fb = vib.feedback(p, rate, angle)
             out[p] = (
                 g.k_theta * (theta_c[p] - angle_fb) - g.k_q * rate_fb
                 + vib.component(p, rate, est)
