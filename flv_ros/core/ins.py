@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flv_ros.core import faults as fault_schedule
 from flv_ros.core.plant import PlantTruth
 from flv_ros.core.scenario import SensorSpec
 
@@ -57,8 +58,11 @@ class Ins:
         Seed of the noise generator.
     """
 
-    def __init__(self, sensor: SensorSpec, *, seed: int):
+    def __init__(self, sensor: SensorSpec, *, seed: int, faults: tuple = ()):
         self.sensor = sensor
+        self._faults = tuple(f for f in faults if f.kind.startswith("ins_"))
+        self._burst_rng = np.random.default_rng([seed, 4])
+        self._last: InsSample | None = None
         self._rng = np.random.default_rng([seed, 2])
         self._noise = np.zeros((0, 4))
         self._i = 0
@@ -81,16 +85,43 @@ class Ins:
             angle=truth.theta_r - bending_angle(truth),
         )
 
-    def measure(self, truth: PlantTruth) -> InsSample:
-        """The sample published at this tick (noise, bias, quantization, latency)."""
+    def measure(self, truth: PlantTruth) -> InsSample | None:
+        """The sample published at this tick (noise, bias, quantization, latency).
+
+        With INS faults scheduled (:mod:`flv_ros.core.faults`): ``None`` during a dropout,
+        non-finite values, the previous sample repeated (stuck), or extra noise.
+        """
         s = self.sensor
         n = self._next_noise()
         rate = truth.q_r - bending_rate(truth) + (s.rate_bias_rad_s + s.rate_noise_rad_s * n[0:2])
         angle = truth.theta_r - bending_angle(truth) + s.angle_noise_rad * n[2:4]
+        if self._faults:
+            return self._faulty(truth, rate, angle)
         if s.quantization_rad_s > 0.0:
             rate = np.round(rate / s.quantization_rad_s) * s.quantization_rad_s
-        sample = InsSample(k=truth.k, t=truth.t, rate=rate, angle=angle)
+        return self._delayed(InsSample(k=truth.k, t=truth.t, rate=rate, angle=angle))
+
+    def _delayed(self, sample: InsSample) -> InsSample:
         self._queue.append(sample)
-        while len(self._queue) > s.latency_samples + 1:
+        while len(self._queue) > self.sensor.latency_samples + 1:
             self._queue.popleft()
         return self._queue[0]
+
+    def _faulty(self, truth: PlantTruth, rate: np.ndarray, angle: np.ndarray) -> InsSample | None:
+        t = truth.t
+        for f in fault_schedule.active(self._faults, "ins_noise_burst", t):
+            rate = rate + f.rate_noise_rad_s * self._burst_rng.standard_normal(2)
+        if self.sensor.quantization_rad_s > 0.0:
+            q = self.sensor.quantization_rad_s
+            rate = np.round(rate / q) * q
+        sample = self._delayed(InsSample(k=truth.k, t=t, rate=rate, angle=angle))
+        if fault_schedule.active(self._faults, "ins_stuck", t) and self._last is not None:
+            return self._last
+        nonfinite = fault_schedule.active(self._faults, "ins_nonfinite", t)
+        if nonfinite:
+            bad = np.full(2, nonfinite[0].value)
+            sample = InsSample(k=sample.k, t=sample.t, rate=bad, angle=bad.copy())
+        if fault_schedule.active(self._faults, "ins_dropout", t):
+            return None
+        self._last = sample
+        return sample

@@ -23,18 +23,21 @@ rate_max h, delta' is clamped to the rate limit and delta to the deflection limi
 to the deflection limit before they enter the delay line; both clamps are counted.
 
 Coefficients vary with flight time; the discretization is refreshed every
-``model_update_s`` of flight time (piecewise-constant coefficients in between).
+``model_update_s`` of flight time (piecewise-constant coefficients in between) and at
+the start and end of plant faults (:mod:`flv_ros.core.faults`: reduced actuator limit,
+modal-frequency shift or jump).
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.linalg import expm
 
+from flv_ros.core import faults as fault_schedule
 from flv_ros.core.scenario import Scenario
 from flv_ros.core.vehicle import PlaneModel, Servo, Vehicle, VehicleState
 
@@ -151,6 +154,26 @@ def discretize(
     return Discretization(phi, gamma, omega, sigma)
 
 
+def apply_plant_faults(
+    state: VehicleState, faults: tuple[fault_schedule.Fault, ...], t: float
+) -> VehicleState:
+    """The frozen-time model with the modal-frequency faults active at ``t`` applied."""
+    shifts = fault_schedule.active(faults, "mode_shift", t)
+    jumps = fault_schedule.active(faults, "frequency_jump", t)
+    if not shifts and not jumps:
+        return state
+    planes = []
+    for p, model in enumerate((state.pitch, state.yaw)):
+        scale = np.ones(3)
+        for f in jumps:
+            scale *= f.factor
+        for f in shifts:
+            if f.plane == p:
+                scale[f.mode] *= f.factor
+        planes.append(replace(model, omega=model.omega * scale))
+    return replace(state, pitch=planes[0], yaw=planes[1])
+
+
 class Plant:
     """The vehicle plant, stepped once per tick at ``rate_hz``.
 
@@ -187,6 +210,12 @@ class Plant:
         frac = (ticks - self.delay_ticks) * self.dt
         self.delay_frac = frac if frac > 1e-12 else 0.0
         self.update_every = max(1, int(round(scenario.model_update_s * self.rate_hz)))
+        # ticks where a plant fault starts or ends: the model is refreshed there
+        self._fault_ticks = {
+            int(round(t * self.rate_hz))
+            for t in fault_schedule.boundaries(
+                scenario.faults, ("actuator_limit", "mode_shift", "frequency_jump"))
+        }
         self.max_deflection = servo.max_deflection_rad
         self.max_rate = servo.max_rate_rad_s
         self._has_buffet = bool(np.any(scenario.modal_excitation > 0.0))
@@ -215,10 +244,14 @@ class Plant:
         self._wind_now = self.wind(0.0)
 
     def _refresh(self) -> None:
-        t_flight = self.scenario.flight_time(self.k * self.dt)
+        t = self.k * self.dt
+        state = apply_plant_faults(self.vehicle.at(self.scenario.flight_time(t)),
+                                   self.scenario.faults, t)
+        limits = [f.limit_rad for f in fault_schedule.active(self.scenario.faults,
+                                                             "actuator_limit", t)]
+        self.max_deflection = min([self.vehicle.servo.max_deflection_rad, *limits])
         self._disc = discretize(
-            self.vehicle.at(t_flight), dt=self.dt, substeps=self.substeps,
-            delay_frac=self.delay_frac,
+            state, dt=self.dt, substeps=self.substeps, delay_frac=self.delay_frac,
         )
 
     @property
@@ -300,7 +333,9 @@ class Plant:
             kick = self._turb_gain * self._rng_turb.standard_normal(2)
             self._turb = self._turb_decay * self._turb + kick
         self.k += 1
-        if self.k % self.update_every == 0 and not self.scenario.frozen_time:
+        if (self.k % self.update_every == 0 and not self.scenario.frozen_time) or (
+            self.k in self._fault_ticks
+        ):
             self._refresh()
         self._wind_now = self.wind(self.k * self.dt)
         return self.truth()

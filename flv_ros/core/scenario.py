@@ -16,6 +16,7 @@ import numpy as np
 
 from flv_ros.core.config import Reader, load_yaml_mapping
 from flv_ros.core.errors import InputError
+from flv_ros.core.faults import Fault, parse_faults
 from flv_ros.core.vehicle import PLANES, Vehicle
 
 
@@ -61,6 +62,7 @@ class Scenario:
     turbulence_tau_s: float
     modal_excitation: np.ndarray  # (3,) RMS modal force per mode, m/s^2
     sensor: SensorSpec
+    faults: tuple[Fault, ...] = ()
     frozen_time: bool = False
     settle_s: float = 5.0
     model_update_s: float = 0.1
@@ -150,6 +152,7 @@ def parse_scenario(data: dict, *, source: str, vehicle: Vehicle | None = None) -
         turbulence_tau_s=wind.number("turbulence_tau_s", 0.5, positive=True),
         modal_excitation=np.asarray(modal),
         sensor=sensor,
+        faults=parse_faults(top),
         frozen_time=frozen,
         settle_s=top.number("settle_s", min(5.0, 0.25 * duration), minimum=0.0),
         model_update_s=top.number("model_update_s", 0.1, positive=True),
