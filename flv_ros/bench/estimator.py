@@ -16,7 +16,7 @@ Metrics (DESIGN §7):
 
 ``--hour`` (on by default) also runs the sub-band estimator for one hour of synthetic
 signal at 500 Hz and compares its last minute with a fresh estimator started on that
-minute (same sample-clock phase): any drift of the filter bank would show as a
+few minutes (same twiddle and decimation phase): any drift of the filter bank would show as a
 difference.
 """
 
@@ -156,7 +156,8 @@ def hour_run(fs: float = 500.0, hours: float = 1.0) -> dict:
     full = est.process(sig.q)
     wall = time.perf_counter() - t0
     # fresh estimator started on a sample-clock period boundary inside the last minute
-    start = ((n - int(60 * fs)) // est.n_dft + 1) * est.n_dft
+    period = est.n_dft * est.decimation  # twiddle index and decimation phase both repeat
+    start = ((n - int(240 * fs)) // period + 1) * period
     fresh = SubbandEstimator(bands, fs).process(sig.q[start:])
     tail = slice(start + int(20 * fs), n)  # after the fresh one's windows have filled
     diff = np.max(np.abs(full["omega_hat"][tail] - fresh["omega_hat"][int(20 * fs):]))
@@ -225,7 +226,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         h = hour_run(fs)
         print(f"\nOne-hour run (sub-band, 20 dB, {h['samples']} samples, "
               f"{h['wall_s']:.1f} s wall): "
-              f"max |omega_hat(long run) - omega_hat(fresh start)| over the last 40 s = "
+              f"max |omega_hat(long run) - omega_hat(fresh start)| over the last minutes = "
               f"{h['max_diff']:.3e} rad/s; steady error first minute "
               f"{np.round(100 * h['err_first_min'], 3)} %, last minute "
               f"{np.round(100 * h['err_last_min'], 3)} %")
