@@ -116,6 +116,7 @@ class Discretization:
 
     phi: np.ndarray  # (22, 22)
     gamma: np.ndarray  # (substeps, 22, 12): inputs [u[k-n-1] (2), u[k-n] (2), w (8)]
+    step: np.ndarray  # (substeps, 22, 34) = [phi | gamma_i]: one product per sub-step
     omega: np.ndarray  # (2, 3)
     sigma: np.ndarray  # (2, 3)
 
@@ -151,7 +152,8 @@ def discretize(
     omega = np.stack([state.pitch.omega, state.yaw.omega])
     sigma = np.stack([state.pitch.sigma, state.yaw.sigma])
     gamma = np.concatenate([g_old, g_new, np.broadcast_to(g_w, (substeps, *g_w.shape))], axis=2)
-    return Discretization(phi, gamma, omega, sigma)
+    step = np.concatenate([np.broadcast_to(phi, (substeps, *phi.shape)), gamma], axis=2)
+    return Discretization(phi, gamma, np.ascontiguousarray(step), omega, sigma)
 
 
 def apply_plant_faults(
@@ -234,8 +236,9 @@ class Plant:
         self.command_clamps = 0
         self.servo_clamps = 0
         self.k = 0
-        self.x = np.zeros(2 * NX)
-        self._v = np.zeros(4 + 2 * NW)
+        # state and inputs side by side: x[k+1] = [phi | gamma] @ [x; v] in one product
+        self._xv = np.zeros(2 * NX + 4 + 2 * NW)
+        self._x_next = np.zeros(2 * NX)
         self._commands: deque[tuple[float, float]] = deque(
             [(0.0, 0.0)] * (self.delay_ticks + 2), maxlen=self.delay_ticks + 2
         )
@@ -255,6 +258,13 @@ class Plant:
         )
 
     @property
+    def x(self) -> np.ndarray:
+        """The state vector (22,): pitch block then yaw block (read-only view)."""
+        view = self._xv[: 2 * NX]
+        view.flags.writeable = False
+        return view
+
+    @property
     def t(self) -> float:
         return self.k * self.dt
 
@@ -272,8 +282,8 @@ class Plant:
         return w
 
     def truth(self) -> PlantTruth:
-        """The state at the current tick (views of a state array that is never mutated)."""
-        xs = self.x.reshape(2, NX)
+        """The state at the current tick (views of a copy: later steps never change it)."""
+        xs = self._xv[: 2 * NX].copy().reshape(2, NX)
         d = self._disc
         t = self.k * self.dt
         return PlantTruth(
@@ -313,21 +323,22 @@ class Plant:
             self.command_clamps += 1
         cmds = self._commands
         cmds.append((u0, u1))
-        v = self._v
-        (v[0], v[1]), (v[2], v[3]) = cmds[0], cmds[1]
-        v[4], v[4 + NW] = self._wind_now
+        xv = self._xv
+        o = 2 * NX  # inputs start here
+        (xv[o], xv[o + 1]), (xv[o + 2], xv[o + 3]) = cmds[0], cmds[1]
+        xv[o + 4], xv[o + 4 + NW] = self._wind_now
         if self._has_buffet:
             b = self._buffet()
-            v[5:8] = b[:3]
-            v[5 + NW:8 + NW] = b[3:]
+            xv[o + 5:o + 8] = b[:3]
+            xv[o + 5 + NW:o + 8 + NW] = b[3:]
         d = self._disc
-        x = self.x
+        nxt = self._x_next
         for i in range(self.substeps):
-            prev = (float(x[I_DELTA]), float(x[NX + I_DELTA]))
-            x = d.phi @ x + d.gamma[i] @ v
+            prev = (float(xv[I_DELTA]), float(xv[NX + I_DELTA]))
+            np.dot(d.step[i], xv, out=nxt)
+            xv[:o] = nxt
             if self.limits:
-                self._clamp_servo(x, prev)
-        self.x = x
+                self._clamp_servo(xv, prev)
         sc = self.scenario
         if sc.turbulence_rad > 0.0:
             kick = self._turb_gain * self._rng_turb.standard_normal(2)
