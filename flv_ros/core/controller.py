@@ -4,7 +4,8 @@ Per plane p and tick k::
 
     V.observe(p, est_p)                                             # estimator output
     (rate_fb, angle_fb) = V.feedback(p, rate_T, angle_T)          # notch modes filter here
-    delta_p = K_theta (theta_c - angle_fb) - K_q rate_fb + V.component(p, rate_T, est_p)
+    u_v = V.component(p, rate_T, est_p);  (dK_theta, dK_q) = V.gain_correction(p)
+    delta_p = (K_theta + dK_theta)(theta_c - angle_fb) - (K_q + dK_q) rate_fb + u_v
 
 ``V`` is the vibration control of the selected mode (:data:`VIBRATION_MODES`): ``none``
 passes the measurement through and adds nothing; ``notch`` filters q_T and theta_T with
@@ -57,6 +58,10 @@ class VibrationControl:
         """Additive vibration-cancelling component of the command (rad)."""
         return 0.0
 
+    def gain_correction(self, plane: int) -> tuple[float, float]:
+        """(dK_theta, dK_q) added to the rigid gains at this tick (after ``component``)."""
+        return 0.0, 0.0
+
 
 class NotchControl(VibrationControl):
     """``notch``: fixed notches at the scheduled nominal modal frequencies (feedback path)."""
@@ -108,7 +113,8 @@ class ProposedControl(VibrationControl):
 
     def __init__(self, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float):
         super().__init__(vehicle, scenario, rate_hz=rate_hz)
-        self.planes = [ProposedPlane(rate_hz, self.design) for _ in range(2)]
+        self.planes = [ProposedPlane(rate_hz, self.design, vehicle.crossover_rad_s)
+                       for _ in range(2)]
 
     def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
         for p, name in enumerate(PLANES):
@@ -116,6 +122,9 @@ class ProposedControl(VibrationControl):
 
     def component(self, plane: int, rate: float, estimate: Any | None) -> float:
         return self.planes[plane].step(rate, estimate)
+
+    def gain_correction(self, plane: int) -> tuple[float, float]:
+        return self.planes[plane].gain_correction
 
 
 VIBRATION_MODES: dict[str, Callable[..., VibrationControl]] = {
@@ -186,8 +195,10 @@ class Controller:
             est = estimates[p] if estimates is not None else None
             vib.observe(p, est)
             rate_fb, angle_fb = vib.feedback(p, rate, angle)
+            comp = vib.component(p, rate, est)
+            dk_theta, dk_q = vib.gain_correction(p)
             out[p] = (
-                g.k_theta * (theta_c[p] - angle_fb) - g.k_q * rate_fb
-                + vib.component(p, rate, est)
+                (g.k_theta + dk_theta) * (theta_c[p] - angle_fb) - (g.k_q + dk_q) * rate_fb
+                + comp
             )
         return out

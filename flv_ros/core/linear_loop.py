@@ -32,6 +32,7 @@ from flv_ros.core.vibration import (
     DEFAULT_DESIGN,
     ProposedDesign,
     butter_highpass2,
+    crossover_correction,
     fixed_frame_realization,
     lowpass_coefficient,
     modal_gain,
@@ -183,8 +184,10 @@ def notch_cascade_ss(centres: Sequence[float], design: NotchDesign, dt: float) -
 def controller_ss(
     mode: str, model: PlaneModel, servo: Servo, gains: AutopilotGains, dt: float, *,
     omega_hat: Sequence[float] | None = None, design: ProposedDesign = DEFAULT_DESIGN,
+    omega_c: float = 2.5,
 ) -> StateSpace:
-    """(q_T, theta_T) -> u of a vibration-control mode; ``omega_hat`` default: the model's."""
+    """(q_T, theta_T) -> u of a vibration-control mode; ``omega_hat`` default: the model's;
+    ``omega_c``: the design crossover of the proposed mode's gain correction."""
     w = model.omega if omega_hat is None else np.asarray(omega_hat, dtype=float)
     rigid_law = gain([[-gains.k_q, -gains.k_theta]], dt, 2)
     if mode == "none":
@@ -198,8 +201,11 @@ def controller_ss(
                     gain(-gains.k_theta, dt))
         return parallel(q, th)
     if mode == "proposed":
-        comp = series(select(0, 2, dt), proposed_component_ss(model, servo, gains, w, dt, design))
-        return parallel(rigid_law, comp)
+        comp_q = proposed_component_ss(model, servo, gains, w, dt, design)
+        leak = complex(comp_q.freqresp(np.array([omega_c]))[0, 0, 0])
+        dk_theta, dk_q = crossover_correction(leak, omega_c)
+        law = gain([[-(gains.k_q + dk_q), -(gains.k_theta + dk_theta)]], dt, 2)
+        return parallel(law, series(select(0, 2, dt), comp_q))
     raise ValueError(f"unknown mode {mode!r}")
 
 
@@ -272,5 +278,5 @@ def frozen_loop(
         plant=plant_ss(model, state.servo, dt),
         rigid_plant=plant_ss(model, state.servo, dt, rigid=True),
         ctrl=controller_ss(mode, model, state.servo, gains, dt, omega_hat=omega_hat,
-                           design=design),
+                           design=design, omega_c=vehicle.crossover_rad_s),
     )

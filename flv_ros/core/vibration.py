@@ -49,8 +49,17 @@ needs the phase of P_j(j omega_hat) itself, which swings by 180 deg within +-zet
 
 Rigid crossover: T_j(j omega_c) with omega_c ~ 2.5 rad/s is attenuated by the band-pass
 (|LP(j(omega_c - omega_j))| ~ (b_j/(omega_j - omega_c))^n) and by the high-pass
-(|HP(j omega_c)| ~ (omega_c/omega_hp)^2); :mod:`flv_ros.core.analysis` computes the exact
-phase-margin cost on the discrete loop.
+(|HP(j omega_c)| ~ (omega_c/omega_hp)^2), to |T(j omega_c)| ~ 1e-2 (a ~1 deg PM cost).
+The remaining leak is known exactly at frozen omega_hat, so the rigid gains are
+corrected so that the rigid loop's value at the design crossover is unchanged: with
+T_c = sum_j alpha_j T_j(e^{j omega_c dt}) the law becomes
+delta = (K_theta + dK_theta)(theta_c - theta_T) - (K_q + dK_q) q_T + sum_j u_j with::
+
+    dK_q + dK_theta / (j omega_c) = T_c   =>   dK_q = Re T_c,  dK_theta = -omega_c Im T_c
+
+(theta_T is the integral of q_T, so -dK_theta/s - dK_q cancels T_c at omega_c: the same
+"two real gains meet one complex condition" as the autopilot's own design rule).
+|dK| / |K| ~ 1 %; :mod:`flv_ros.core.analysis` computes the exact phase-margin cost.
 
 Lock interplay: a mode without lock contributes nothing.  The fade factor alpha_j ramps to
 1 in ``fade_s`` while the estimator holds lock, is held for ``hold_s`` after a loss of
@@ -160,10 +169,30 @@ def lowpass_coefficient(j: int, omega_hat: float, dt: float, design: ProposedDes
     return 1.0 - math.exp(-design.bandwidth_ratio[j] * omega_hat * dt)
 
 
+def component_response(c: complex, omega_hat: float, a: float, n: int, hp: Sequence[float],
+                       omega: float, dt: float) -> complex:
+    """T_j(e^{j omega dt}) of one component at frozen omega_hat (module docstring)."""
+    z = cmath.exp(1j * omega * dt)
+
+    def lp(zz: complex) -> complex:
+        return (a / (1.0 - (1.0 - a) / zz)) ** n
+
+    return biquad_response(hp, z) * (c * lp(z * cmath.exp(-1j * omega_hat * dt))
+                                     + c.conjugate() * lp(z * cmath.exp(1j * omega_hat * dt)))
+
+
+def crossover_correction(leak: complex, omega_c: float) -> tuple[float, float]:
+    """(dK_theta, dK_q) that keep L(j omega_c) of the rigid design: dK_q + dK_theta/(j w_c)
+    = T(j w_c), i.e. dK_q = Re T, dK_theta = -w_c Im T (module docstring)."""
+    return -omega_c * leak.imag, leak.real
+
+
 class ProposedPlane:
     """Streaming proposed vibration control of one plane (module docstring)."""
 
-    def __init__(self, rate_hz: float, design: ProposedDesign = DEFAULT_DESIGN):
+    def __init__(self, rate_hz: float, design: ProposedDesign = DEFAULT_DESIGN,
+                 crossover_rad_s: float = 2.5):
+        self.omega_c = float(crossover_rad_s)
         self.dt = 1.0 / rate_hz
         self.design = design
         self.hp = butter_highpass2(design.highpass_rad_s, self.dt)
@@ -181,22 +210,25 @@ class ProposedPlane:
         self._alpha = [0.0] * N_MODES
         self._hold = [0.0] * N_MODES
         self._omega = [float("nan")] * N_MODES  # last locked omega_hat / nominal (nan: never)
-        self._cache: list[tuple[float, complex, float] | None] = [None] * N_MODES
+        self._cache: list[tuple[float, complex, float, complex] | None] = [None] * N_MODES
         self.last_components = [0.0] * N_MODES
+        self.gain_correction = (0.0, 0.0)
 
     def update_model(self, model: PlaneModel, servo: Servo, gains: AutopilotGains) -> None:
         self.model, self.servo, self.gains = model, servo, gains
         self._cache = [None] * N_MODES
 
-    def _gain(self, j: int, omega: float) -> tuple[complex, float]:
+    def _gain(self, j: int, omega: float) -> tuple[complex, float, complex]:
         cached = self._cache[j]
         if cached is not None and cached[0] == omega:
-            return cached[1], cached[2]
+            return cached[1], cached[2], cached[3]
         c = modal_gain(self.model, self.servo, self.gains, j, omega, dt=self.dt,
                        design=self.design)
         a = lowpass_coefficient(j, omega, self.dt, self.design)
-        self._cache[j] = (omega, c, a)
-        return c, a
+        leak = component_response(c, omega, a, self.design.lp_order, self.hp, self.omega_c,
+                                  self.dt)
+        self._cache[j] = (omega, c, a, leak)
+        return c, a, leak
 
     def step(self, rate: float, estimate: Any | None) -> float:
         """Vibration-cancelling component (rad) answering the INS rate ``rate`` (rad/s)."""
@@ -206,11 +238,13 @@ class ProposedPlane:
         self._h2 = b2 * rate - a2 * x
         if estimate is None or self.model is None:
             self.last_components = [0.0] * N_MODES
+            self.gain_correction = (0.0, 0.0)
             return 0.0
         d = self.design
         dt = self.dt
         step_alpha = dt / d.fade_s if d.fade_s > 0 else 1.0
         total = 0.0
+        leak_total = 0j
         for j in range(N_MODES):
             locked = bool(estimate.lock[j])
             nominal = float(self.model.omega[j])
@@ -227,7 +261,8 @@ class ProposedPlane:
                 ratio = self._omega[j]
                 # never locked: demodulate at the estimator's (nominal) value
                 omega = float(estimate.omega_hat[j]) if ratio != ratio else ratio * nominal
-            c, a = self._gain(j, omega)
+            c, a, leak = self._gain(j, omega)
+            leak_total += self._alpha[j] * leak
             phi = self._phi[j] + omega * dt
             if phi > math.pi:
                 phi -= 2.0 * math.pi
@@ -241,6 +276,7 @@ class ProposedPlane:
             u = self._alpha[j] * (c * (2.0 * v * rot)).real
             self.last_components[j] = u
             total += u
+        self.gain_correction = crossover_correction(leak_total, self.omega_c)
         return total
 
 
