@@ -1,0 +1,186 @@
+"""Proposed vibration control: realization, damping design, and the T targets in sim."""
+
+from __future__ import annotations
+
+import cmath
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from flv_ros.core.analysis import modal_damping
+from flv_ros.core.autopilot import design_gains
+from flv_ros.core.closed_loop import simulate
+from flv_ros.core.controller import Controller
+from flv_ros.core.ins import InsSample
+from flv_ros.core.linear_loop import StateSpace, frozen_loop
+from flv_ros.core.metrics import bending_content
+from flv_ros.core.scenario import load_scenario
+from flv_ros.core.vehicle import load_vehicle
+from flv_ros.core.vibration import (
+    DEFAULT_DESIGN,
+    butter_highpass2,
+    component_response,
+    fixed_frame_realization,
+    modal_gain,
+    zoh_servo_response,
+)
+
+FS = 500.0
+DT = 1.0 / FS
+
+
+def test_highpass_matches_scipy_butter():
+    b0, b1, b2, a1, a2 = butter_highpass2(8.0, DT)
+    b, a = signal.butter(2, 8.0 / (np.pi * FS), btype="highpass")
+    np.testing.assert_allclose([b0, b1, b2], b, rtol=1e-12)
+    np.testing.assert_allclose([1.0, a1, a2], a, rtol=1e-12)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_fixed_frame_realization_matches_closed_form(n):
+    c, w_hat, a = 1.3 - 0.7j, 18.5, 0.01
+    A, B, C, D = fixed_frame_realization(c, w_hat, a, n, DT)
+    ss = StateSpace(A, B, C, D, DT)
+    unity = (1.0, 0.0, 0.0, 0.0, 0.0)
+    for w in (2.5, 17.0, 18.5, 30.0):
+        closed = component_response(c, w_hat, a, n, unity, w, DT)
+        assert complex(ss.freqresp(np.array([w]))[0, 0, 0]) == pytest.approx(closed, rel=1e-9)
+    # at the demodulated frequency the component is c (LP(1) = 1) up to the image term
+    # conj(c) LP(e^{2 j w dt}), |LP| ~ (b / 2 w)^n with b = -ln(1 - a) fs
+    b = -np.log(1 - a) * FS
+    image = (b / (2 * w_hat)) ** n
+    assert abs(component_response(c, w_hat, a, n, unity, w_hat, DT) - c) < 1.2 * image * abs(c)
+
+
+def test_streaming_component_equals_lti_filter_at_frozen_estimate():
+    """The demodulator (rotating frame) equals the fixed-frame LTI map at frozen omega_hat."""
+    v = load_vehicle()
+    from flv_ros.core.vibration import ProposedPlane
+
+    state = v.at(60.0)
+    gains = design_gains(state.pitch, state.servo, crossover_rad_s=2.5, phase_margin_deg=40.0)
+    plane = ProposedPlane(FS)
+    plane.update_model(state.pitch, state.servo, gains)
+
+    class Est:
+        omega_hat = state.pitch.omega
+        lock = np.array([True, True, True])
+
+    from flv_ros.core.linear_loop import proposed_component_ss
+
+    plane._alpha = [1.0, 1.0, 1.0]  # full fade, as in the linear analysis
+    ss = proposed_component_ss(state.pitch, state.servo, gains, state.pitch.omega, DT)
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal(3000) * 1e-3
+    y = np.array([plane.step(float(q), Est()) for q in x])
+    xs = np.zeros((ss.n_states, 1))
+    ref = np.empty_like(x)
+    for k, q in enumerate(x):
+        ref[k] = (ss.C @ xs + ss.D * q)[0, 0]
+        xs = ss.A @ xs + ss.B * q
+    np.testing.assert_allclose(y, ref, rtol=1e-7, atol=1e-12)
+
+
+@pytest.mark.parametrize("t", [0.0, 60.0, 72.0, 150.0])
+def test_modal_gain_meets_first_order_damping_target(t):
+    """zeta_eff = zeta + Re{sigma K f H F_eff}/(2 w) = target (independent evaluation)."""
+    v = load_vehicle()
+    st = v.at(t)
+    m = st.pitch
+    g = design_gains(m, st.servo, crossover_rad_s=2.5, phase_margin_deg=40.0)
+    for j in range(3):
+        w = float(m.omega[j])
+        c = modal_gain(m, st.servo, g, j, w, dt=DT)
+        hp = butter_highpass2(DEFAULT_DESIGN.highpass_rad_s, DT)
+        z = cmath.exp(1j * w * DT)
+        hpz = (hp[0] + hp[1] / z + hp[2] / z**2) / (1 + hp[3] / z + hp[4] / z**2)
+        f = c * hpz - (g.k_q + g.k_theta / (1j * w))  # total feedback at w
+        s = 1j * w
+        a1, a2, a3, a4 = m.tf_coefficients
+        h = zoh_servo_response(st.servo, w, DT)
+        f_eff = f / (1 - f * h * (a1 * s + a2) / (s * s + a3 * s + a4))
+        zeta = m.zeta[j] + (m.sigma[j] * m.kf[j] * h * f_eff).real / (2 * w)
+        assert zeta == pytest.approx(DEFAULT_DESIGN.target_zeta[j], rel=1e-9)
+
+
+@pytest.mark.parametrize("t", [0.0, 20.0, 40.0, 60.0, 72.0, 90.0, 110.0, 130.0, 150.0])
+def test_full_loop_eigenvalues_damp_every_mode(t):
+    """Eigenvalues of the full discrete loop: none destabilises, proposed damps >= 0.9 target."""
+    v = load_vehicle()
+    z = modal_damping(frozen_loop(v, t, "proposed"))
+    assert np.all(z >= 0.9 * np.array(DEFAULT_DESIGN.target_zeta))
+    if 20.0 <= t <= 90.0:
+        assert np.min(modal_damping(frozen_loop(v, t, "none"))) < 0.0
+
+
+@pytest.mark.parametrize("t", [0.0, 60.0, 150.0])
+@pytest.mark.parametrize("eps", [-0.05, -0.03, 0.03, 0.05])
+def test_frozen_frequency_error_keeps_modes_damped(t, eps):
+    """Full-loop eigenvalues with every omega_hat off by eps (not the first-order formula)."""
+    v = load_vehicle()
+    w = v.at(t).pitch.omega * (1 + eps)
+    z = modal_damping(frozen_loop(v, t, "proposed", omega_hat=w))
+    floor = 0.4 * np.array(DEFAULT_DESIGN.target_zeta) if abs(eps) <= 0.03 else 0.0
+    assert np.all(z > floor)
+
+
+def test_controller_is_deterministic_and_replayable():
+    v = load_vehicle()
+    sc = load_scenario(vehicle=v)
+    from flv_ros.core.closed_loop import make_estimators
+
+    outs = []
+    for _ in range(2):
+        ctrl = Controller(v, sc, mode="proposed")
+        est = make_estimators(v, FS)
+        rng = np.random.default_rng(5)
+        seq = []
+        for k in range(1500):
+            rate = 1e-3 * np.sin(18.5 * k * DT) + 1e-4 * rng.standard_normal(2)
+            e = [est[p].update(float(rate[p])) for p in (0, 1)]
+            s = InsSample(k=k, t=k * DT, rate=rate, angle=np.zeros(2))
+            seq.append(ctrl.command(s, e).copy())
+        outs.append(np.array(seq))
+    assert np.array_equal(outs[0], outs[1])
+
+
+@pytest.fixture(scope="module")
+def default_runs():
+    v = load_vehicle()
+    sc = load_scenario(vehicle=v)
+    runs = {m: simulate(v, sc, mode=m) for m in ("none", "notch", "adaptive-notch", "proposed")}
+    return sc, runs
+
+
+def _content(run, sc, signal_name):
+    start = int(sc.settle_s * run.rate_hz)
+    x = run.ins_rate[:, 0] if signal_name == "q" else run.delta[:, 0]
+    return np.array(bending_content(x, run.truth_omega[:, 0, :], fs=run.rate_hz,
+                                    start_index=start))
+
+
+def test_proposed_suppression_default_scenario(default_runs):
+    sc, runs = default_runs
+    assert all(r.stable for r in runs.values())
+    q = 20 * np.log10(_content(runs["proposed"], sc, "q") / _content(runs["none"], sc, "q"))
+    d = 20 * np.log10(_content(runs["proposed"], sc, "d") / _content(runs["none"], sc, "d"))
+    # measured: q [-23.9, -25.3, -19.2] dB, delta [-22.6, -22.4, -20.4] dB
+    assert np.all(d <= -20.0)
+    assert np.all(q[:2] <= -20.0)
+    assert q[2] <= -18.5  # mode 3 of q_T misses the 20 dB target by ~1 dB (see docs)
+
+
+@pytest.mark.xfail(reason="mode 3 of q_T reaches ~19 dB, not 20 dB, on the default scenario",
+                   strict=True)
+def test_proposed_twenty_db_every_mode_q_T(default_runs):
+    sc, runs = default_runs
+    q = 20 * np.log10(_content(runs["proposed"], sc, "q") / _content(runs["none"], sc, "q"))
+    assert np.all(q <= -20.0)
+
+
+def test_proposed_beats_better_notch_on_q_T(default_runs):
+    sc, runs = default_runs
+    q = {m: _content(r, sc, "q") for m, r in runs.items()}
+    best_notch = np.minimum(q["notch"], q["adaptive-notch"])
+    assert np.all(q["proposed"] <= best_notch)
