@@ -36,5 +36,34 @@ def summarize(result: SimResult, scenario: Scenario) -> dict[str, Any]:
         err = result.theta_cmd[start:, p] - result.rigid[start:, p, 2]
         out[f"{prefix}attitude_error_rms_rad"] = float(np.sqrt(np.mean(err**2)))
         out[f"{prefix}q_b_rms_rad_s"] = float(np.sqrt(np.mean(result.q_b[start:, p] ** 2)))
+        if result.omega_hat is not None:
+            err, settle = frequency_error(result, p, start)
+            out[f"{prefix}freq_error_rel"] = err
+            out[f"{prefix}settle_time_s"] = settle
     out["counters"] = dict(result.counters)
     return out
+
+
+SETTLE_TOLERANCE = 0.03
+
+
+def frequency_error(result: SimResult, plane: int, start: int) -> tuple[list, list]:
+    """Per mode: median |omega_hat - omega|/omega over locked samples after ``start``, and
+    the settle time: the first time from which every locked sample's relative error stays
+    within 3 % (``None`` when never locked / never settled)."""
+    errs, settles = [], []
+    for j in range(result.truth_omega.shape[2]):
+        w = result.truth_omega[:, plane, j]
+        e = np.abs(result.omega_hat[:, plane, j] - w) / w
+        lock = result.lock[:, plane, j]
+        sel = lock[start:]
+        errs.append(float(np.median(e[start:][sel])) if np.any(sel) else None)
+        bad = np.flatnonzero(lock & (e > SETTLE_TOLERANCE))
+        first_lock = np.flatnonzero(lock)
+        if first_lock.size == 0:
+            settles.append(None)
+            continue
+        k = int(bad[-1]) + 1 if bad.size else int(first_lock[0])
+        k = max(k, int(first_lock[0]))
+        settles.append(float(result.t[k]) if k < len(result.t) else None)
+    return errs, settles
