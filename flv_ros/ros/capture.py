@@ -1,0 +1,154 @@
+"""In-process capture of the graph's sample topics (for bring-up, tests and benchmarks).
+
+:class:`Capture` is a small node that subscribes to every sample topic of the contract
+as ``ros2 topic echo`` would (same types, same QoS), keeps every message's values and
+arrival time, and reports ready on ``/diagnostics`` as ``flv_ros: capture`` so the plant
+can wait for it before tick 0 (plant parameter ``wait_for``).  :meth:`Capture.result`
+turns a lockstep capture into a :class:`flv_ros.core.closed_loop.SimResult`, the object
+the offline loop returns, so the graph and ``flv-ros sim`` are scored by the same code.
+
+This is not the recorder (``recorder`` node, bags): it holds everything in memory.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+from flv_ros.core.closed_loop import SimResult
+from flv_ros.core.ins import bending_rate
+from flv_ros.core.scenario import Scenario
+from flv_ros.ros import messages as m
+from flv_ros.ros.common import FlvNode, ParamSpec, loop_qos
+
+CAPTURED = (
+    (m.TOPIC_TRUTH, Float64MultiArray),
+    (m.TOPIC_DEFLECTION, Vector3Stamped),
+    (m.TOPIC_INS_RATE, Vector3Stamped),
+    (m.TOPIC_INS_ANGLE, Vector3Stamped),
+    (m.TOPIC_ESTIMATE, Float64MultiArray),
+    (m.TOPIC_COMMAND, Vector3Stamped),
+)
+
+
+class Capture(FlvNode):
+    """Subscribe to the sample topics and keep (arrival time, tick, values) per message."""
+
+    def __init__(self, name: str = "capture", *, topics: Sequence[str] | None = None,
+                 rate_hz: float = 500.0, qos_depth: int = 1000, **kwargs: Any):
+        super().__init__(name, **kwargs)
+        self.params = {"rate_hz": float(rate_hz), "timing": "capture",
+                       "qos_depth": int(qos_depth)}
+        wanted = set(topics) if topics is not None else {t for t, _ in CAPTURED}
+        self.data: dict[str, list] = {}
+        self.arrival: dict[str, list] = {}
+        self.lock = threading.Lock()
+        subs = []
+        for topic, kind in CAPTURED:
+            if topic not in wanted:
+                continue
+            self.data[topic] = []
+            self.arrival[topic] = []
+            subs.append(self.create_subscription(
+                kind, topic, self._make_cb(topic, kind), loop_qos(qos_depth)))
+        self.track_inputs(subs)
+        self.start_health()
+
+    def configure(self) -> None:  # configured in __init__ (not started by run_node)
+        pass
+
+    def _make_cb(self, topic: str, kind: type):
+        data, arrival = self.data[topic], self.arrival[topic]
+        clock = time.perf_counter
+        if kind is Float64MultiArray:
+            def cb(msg: Float64MultiArray) -> None:
+                arrival.append(clock())
+                data.append(np.asarray(msg.data, dtype=float))
+        else:
+            def cb(msg: Vector3Stamped) -> None:
+                arrival.append(clock())
+                s = msg.header.stamp
+                data.append((s.sec * 1_000_000_000 + s.nanosec, msg.vector.y, msg.vector.z))
+        return cb
+
+    def counts(self) -> dict[str, int]:
+        return {t: len(v) for t, v in self.data.items()}
+
+    # ------------------------------------------------------------ conversion
+    def stamps_ns(self, topic: str) -> np.ndarray:
+        """Stamps (ns) of every captured message of a topic, in arrival order."""
+        rows = self.data[topic]
+        if topic in (m.TOPIC_TRUTH, m.TOPIC_ESTIMATE):
+            return np.array([m.tick_to_stamp_ns(int(r[1]), self.rate_hz) for r in rows],
+                            dtype=np.int64)
+        return np.array([r[0] for r in rows], dtype=np.int64)
+
+    def pairs(self, topic: str) -> np.ndarray:
+        """(n, 2) pitch/yaw values of a ``y = pitch, z = yaw`` topic."""
+        return np.array([(r[1], r[2]) for r in self.data[topic]], dtype=float).reshape(-1, 2)
+
+    def result(self, scenario: Scenario, mode: str) -> SimResult:
+        """The capture of a complete lockstep run as a :class:`SimResult`."""
+        truth = np.array(self.data[m.TOPIC_TRUTH]).reshape(-1, m.TRUTH_OFFSET + 2 * m.NF_TRUTH)
+        n = truth.shape[0]
+        a = truth[:, m.TRUTH_OFFSET:].reshape(n, 2, m.NF_TRUTH)
+        rate, angle, cmd = (self.pairs(t)[:n] for t in (m.TOPIC_INS_RATE, m.TOPIC_INS_ANGLE,
+                                                         m.TOPIC_COMMAND))
+        n = min(n, rate.shape[0], angle.shape[0], cmd.shape[0])
+        a, truth = a[:n], truth[:n]
+        sigma, g_dot = a[:, :, 12:15], a[:, :, 6:9]
+        res = SimResult(
+            mode=mode, rate_hz=self.rate_hz, t=truth[:, 0], flight_time=truth[:, 2],
+            rigid=a[:, :, 0:3], g=a[:, :, 3:6], g_dot=g_dot, delta=a[:, :, 15],
+            command=cmd[:n], theta_cmd=np.array([scenario.attitude_command(t)
+                                                 for t in truth[:, 0]]).reshape(-1, 2),
+            ins_rate=rate[:n], ins_angle=angle[:n],
+            q_b=np.array([bending_rate(_Sg(sigma[k], g_dot[k])) for k in range(n)]).reshape(-1, 2),
+            truth_omega=a[:, :, 9:12], stable=True,
+        )
+        if self.data.get(m.TOPIC_ESTIMATE):
+            est = np.array(self.data[m.TOPIC_ESTIMATE])[:n, m.ESTIMATE_OFFSET:]
+            est = est.reshape(-1, 2, m.NF_ESTIMATE)
+            if est.shape[0] == n:
+                res.omega_hat = est[:, :, 0:3]
+                res.amplitude = est[:, :, 3:6]
+                res.lock = est[:, :, 9:12] > 0.5
+        return res
+
+
+class _Sg:
+    """The two fields :func:`flv_ros.core.ins.bending_rate` reads."""
+
+    def __init__(self, sigma: np.ndarray, g_dot: np.ndarray):
+        self.sigma, self.g_dot = sigma, g_dot
+
+
+def spin_in_thread(node: Node) -> tuple[threading.Thread, threading.Event, Any]:
+    """Spin ``node`` on its own executor in a daemon thread; returns (thread, stop, executor)."""
+    from flv_ros.ros.common import make_executor
+
+    executor = make_executor("events")
+    executor.add_node(node)
+    stop = threading.Event()
+
+    def loop() -> None:
+        while not stop.is_set() and rclpy.ok():
+            try:
+                executor.spin_once(timeout_sec=0.05)
+            except Exception:  # context shut down underneath
+                break
+
+    th = threading.Thread(target=loop, name=f"spin-{node.get_name()}", daemon=True)
+    th.start()
+    return th, stop, executor
+
+
+__all__ = ["CAPTURED", "Capture", "ParamSpec", "spin_in_thread"]

@@ -1,0 +1,237 @@
+"""Conversions between the core's dataclasses and the standard messages of the contract.
+
+The topic contract (names, types, field meanings) is ``msg_schemas/topics.yaml``; this
+module holds the same names as constants (``TOPIC_*``) and the only code that packs and
+unpacks message fields.  Everything is float64 and copied verbatim, so a value survives a
+message round trip bit for bit: the graph adds nothing to the numerics.
+
+Stamps.  Every sample message is stamped with the simulation time of the sample it
+describes, ``t_k = k / rate_hz`` (integer nanoseconds, :func:`tick_to_stamp_ns`), in both
+timing modes; the plant publishes the same time on ``/clock``.  A receiver recovers the
+tick with :func:`stamp_ns_to_tick` and the core's float time with :func:`tick_time`,
+which is computed exactly as :class:`flv_ros.core.plant.Plant` computes it.
+
+Axis conventions (REP 103): a per-plane scalar pair travels in a ``Vector3`` as
+``y = pitch``, ``z = yaw`` (``x`` = roll, unused, 0).  The two bundles that carry many
+values per tick (plant truth, estimator output) are ``std_msgs/Float64MultiArray``
+with a (plane, field) layout; their first ``layout.data_offset`` values are the sample
+header (time t_k in s and tick k as float64, exact below 2**53).  One message per hop
+and tick keeps the multi-process loop fast (each message costs tens of microseconds).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Vector3, Vector3Stamped
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+
+from flv_ros.core.estimator import EstimatorOutput
+from flv_ros.core.ins import InsSample
+from flv_ros.core.plant import PlantTruth
+
+PLANES = ("pitch", "yaw")
+FRAME_ID = "flv_body"  # body frame of the vehicle, x forward, y/z pitch/yaw axes
+
+TOPIC_CLOCK = "/clock"
+TOPIC_DIAGNOSTICS = "/diagnostics"
+TOPIC_TRUTH = "/flv/plant/truth"
+TOPIC_DEFLECTION = "/flv/plant/deflection"
+TOPIC_INS_RATE = "/flv/ins/rate"
+TOPIC_INS_ANGLE = "/flv/ins/angle"
+TOPIC_ESTIMATE = "/flv/estimator/modes"
+TOPIC_COMMAND = "/flv/controller/command"
+
+
+# ------------------------------------------------------------------ time and stamps
+def tick_to_stamp_ns(k: int, rate_hz: float) -> int:
+    """Stamp (ns) of tick ``k``: ``round(k 1e9 / rate_hz)``."""
+    return int(round(k * 1e9 / rate_hz))
+
+
+def stamp_ns_to_tick(ns: int, rate_hz: float) -> int:
+    """Tick of a stamp (ns), the inverse of :func:`tick_to_stamp_ns`."""
+    return int(round(ns * rate_hz / 1e9))
+
+
+def tick_time(k: int, rate_hz: float) -> float:
+    """The core's float time of tick ``k`` (s), exactly ``k * (1.0 / rate_hz)`` as the plant."""
+    return k * (1.0 / float(rate_hz))
+
+
+def time_msg(ns: int) -> Time:
+    """``builtin_interfaces/Time`` of ``ns`` nanoseconds."""
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def stamp_ns(msg) -> int:
+    """Stamp of a stamped message (ns)."""
+    s = msg.header.stamp
+    return s.sec * 1_000_000_000 + s.nanosec
+
+
+def clock_msg(ns: int) -> Clock:
+    return Clock(clock=time_msg(ns))
+
+
+def _vec(values: Sequence[float]) -> Vector3:
+    return Vector3(x=float(values[0]), y=float(values[1]), z=float(values[2]))
+
+
+def _vec_yz(pitch: float, yaw: float) -> Vector3:
+    return Vector3(x=0.0, y=float(pitch), z=float(yaw))
+
+
+def _arr(v: Vector3) -> np.ndarray:
+    return np.array((v.x, v.y, v.z))
+
+
+def vector3_stamped(stamp: Time, values: Sequence[float]) -> Vector3Stamped:
+    msg = Vector3Stamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = FRAME_ID
+    msg.vector = _vec(values)
+    return msg
+
+
+def planes_stamped(stamp: Time, pair: Sequence[float]) -> Vector3Stamped:
+    """A (pitch, yaw) pair as ``Vector3Stamped`` ``y = pitch, z = yaw``."""
+    msg = Vector3Stamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = FRAME_ID
+    msg.vector = _vec_yz(pair[0], pair[1])
+    return msg
+
+
+def planes_of(msg: Vector3Stamped) -> np.ndarray:
+    """(pitch, yaw) of a ``y = pitch, z = yaw`` message."""
+    return np.array((msg.vector.y, msg.vector.z))
+
+
+# ------------------------------------------------------------------ plant truth
+# /flv/plant/truth: std_msgs/Float64MultiArray.  data[0:TRUTH_OFFSET] is the sample
+# header (t_k s, k, flight time s); then a (plane, field) array, fields TRUTH_FIELDS.
+TRUTH_HEADER = ("t", "k", "flight_time")
+TRUTH_FIELDS = (
+    "alpha", "q", "theta", "g1", "g2", "g3", "g1_dot", "g2_dot", "g3_dot",
+    "omega1", "omega2", "omega3", "sigma1", "sigma2", "sigma3", "delta", "delta_rate", "wind",
+)
+TRUTH_OFFSET = len(TRUTH_HEADER)
+NF_TRUTH = len(TRUTH_FIELDS)
+
+
+def _layout(offset: int, n_fields: int) -> MultiArrayLayout:
+    return MultiArrayLayout(
+        dim=[MultiArrayDimension(label="plane", size=2, stride=2 * n_fields),
+             MultiArrayDimension(label="field", size=n_fields, stride=n_fields)],
+        data_offset=offset,
+    )
+
+
+_TRUTH_LAYOUT = _layout(TRUTH_OFFSET, NF_TRUTH)
+
+
+def truth_message(truth: PlantTruth) -> Float64MultiArray:
+    """The ``/flv/plant/truth`` message of one tick (layout: :data:`TRUTH_FIELDS`)."""
+    data = [float(truth.t), float(truth.k), float(truth.flight_time)]
+    for i in (0, 1):
+        data += truth.rigid[i].tolist()
+        data += truth.g[i].tolist()
+        data += truth.g_dot[i].tolist()
+        data += truth.omega[i].tolist()
+        data += truth.sigma[i].tolist()
+        data += [float(truth.delta[i]), float(truth.delta_rate[i]), float(truth.wind[i])]
+    return Float64MultiArray(layout=_TRUTH_LAYOUT, data=data)
+
+
+def array_tick(msg: Float64MultiArray) -> int:
+    """Tick ``k`` of a sample array message (data[1])."""
+    return int(msg.data[1])
+
+
+def truth_from_message(msg: Float64MultiArray) -> PlantTruth:
+    """Rebuild the :class:`PlantTruth` of a ``/flv/plant/truth`` message, bit for bit."""
+    d = np.asarray(msg.data, dtype=float)
+    if d.size != TRUTH_OFFSET + 2 * NF_TRUTH:
+        raise ValueError(f"truth message has {d.size} values, expected "
+                         f"{TRUTH_OFFSET + 2 * NF_TRUTH}")
+    a = d[TRUTH_OFFSET:].reshape(2, NF_TRUTH)
+    return PlantTruth(
+        k=int(d[1]), t=float(d[0]), flight_time=float(d[2]),
+        rigid=a[:, 0:3].copy(), g=a[:, 3:6].copy(), g_dot=a[:, 6:9].copy(),
+        omega=a[:, 9:12].copy(), sigma=a[:, 12:15].copy(),
+        delta=a[:, 15].copy(), delta_rate=a[:, 16].copy(), wind=a[:, 17].copy(),
+    )
+
+
+def deflection_message(truth: PlantTruth, rate_hz: float) -> Vector3Stamped:
+    """``/flv/plant/deflection``: actual deflection, y = pitch, z = yaw (rad)."""
+    return planes_stamped(time_msg(tick_to_stamp_ns(truth.k, rate_hz)), truth.delta)
+
+
+# ------------------------------------------------------------------ INS
+def ins_messages(sample: InsSample, rate_hz: float) -> tuple[Vector3Stamped, Vector3Stamped]:
+    """(rate, angle) messages of one INS sample, stamped with the sample's time."""
+    stamp = time_msg(tick_to_stamp_ns(sample.k, rate_hz))
+    return planes_stamped(stamp, sample.rate), planes_stamped(stamp, sample.angle)
+
+
+def ins_sample_from(rate: Vector3Stamped, angle: Vector3Stamped, rate_hz: float) -> InsSample:
+    """Rebuild the :class:`InsSample` (tick and time from the rate message's stamp)."""
+    k = stamp_ns_to_tick(stamp_ns(rate), rate_hz)
+    return InsSample(k=k, t=tick_time(k, rate_hz), rate=planes_of(rate), angle=planes_of(angle))
+
+
+# ------------------------------------------------------------------ estimator
+# /flv/estimator/modes: std_msgs/Float64MultiArray.  data[0:2] = (t_k s, k) of the INS
+# sample; then a (plane, field) array, fields ESTIMATE_FIELDS.
+ESTIMATE_HEADER = ("t", "k")
+ESTIMATE_FIELDS = (
+    "omega_hat1", "omega_hat2", "omega_hat3", "amplitude1", "amplitude2", "amplitude3",
+    "snr_db1", "snr_db2", "snr_db3", "lock1", "lock2", "lock3", "rejected",
+)
+ESTIMATE_OFFSET = len(ESTIMATE_HEADER)
+NF_ESTIMATE = len(ESTIMATE_FIELDS)
+_ESTIMATE_LAYOUT = _layout(ESTIMATE_OFFSET, NF_ESTIMATE)
+
+
+def estimate_message(sample_t: float, k: int, outs: Sequence[EstimatorOutput]) -> Float64MultiArray:
+    """The ``/flv/estimator/modes`` message of both planes' outputs after sample ``k``."""
+    data = [float(sample_t), float(k)]
+    for out in outs:
+        data += out.omega_hat.tolist()
+        data += out.amplitude.tolist()
+        data += out.snr_db.tolist()
+        data += [1.0 if b else 0.0 for b in out.lock]
+        data.append(float(out.rejected))
+    return Float64MultiArray(layout=_ESTIMATE_LAYOUT, data=data)
+
+
+def estimator_outputs_from(msg: Float64MultiArray) -> list[EstimatorOutput]:
+    """Rebuild both planes' :class:`EstimatorOutput` (read-only arrays), bit for bit."""
+    d = np.asarray(msg.data, dtype=float)
+    if d.size != ESTIMATE_OFFSET + 2 * NF_ESTIMATE:
+        raise ValueError(f"estimate message has {d.size} values, expected "
+                         f"{ESTIMATE_OFFSET + 2 * NF_ESTIMATE}")
+    a = d[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
+    outs = []
+    for i in (0, 1):
+        arrays = (a[i, 0:3].copy(), a[i, 3:6].copy(), a[i, 9:12] > 0.5, a[i, 6:9].copy())
+        for x in arrays:
+            x.flags.writeable = False
+        outs.append(EstimatorOutput(*arrays, rejected=int(a[i, 12])))
+    return outs
+
+
+# ------------------------------------------------------------------ controller
+def command_message(stamp: Time, command: Sequence[float]) -> Vector3Stamped:
+    """Deflection command, ``y = pitch, z = yaw`` (rad), stamped with the INS sample's time."""
+    return planes_stamped(stamp, command)
+
+
+def command_of(msg: Vector3Stamped) -> np.ndarray:
+    return planes_of(msg)

@@ -1,0 +1,203 @@
+"""``plant`` node: the vehicle plant (:class:`flv_ros.core.plant.Plant`) on the graph.
+
+Publishes, for every tick k (stamp t_k = k / rate_hz): ``/clock`` = t_k, the truth
+``/flv/plant/truth`` (rigid states, modal coordinates and velocities, true frequencies,
+mode slopes at the INS, actual deflection and rate, wind; see ``msg_schemas/topics.yaml``)
+and ``/flv/plant/deflection``; subscribes to ``/flv/controller/command``.
+
+Timing (parameter ``timing``):
+
+* ``lockstep``: tick k+1 is computed only once the command answering tick k is held, so
+  the run is deterministic and equals :func:`flv_ros.core.closed_loop.simulate`.
+* ``real-time``: a steady wall-clock timer at ``rate_hz``; each tick applies the latest
+  command received (zero-order hold; a tick whose command has not arrived counts a
+  ``late_command``).
+
+In both modes tick 0 goes out only once the graph is up: the plant's own endpoints are
+matched and the ins, controller (and, if the controller needs it, estimator) nodes
+report ready on ``/diagnostics``.  After ``duration_s`` the plant stops; with
+``exit_when_done`` the process exits 0 (how ``flv-ros launch`` knows the run is over).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.duration import Duration
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
+
+from flv_ros.core.plant import Plant
+from flv_ros.ros import messages as m
+from flv_ros.ros.common import (
+    DONE_MARK,
+    READY_MARK,
+    FlvNode,
+    ParamSpec,
+    clock_qos,
+    diagnostic_values,
+    diagnostics_qos,
+    run_node,
+)
+
+PLANT_PARAMS = (
+    ParamSpec("duration_s", 0.0, "simulated run length, s; 0: the scenario's duration",
+              minimum=0.0, maximum=1.0e6),
+    ParamSpec("start_timeout_s", 60.0, "longest wait for the graph to come up before tick 0, s",
+              minimum=0.1, maximum=3600.0),
+    ParamSpec("settle_s", 0.2, "wait after every peer reports ready, before tick 0, s",
+              minimum=0.0, maximum=10.0),
+    ParamSpec("exit_when_done", True, "exit the process once duration_s has run"),
+    ParamSpec("wait_for", "ins,controller",
+              "nodes that must report ready on /diagnostics before tick 0 (comma "
+              "separated; the estimator is added when the controller needs it)"),
+)
+
+
+class PlantNode(FlvNode):
+    """The plant adapter (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__("plant")
+
+    def configure(self) -> None:
+        self.setup(PLANT_PARAMS)
+        vehicle, scenario = self.load_core_inputs()
+        self.scenario = scenario
+        self.plant = Plant(vehicle, scenario)
+        dur = self.params["duration_s"] or scenario.duration_s
+        self.n_ticks = int(round(dur * self.rate_hz))
+        self.wait_for = [w.strip() for w in self.params["wait_for"].split(",") if w.strip()]
+        qos = self.qos()
+        self.clock_pub = self.create_publisher(Clock, m.TOPIC_CLOCK, clock_qos())
+        self.truth_pub = self.create_publisher(Float64MultiArray, m.TOPIC_TRUTH, qos)
+        self.deflection_pub = self.create_publisher(Vector3Stamped, m.TOPIC_DEFLECTION, qos)
+        self.cmd_sub = self.create_subscription(
+            Vector3Stamped, m.TOPIC_COMMAND, self._on_command, qos)
+        self.track_inputs([self.cmd_sub])
+        self.track_outputs([self.truth_pub])
+        self.peers: dict[str, dict[str, str]] = {}
+        self.diag_sub = self.create_subscription(
+            DiagnosticArray, m.TOPIC_DIAGNOSTICS, self._on_diagnostics, diagnostics_qos())
+        self.counters = {"tick": 0, "commands": 0, "late_commands": 0,
+                         "command_clamps": 0, "servo_clamps": 0}
+        self.state = "waiting"
+        self._ready_since: float | None = None
+        self._t_start = self._steady.now().nanoseconds * 1e-9
+        self._command = None  # latest command (real time)
+        self._command_k = -1
+        self.start_health()
+        self._start_timer = self.create_timer(0.02, self._try_start, clock=self._steady)
+        self.get_logger().info(
+            f"plant up: {self.params['timing']}, {self.rate_hz:g} Hz, {self.n_ticks} ticks, "
+            f"scenario {scenario.name}")
+
+    # ------------------------------------------------------------ start handshake
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name.startswith("flv_ros: "):
+                self.peers[st.name[len("flv_ros: "):]] = diagnostic_values(st)
+
+    def _required_peers(self) -> list[str]:
+        need = list(self.wait_for)
+        ctrl = self.peers.get("controller", {})
+        if ctrl.get("needs_estimator") == "true" and "estimator" not in need:
+            need.append("estimator")
+        return need
+
+    def missing_peers(self) -> list[str]:
+        return [p for p in self._required_peers()
+                if self.peers.get(p, {}).get("ready") != "true"]
+
+    def _try_start(self) -> None:
+        if self.state != "waiting":
+            return
+        now = self._steady.now().nanoseconds * 1e-9
+        if self.ready() and not self.missing_peers():
+            if self._ready_since is None:
+                self._ready_since = now
+            if now - self._ready_since >= self.params["settle_s"]:
+                self._start()
+            return
+        self._ready_since = None
+        if now - self._t_start > self.params["start_timeout_s"]:
+            missing = self.missing_peers() or ["plant endpoints not matched"]
+            self.get_logger().error(
+                f"graph not up after {self.params['start_timeout_s']:g} s; waiting for: "
+                f"{', '.join(missing)}")
+            self.exit_code = 3
+            self.finished = True
+
+    def _start(self) -> None:
+        self._start_timer.cancel()
+        self.state = "running"
+        self.get_logger().info(f"{READY_MARK} ({self.params['timing']})")
+        if self.n_ticks == 0:
+            self._finish()
+            return
+        self._publish(self.plant.truth())
+        if not self.lockstep:
+            self.create_timer(1.0 / self.rate_hz, self._on_timer, clock=self._steady)
+
+    # ------------------------------------------------------------ the loop
+    def _publish(self, truth) -> None:
+        self.truth_pub.publish(m.truth_message(truth))  # the INS input first: it paces the loop
+        self.clock_pub.publish(m.clock_msg(m.tick_to_stamp_ns(truth.k, self.rate_hz)))
+        self.deflection_pub.publish(m.deflection_message(truth, self.rate_hz))
+        self.counters["tick"] = truth.k
+
+    def _advance(self, command) -> None:
+        truth = self.plant.step(command)
+        self.counters["command_clamps"] = self.plant.command_clamps
+        self.counters["servo_clamps"] = self.plant.servo_clamps
+        if truth.k >= self.n_ticks:
+            self._finish()
+        else:
+            self._publish(truth)
+
+    def _on_command(self, msg: Vector3Stamped) -> None:
+        if self.state != "running":
+            return
+        self.counters["commands"] += 1
+        u = m.command_of(msg)
+        if self.lockstep:
+            self._advance(u)  # the command answering the current tick: advance
+        else:
+            self._command = u
+            self._command_k = m.stamp_ns_to_tick(m.stamp_ns(msg), self.rate_hz)
+
+    def _on_timer(self) -> None:
+        if self.state != "running":
+            return
+        k = self.plant.k
+        if self._command_k != k:
+            self.counters["late_commands"] += 1
+        self._advance(self._command if self._command is not None else (0.0, 0.0))
+
+    def _finish(self) -> None:
+        self.state = "done"
+        self.publish_health()
+        for pub in (self.truth_pub, self.deflection_pub):  # let the last samples reach
+            if pub.get_subscription_count() > 0:         # every reader (e.g. a recorder)
+                pub.wait_for_all_acked(Duration(seconds=1.0))
+        self.get_logger().info(f"{DONE_MARK}: {self.plant.k} ticks, counters {self.counters}")
+        if self.params["exit_when_done"]:
+            self.finished = True
+
+    def health_values(self) -> dict:
+        v = dict(self.counters)
+        v["state"] = self.state
+        v["n_ticks"] = self.n_ticks
+        return v
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console entry point: ``plant [--ros-args ...]``."""
+    return run_node(PlantNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
