@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
@@ -27,7 +28,13 @@ from flv_ros.core.closed_loop import SimResult
 from flv_ros.core.ins import bending_rate
 from flv_ros.core.scenario import Scenario
 from flv_ros.ros import messages as m
-from flv_ros.ros.common import FlvNode, ParamSpec, loop_qos
+from flv_ros.ros.common import (
+    FlvNode,
+    ParamSpec,
+    diagnostic_values,
+    diagnostics_qos,
+    loop_qos,
+)
 
 CAPTURED = (
     (m.TOPIC_TRUTH, Float64MultiArray),
@@ -60,7 +67,15 @@ class Capture(FlvNode):
             subs.append(self.create_subscription(
                 kind, topic, self._make_cb(topic, kind), loop_qos(qos_depth)))
         self.track_inputs(subs)
+        self.health: dict[str, dict[str, str]] = {}
+        self.create_subscription(DiagnosticArray, m.TOPIC_DIAGNOSTICS, self._on_diag,
+                                 diagnostics_qos())
         self.start_health()
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name.startswith("flv_ros: "):
+                self.health[st.name[len("flv_ros: "):]] = diagnostic_values(st)
 
     def configure(self) -> None:  # configured in __init__ (not started by run_node)
         pass
@@ -114,6 +129,10 @@ class Capture(FlvNode):
             q_b=np.array([bending_rate(_Sg(sigma[k], g_dot[k])) for k in range(n)]).reshape(-1, 2),
             truth_omega=a[:, :, 9:12], stable=True,
         )
+        plant = self.health.get("plant", {})
+        for key in ("command_clamps", "servo_clamps"):
+            if key in plant:
+                res.counters[key] = int(plant[key])
         if self.data.get(m.TOPIC_ESTIMATE):
             est = np.array(self.data[m.TOPIC_ESTIMATE])[:n, m.ESTIMATE_OFFSET:]
             est = est.reshape(-1, 2, m.NF_ESTIMATE)

@@ -46,7 +46,11 @@ class InsNode(FlvNode):
         except ValueError:
             self.counters["rejected"] += 1
             return
-        rate, angle = m.ins_messages(self.ins.measure(truth), self.rate_hz)
+        sample = self.ins.measure(truth)
+        if sample is None:  # a sensor dropout (scenario fault): nothing goes out this tick
+            self.counters["dropouts"] = self.counters.get("dropouts", 0) + 1
+            return
+        rate, angle = m.ins_messages(sample, self.rate_hz)
         self.rate_pub.publish(rate)
         self.angle_pub.publish(angle)
         self.counters["samples"] += 1

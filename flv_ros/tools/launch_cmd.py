@@ -1,0 +1,202 @@
+"""``flv-ros launch``: bring the whole node graph up, run it, bring it down.
+
+Every node is its own process.  The command waits for the graph to be up (the plant
+starts ticking only once every node reports ready), runs for ``--duration`` simulated
+seconds (the plant stops and exits; in real time that is the same span of wall time)
+or until SIGINT/SIGTERM, stops the nodes producers first, leaves no process and no
+FastDDS shared-memory file behind, and exits non-zero naming any node that failed.
+
+With ``--out DIR`` the node logs go to ``DIR/logs/`` and, in lockstep, the captured
+run is scored like ``flv-ros sim`` into ``DIR/summary.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from flv_ros.core.errors import InputError
+
+TIMINGS = ("real-time", "lockstep")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--params", metavar="FILE",
+                        help="ROS 2 parameter file for the nodes (default config/flv_ros.yaml)")
+    parser.add_argument("--mode", choices=TIMINGS, default="lockstep", help="timing mode")
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="simulated run length, s (default: the scenario's)")
+    parser.add_argument("--vibration-control", default="none", metavar="MODE",
+                        help="controller's vibration-control mode (none, proposed, ...)")
+    parser.add_argument("--out", metavar="DIR", help="run folder: logs, summary.json")
+    parser.add_argument("--vehicle", help="vehicle YAML (default: packaged)")
+    parser.add_argument("--scenario", help="scenario YAML (default: packaged)")
+    parser.add_argument("--rate", type=float, default=None, metavar="HZ", help="graph rate, Hz")
+    parser.add_argument("--start-timeout", type=float, default=60.0, metavar="S",
+                        help="longest wait for the graph to come up, s")
+    parser.add_argument("--quiet", action="store_true", help="do not echo node output")
+
+
+def _check(args: argparse.Namespace) -> None:
+    from flv_ros.core.controller import VIBRATION_MODES
+
+    if args.vibration_control not in VIBRATION_MODES:
+        raise InputError(f"unknown mode {args.vibration_control!r}; available: "
+                         f"{', '.join(VIBRATION_MODES)}", source="--vibration-control")
+    if args.duration is not None and not args.duration > 0:
+        raise InputError(f"must be > 0, got {args.duration}", source="--duration")
+    if args.params is not None and not Path(args.params).is_file():
+        raise InputError("file not found", source=args.params)
+    for flag, path in (("--vehicle", args.vehicle), ("--scenario", args.scenario)):
+        if path is not None and not Path(path).is_file():
+            raise InputError("file not found", source=f"{flag} {path}")
+    if args.rate is not None and not 10.0 <= args.rate <= 5000.0:
+        raise InputError(f"must be in [10, 5000], got {args.rate:g}", source="--rate")
+
+
+def launch(
+    *, timing: str = "lockstep", duration: float | None = None, vibration_control: str = "none",
+    params: str | None = None, out: str | Path | None = None, vehicle: str | None = None,
+    scenario: str | None = None, rate: float | None = None, start_timeout: float = 60.0,
+    echo: bool = True, capture: bool = False, stop_event: threading.Event | None = None,
+) -> dict[str, Any]:
+    """Run the graph once; returns ``{"status", "failed", "wall_s", "ticks_per_s", ...}``.
+
+    With ``capture`` the launching process subscribes to the sample topics (the plant
+    waits for it) and the result holds the :class:`~flv_ros.ros.capture.Capture` node.
+    """
+    import rclpy
+
+    from flv_ros.ros.bringup import Graph, GraphError
+
+    common: dict[str, Any] = {}
+    if vehicle:
+        common["vehicle_file"] = str(Path(vehicle).resolve())
+    if scenario:
+        common["scenario_file"] = str(Path(scenario).resolve())
+    if rate:
+        common["rate_hz"] = float(rate)
+    out_dir = Path(out) if out else None
+    log_dir = out_dir / "logs" if out_dir else None
+    overrides = {"*": common, "plant": {"start_timeout_s": float(start_timeout)}}
+    cap = th = stop_spin = None
+    if capture:
+        from flv_ros.ros.capture import Capture, spin_in_thread
+
+        rclpy.init(args=["flv-ros-launch"])
+        cap = Capture(rate_hz=rate or _scenario_rate(scenario, vehicle))
+        th, stop_spin, _ex = spin_in_thread(cap)
+    graph = Graph(timing=timing, duration_s=duration or 0.0,
+                  vibration_control=vibration_control, params_file=params,
+                  overrides=overrides, log_dir=log_dir, echo=echo,
+                  wait_for_extra=["capture"] if capture else ())
+    stop = stop_event or threading.Event()
+    result: dict[str, Any] = {"status": 0, "failed": [], "interrupted": False}
+    t0 = time.perf_counter()
+    try:
+        graph.start()
+        try:
+            graph.wait_up(start_timeout + 30.0)
+            finished = graph.wait_done(None, stop=stop)
+            result["interrupted"] = not finished
+        except GraphError as exc:
+            result["status"] = 1
+            result["error"] = str(exc)
+            result["failed"] = graph.failed() or ["plant"]
+    finally:
+        codes = graph.stop()
+        if cap is not None:
+            time.sleep(0.1)
+            stop_spin.set()
+            th.join(2.0)
+    result["wall_s"] = time.perf_counter() - t0
+    result["exit_codes"] = codes
+    bad = [n for n, c in codes.items() if c not in (0, 130, 143, -2, -15)]
+    if bad and result["status"] == 0:
+        result["status"] = 1
+        result["failed"] = bad
+    if graph.t_up is not None and graph.t_done is not None:
+        result["run_wall_s"] = graph.t_done - graph.t_up
+    result["removed_shm"] = graph.removed_shm
+    result["graph"] = graph
+    result["capture"] = cap
+    return result
+
+
+def _scenario_rate(scenario: str | None, vehicle: str | None) -> float:
+    from flv_ros.core.scenario import load_scenario
+    from flv_ros.core.vehicle import load_vehicle
+
+    return load_scenario(scenario, vehicle=load_vehicle(vehicle)).rate_hz
+
+
+def write_summary(result: dict[str, Any], *, out: Path, vibration_control: str,
+                  vehicle: str | None, scenario: str | None, duration: float | None) -> dict:
+    """Score a captured lockstep run like ``flv-ros sim`` into ``out/summary.json``."""
+    from flv_ros.tools.sim_cmd import load_inputs, save_timeseries, write_json
+    from flv_ros.tools.summary import summarize
+
+    _veh, scen = load_inputs(vehicle, scenario)
+    if duration:
+        scen = scen.with_overrides(duration_s=float(duration))
+    res = result["capture"].result(scen, vibration_control)
+    summary = summarize(res, scen)
+    summary["graph"] = {"timing": "lockstep", "processes": 4,
+                        "wall_s": round(result.get("run_wall_s", float("nan")), 3),
+                        "ticks": int(len(res.t))}
+    out.mkdir(parents=True, exist_ok=True)
+    save_timeseries(res, out / "timeseries.npz")
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+def run(args: argparse.Namespace) -> int:
+    _check(args)
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop.set()
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    capture = bool(args.out) and args.mode == "lockstep"
+    result: dict[str, Any] = {}
+    try:
+        result = launch(
+            timing=args.mode, duration=args.duration, vibration_control=args.vibration_control,
+            params=args.params, out=args.out, vehicle=args.vehicle, scenario=args.scenario,
+            rate=args.rate, start_timeout=args.start_timeout, echo=not args.quiet,
+            capture=capture, stop_event=stop,
+        )
+        if capture and result["status"] == 0 and not result["interrupted"]:
+            s = write_summary(result, out=Path(args.out), vibration_control=args.vibration_control,
+                              vehicle=args.vehicle, scenario=args.scenario,
+                              duration=args.duration)
+            print(json.dumps({k: s[k] for k in ("mode", "stable", "bending_rms_q_T")}))
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        if capture:
+            import rclpy
+
+            from flv_ros.ros.bringup import clean_shm
+
+            if result.get("capture") is not None:
+                result["capture"].destroy_node()
+            rclpy.try_shutdown()
+            if result.get("graph") is not None:  # the capture participant's files
+                clean_shm(result["graph"].shm_before)
+    if result["status"] != 0:
+        print(f"flv-ros launch: error: {result.get('error') or 'node failed'} "
+              f"(failed: {', '.join(result['failed'])})", file=sys.stderr)
+        return 1
+    wall = result.get("run_wall_s")
+    print(f"flv-ros launch: {args.mode} run "
+          f"{'interrupted' if result['interrupted'] else 'complete'}"
+          + (f" in {wall:.2f} s of wall time" if wall else ""), file=sys.stderr)
+    return 130 if result["interrupted"] else 0
