@@ -1,0 +1,121 @@
+"""Helpers for the recorder/bag/replay tests and benchmarks: isolated ROS processes.
+
+Every process started here gets its own ``ROS_DOMAIN_ID``, localhost-only discovery and
+the UDP transport only (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``), so a process a test kills
+leaves no Fast DDS shared-memory files in ``/dev/shm`` to clean up.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Mapping
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+_next_domain = [int(os.environ.get("FLV_TEST_DOMAIN_BASE", "150")) + (os.getpid() % 40)]
+
+
+def new_domain_id() -> int:
+    """A ROS domain id not used before by this process (150..229)."""
+    _next_domain[0] = 150 + (_next_domain[0] - 150 + 1) % 80
+    return _next_domain[0]
+
+
+def ros_env(domain_id: int, *, shm: bool = False, extra: Mapping[str, str] | None = None
+            ) -> dict[str, str]:
+    """Environment of an isolated ROS process (UDP only unless ``shm``)."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env["PYTHONUNBUFFERED"] = "1"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    if not shm:
+        env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
+    env.update(extra or {})
+    return env
+
+
+def ros_args(params: Mapping[str, object]) -> list[str]:
+    """``--ros-args -p name:=value ...`` of a parameter mapping."""
+    out = ["--ros-args"]
+    for k, v in params.items():
+        if isinstance(v, bool):
+            v = "true" if v else "false"
+        out += ["-p", f"{k}:={v}"]
+    return out
+
+
+def start_recorder(bag: str | Path, *, env: Mapping[str, str], params: Mapping[str, object]
+                   | None = None, preexec_fn=None, log: Path | None = None) -> subprocess.Popen:
+    """Start ``recorder`` as its own process (stderr to ``log`` or a pipe)."""
+    p = {"bag_path": str(bag), **(params or {})}
+    cmd = [sys.executable, "-m", "flv_ros.ros.recorder_node", *ros_args(p)]
+    err = open(log, "w") if log else subprocess.PIPE  # noqa: SIM115 - owned by the process
+    return subprocess.Popen(cmd, env=dict(env), stdout=subprocess.DEVNULL, stderr=err,
+                            text=True, preexec_fn=preexec_fn, cwd=ROOT)
+
+
+def run_synthetic(*, env: Mapping[str, str], rate: float = 500.0, duration: float = 2.0,
+                  extra: int = 0, depth: int = 1000, burst: bool = False,
+                  timeout: float = 120.0) -> dict:
+    """Run the synthetic publisher to completion; its JSON report."""
+    cmd = [sys.executable, "-m", "flv_ros.bags.synthetic", "--rate", str(rate), "--duration",
+           str(duration), "--extra", str(extra), "--depth", str(depth)]
+    if burst:
+        cmd.append("--burst")
+    out = subprocess.run(cmd, env=dict(env), capture_output=True, text=True, timeout=timeout,
+                         cwd=ROOT)
+    if out.returncode != 0:
+        raise RuntimeError(f"synthetic publisher failed ({out.returncode}): {out.stderr}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def wait_for_log(proc_log: Path, text: str, timeout: float = 30.0) -> bool:
+    """Wait until ``text`` appears in a log file."""
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        if proc_log.exists() and text in proc_log.read_text(errors="replace"):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 30.0) -> int:
+    """Send ``sig`` and wait; kill on timeout.  Returns the exit status."""
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    try:
+        return proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        return proc.wait(5)
+
+
+def mcap_summary(mcap_path: str | Path) -> dict:
+    """Second reader (``mcap`` + ``mcap_ros2``, independent of rosbags): per topic the
+    schema name, message count, whether log times never decrease, and the decoded count.
+    """
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    topics: dict[str, dict] = {}
+    with open(mcap_path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        for ch in summary.channels.values():
+            topics[ch.topic] = {"type": summary.schemas[ch.schema_id].name, "count": 0,
+                                "increasing": True, "last": -1,
+                                "metadata": dict(ch.metadata)}
+        for _schema, ch, msg, _decoded in reader.iter_decoded_messages(log_time_order=False):
+            t = topics[ch.topic]
+            t["count"] += 1
+            if msg.log_time < t["last"]:
+                t["increasing"] = False
+            t["last"] = msg.log_time
+    return topics
