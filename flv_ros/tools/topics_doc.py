@@ -1,0 +1,92 @@
+"""Generate ``docs/topics.md`` from the topic contract ``msg_schemas/topics.yaml``.
+
+    python -m flv_ros.tools.topics_doc [--check]
+
+``--check`` exits 1 when the page is out of date (a test runs it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+CONTRACT = ROOT / "msg_schemas" / "topics.yaml"
+PAGE = ROOT / "docs" / "topics.md"
+
+
+def _who(x: Any) -> str:
+    if isinstance(x, list):
+        return ", ".join(x) if x else "(any, e.g. recorder)"
+    return str(x)
+
+
+def render(contract: dict[str, Any]) -> str:
+    """Markdown page of the contract."""
+    lines = [
+        "# Topic contract", "",
+        "Generated from `msg_schemas/topics.yaml` by `python -m flv_ros.tools.topics_doc`;"
+        " do not edit by hand.", "",
+        f"Graph rate: {contract['rate_hz']:g} Hz (parameter `rate_hz`). Frame: "
+        f"`{contract['frame_id']}`. SI units, radians; pitch about body y, yaw about body z.",
+        "Every sample message carries the simulation time t_k = k / rate_hz of its sample "
+        "(header stamp, or data[0] of an array), in both timing modes.", "",
+        "## QoS profiles", "", "| profile | reliability | durability | history | depth |",
+        "|---|---|---|---|---|",
+    ]
+    for name, q in contract["qos"].items():
+        lines.append(f"| {name} | {q['reliability']} | {q['durability']} | {q['history']} | "
+                     f"{q['depth']} |")
+    lines += ["", "## Topics", "", "| topic | type | publisher | subscribers | rate | QoS |",
+              "|---|---|---|---|---|---|"]
+    for t in contract["topics"]:
+        rate = "graph rate" if t["rate"] == "graph" else f"{t['rate']} Hz"
+        lines.append(f"| `{t['name']}` | `{t['type']}` | {_who(t['publisher'])} | "
+                     f"{_who(t['subscribers'])} | {rate} | {t['qos']} |")
+    for t in contract["topics"]:
+        lines += ["", f"### `{t['name']}`", "", f"`{t['type']}`, stamp: "
+                  f"`{t.get('stamp', 'n/a')}`.", ""]
+        if "layout" in t:
+            lay = t["layout"]
+            dims = " x ".join(f"{d['label']}({d['size']})" for d in lay["dims"])
+            off, stride = lay["data_offset"], lay["dims"][0]["stride"]
+            lines += [f"`layout.data_offset = {lay['data_offset']}` header values, then a "
+                      f"row-major {dims} array (plane 0 = pitch, 1 = yaw): value of field f of "
+                      f"plane p at `data[{off} + p*{stride} + f]`.",
+                      "", "| index | name | units | meaning |", "|---|---|---|---|"]
+            for h in lay["header"]:
+                lines.append(f"| data[{h['index']}] | {h['name']} | {h['units']} | "
+                             f"{h['meaning']} |")
+            for f in lay["fields"]:
+                lines.append(f"| field {f['index']} | {f['name']} | {f['units']} | "
+                             f"{f['meaning']} |")
+        else:
+            lines += ["| field | units | meaning |", "|---|---|---|"]
+            for name, f in t["fields"].items():
+                lines.append(f"| `{name}` | {f.get('units', '')} | {f['meaning']} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="fail if docs/topics.md is stale")
+    args = parser.parse_args(argv)
+    text = render(yaml.safe_load(CONTRACT.read_text(encoding="utf-8")))
+    if args.check:
+        ok = PAGE.is_file() and PAGE.read_text(encoding="utf-8") == text
+        if not ok:
+            print(f"{PAGE} is out of date: run python -m flv_ros.tools.topics_doc",
+                  file=sys.stderr)
+        return 0 if ok else 1
+    PAGE.parent.mkdir(parents=True, exist_ok=True)
+    PAGE.write_text(text, encoding="utf-8")
+    print(f"wrote {PAGE}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

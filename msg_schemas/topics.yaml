@@ -1,0 +1,143 @@
+# flv_ros topic contract (DESIGN §6).  The graph tests hold the live graph to this file;
+# docs/topics.md is generated from it (python -m flv_ros.tools.topics_doc).
+#
+# Conventions
+#   * SI units, radians (REP 103).  Pitch about body y, yaw about body z.
+#   * Every sample message carries the simulation time of its sample, t_k = k / rate_hz,
+#     in both timing modes (stamp or, for arrays, data[0]); the plant publishes /clock.
+#   * Vector3 pairs: y = pitch plane, z = yaw plane, x = unused (0).
+#   * Float64MultiArray bundles: data[0:layout.data_offset] is the sample header, then a
+#     row-major (plane, field) array; plane 0 = pitch, 1 = yaw.
+version: 1
+rate_hz: 500.0            # parameter rate_hz of every node
+frame_id: flv_body
+qos:
+  loop:       {reliability: reliable, durability: volatile, history: keep_last, depth: 1000}
+  clock:      {reliability: reliable, durability: volatile, history: keep_last, depth: 10}
+  diagnostics: {reliability: reliable, durability: volatile, history: keep_last, depth: 100}
+topics:
+  - name: /clock
+    type: rosgraph_msgs/msg/Clock
+    publisher: plant
+    subscribers: [ins, estimator, controller]   # with use_sim_time (lockstep)
+    rate: graph
+    qos: clock
+    fields:
+      clock: {units: s, meaning: "t_k of the tick the plant is on (sim time)"}
+
+  - name: /flv/plant/truth
+    type: std_msgs/msg/Float64MultiArray
+    publisher: plant
+    subscribers: [ins]
+    rate: graph
+    qos: loop
+    stamp: data[0]
+    layout:
+      data_offset: 3
+      header:
+        - {index: 0, name: t, units: s, meaning: "sample time t_k"}
+        - {index: 1, name: k, units: "1", meaning: "tick (integer-valued float64)"}
+        - {index: 2, name: flight_time, units: s, meaning: "flight time of the sample"}
+      dims: [{label: plane, size: 2, stride: 36}, {label: field, size: 18, stride: 18}]
+      fields:
+        - {index: 0, name: alpha, units: rad, meaning: "angle of attack (yaw plane: sideslip)"}
+        - {index: 1, name: q, units: rad/s, meaning: "rigid body rate q_r (yaw: r_r)"}
+        - {index: 2, name: theta, units: rad, meaning: "rigid attitude theta_r (yaw: psi_r)"}
+        - {index: 3, name: g1, units: m, meaning: "modal coordinate, mode 1"}
+        - {index: 4, name: g2, units: m, meaning: "modal coordinate, mode 2"}
+        - {index: 5, name: g3, units: m, meaning: "modal coordinate, mode 3"}
+        - {index: 6, name: g1_dot, units: m/s, meaning: "modal velocity, mode 1"}
+        - {index: 7, name: g2_dot, units: m/s, meaning: "modal velocity, mode 2"}
+        - {index: 8, name: g3_dot, units: m/s, meaning: "modal velocity, mode 3"}
+        - {index: 9, name: omega1, units: rad/s, meaning: "true modal frequency, mode 1"}
+        - {index: 10, name: omega2, units: rad/s, meaning: "true modal frequency, mode 2"}
+        - {index: 11, name: omega3, units: rad/s, meaning: "true modal frequency, mode 3"}
+        - {index: 12, name: sigma1, units: rad/m, meaning: "mode slope at the INS, mode 1"}
+        - {index: 13, name: sigma2, units: rad/m, meaning: "mode slope at the INS, mode 2"}
+        - {index: 14, name: sigma3, units: rad/m, meaning: "mode slope at the INS, mode 3"}
+        - {index: 15, name: delta, units: rad, meaning: "actual (servo) deflection"}
+        - {index: 16, name: delta_rate, units: rad/s, meaning: "actual deflection rate"}
+        - {index: 17, name: wind, units: rad, meaning: "wind angle (gusts + turbulence)"}
+
+  - name: /flv/plant/deflection
+    type: geometry_msgs/msg/Vector3Stamped
+    publisher: plant
+    subscribers: []
+    rate: graph
+    qos: loop
+    stamp: header.stamp
+    fields:
+      vector.y: {units: rad, meaning: "actual pitch deflection delta (truth)"}
+      vector.z: {units: rad, meaning: "actual yaw deflection (truth)"}
+
+  - name: /flv/ins/rate
+    type: geometry_msgs/msg/Vector3Stamped
+    publisher: ins
+    subscribers: [estimator, controller]
+    rate: graph
+    qos: loop
+    stamp: header.stamp
+    fields:
+      vector.y: {units: rad/s, meaning: "measured pitch rate q_T = q_r - q_b + noise (Eq. 3)"}
+      vector.z: {units: rad/s, meaning: "measured yaw rate r_T"}
+
+  - name: /flv/ins/angle
+    type: geometry_msgs/msg/Vector3Stamped
+    publisher: ins
+    subscribers: [controller]
+    rate: graph
+    qos: loop
+    stamp: header.stamp
+    fields:
+      vector.y: {units: rad, meaning: "measured pitch attitude theta_T = theta_r - theta_b + noise"}
+      vector.z: {units: rad, meaning: "measured yaw attitude psi_T"}
+
+  - name: /flv/estimator/modes
+    type: std_msgs/msg/Float64MultiArray
+    publisher: estimator
+    subscribers: [controller]      # when the vibration-control mode needs the estimator
+    rate: graph
+    qos: loop
+    stamp: data[0]
+    layout:
+      data_offset: 2
+      header:
+        - {index: 0, name: t, units: s, meaning: "time of the INS sample processed"}
+        - {index: 1, name: k, units: "1", meaning: "tick of that sample"}
+      dims: [{label: plane, size: 2, stride: 26}, {label: field, size: 13, stride: 13}]
+      fields:
+        - {index: 0, name: omega_hat1, units: rad/s, meaning: "frequency estimate, mode 1"}
+        - {index: 1, name: omega_hat2, units: rad/s, meaning: "frequency estimate, mode 2"}
+        - {index: 2, name: omega_hat3, units: rad/s, meaning: "frequency estimate, mode 3"}
+        - {index: 3, name: amplitude1, units: rad/s, meaning: "mode amplitude in q_T, mode 1"}
+        - {index: 4, name: amplitude2, units: rad/s, meaning: "mode amplitude in q_T, mode 2"}
+        - {index: 5, name: amplitude3, units: rad/s, meaning: "mode amplitude in q_T, mode 3"}
+        - {index: 6, name: snr_db1, units: dB, meaning: "band SNR, mode 1"}
+        - {index: 7, name: snr_db2, units: dB, meaning: "band SNR, mode 2"}
+        - {index: 8, name: snr_db3, units: dB, meaning: "band SNR, mode 3"}
+        - {index: 9, name: lock1, units: "1", meaning: "1.0 locked, 0.0 not, mode 1"}
+        - {index: 10, name: lock2, units: "1", meaning: "1.0 locked, 0.0 not, mode 2"}
+        - {index: 11, name: lock3, units: "1", meaning: "1.0 locked, 0.0 not, mode 3"}
+        - {index: 12, name: rejected, units: "1", meaning: "non-finite samples rejected so far"}
+
+  - name: /flv/controller/command
+    type: geometry_msgs/msg/Vector3Stamped
+    publisher: controller
+    subscribers: [plant]
+    rate: graph
+    qos: loop
+    stamp: header.stamp      # the stamp of the INS sample it answers
+    fields:
+      vector.y: {units: rad, meaning: "pitch deflection command delta"}
+      vector.z: {units: rad, meaning: "yaw deflection command"}
+
+  - name: /diagnostics
+    type: diagnostic_msgs/msg/DiagnosticArray
+    publisher: [plant, ins, estimator, controller]
+    subscribers: [plant]       # the start handshake
+    rate: 1.0                  # Hz per node, and on every change of readiness
+    qos: diagnostics
+    stamp: header.stamp        # node clock
+    fields:
+      status[].name: {meaning: "'flv_ros: <node>'"}
+      status[].values: {meaning: "ready, inputs_matched, outputs_matched, timing, rate_hz, and the node's counters (plant: tick, commands, late_commands, command_clamps, servo_clamps, state; ins: samples, rejected, dropouts; estimator: samples, rejected_pitch, rejected_yaw; controller: commands, dropped, vibration_control, needs_estimator)"}
