@@ -140,4 +140,4 @@ topics:
     stamp: header.stamp        # node clock
     fields:
       status[].name: {meaning: "'flv_ros: <node>'"}
-      status[].values: {meaning: "ready, inputs_matched, outputs_matched, timing, rate_hz, and the node's counters (plant: tick, commands, late_commands, command_clamps, servo_clamps, state; ins: samples, rejected, dropouts; estimator: samples, rejected_pitch, rejected_yaw; controller: commands, dropped, vibration_control, needs_estimator)"}
+      status[].values: {meaning: "ready, inputs_matched, outputs_matched, timing, rate_hz, and the node's counters (plant: tick, commands, late_commands, overruns, command_clamps, servo_clamps, state; ins: samples, rejected, dropouts; estimator: samples, rejected_pitch, rejected_yaw; controller: commands, dropped, vibration_control, needs_estimator)"}

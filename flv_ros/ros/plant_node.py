@@ -11,7 +11,8 @@ Timing (parameter ``timing``):
   the run is deterministic and equals :func:`flv_ros.core.closed_loop.simulate`.
 * ``real-time``: a steady wall-clock timer at ``rate_hz``; each tick applies the latest
   command received (zero-order hold; a tick whose command has not arrived counts a
-  ``late_command``).
+  ``late_command``).  Tick k goes out at wall time t0 + k / rate_hz: a late timer call
+  catches up (counted in ``overruns``), so the rate holds on average.
 
 In both modes tick 0 goes out only once the graph is up: the plant's own endpoints are
 matched and the ins, controller (and, if the controller needs it, estimator) nodes
@@ -57,6 +58,9 @@ PLANT_PARAMS = (
 )
 
 
+MAX_CATCH_UP = 10  # ticks one late timer call may advance (real time)
+
+
 class PlantNode(FlvNode):
     """The plant adapter (see the module docstring)."""
 
@@ -82,7 +86,7 @@ class PlantNode(FlvNode):
         self.peers: dict[str, dict[str, str]] = {}
         self.diag_sub = self.create_subscription(
             DiagnosticArray, m.TOPIC_DIAGNOSTICS, self._on_diagnostics, diagnostics_qos())
-        self.counters = {"tick": 0, "commands": 0, "late_commands": 0,
+        self.counters = {"tick": 0, "commands": 0, "late_commands": 0, "overruns": 0,
                          "command_clamps": 0, "servo_clamps": 0}
         self.state = "waiting"
         self._ready_since: float | None = None
@@ -140,6 +144,7 @@ class PlantNode(FlvNode):
             return
         self._publish(self.plant.truth())
         if not self.lockstep:
+            self._t0_ns = self._steady.now().nanoseconds
             self.create_timer(1.0 / self.rate_hz, self._on_timer, clock=self._steady)
 
     # ------------------------------------------------------------ the loop
@@ -170,12 +175,18 @@ class PlantNode(FlvNode):
             self._command_k = m.stamp_ns_to_tick(m.stamp_ns(msg), self.rate_hz)
 
     def _on_timer(self) -> None:
-        if self.state != "running":
-            return
-        k = self.plant.k
-        if self._command_k != k:
-            self.counters["late_commands"] += 1
-        self._advance(self._command if self._command is not None else (0.0, 0.0))
+        """Advance to the tick the wall clock is due at (catching up after a late call,
+        at most MAX_CATCH_UP ticks per call), so the average rate is exactly rate_hz."""
+        elapsed = (self._steady.now().nanoseconds - self._t0_ns) * 1e-9
+        due = int(elapsed * self.rate_hz)
+        if due - self.plant.k > 1:
+            self.counters["overruns"] = self.counters.get("overruns", 0) + 1
+        for _ in range(MAX_CATCH_UP):
+            if self.state != "running" or self.plant.k >= due:
+                return
+            if self._command_k != self.plant.k:
+                self.counters["late_commands"] += 1
+            self._advance(self._command if self._command is not None else (0.0, 0.0))
 
     def _finish(self) -> None:
         self.state = "done"

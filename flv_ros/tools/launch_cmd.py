@@ -65,11 +65,14 @@ def launch(
     params: str | None = None, out: str | Path | None = None, vehicle: str | None = None,
     scenario: str | None = None, rate: float | None = None, start_timeout: float = 60.0,
     echo: bool = True, capture: bool = False, stop_event: threading.Event | None = None,
+    on_up: Any = None, env: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """Run the graph once; returns ``{"status", "failed", "wall_s", "ticks_per_s", ...}``.
 
     With ``capture`` the launching process subscribes to the sample topics (the plant
     waits for it) and the result holds the :class:`~flv_ros.ros.capture.Capture` node.
+    ``on_up(graph, capture)`` is called once the graph is up; ``env`` is added to the
+    nodes' environment.
     """
     import rclpy
 
@@ -95,7 +98,7 @@ def launch(
     graph = Graph(timing=timing, duration_s=duration or 0.0,
                   vibration_control=vibration_control, params_file=params,
                   overrides=overrides, log_dir=log_dir, echo=echo,
-                  wait_for_extra=["capture"] if capture else ())
+                  wait_for_extra=["capture"] if capture else (), env=env)
     stop = stop_event or threading.Event()
     result: dict[str, Any] = {"status": 0, "failed": [], "interrupted": False}
     t0 = time.perf_counter()
@@ -103,6 +106,8 @@ def launch(
         graph.start()
         try:
             graph.wait_up(start_timeout + 30.0)
+            if on_up is not None:
+                on_up(graph, cap)
             finished = graph.wait_done(None, stop=stop)
             result["interrupted"] = not finished
         except GraphError as exc:

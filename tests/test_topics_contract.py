@@ -1,0 +1,150 @@
+"""The topic contract (msg_schemas/topics.yaml) against the code, the docs, the config
+and the launch file; exact message round trips; tick alignment.  No ROS graph."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+CONTRACT = yaml.safe_load((ROOT / "msg_schemas" / "topics.yaml").read_text())
+
+rclpy = pytest.importorskip("rclpy")  # message packages come with the ROS wheels
+
+
+def _msg_class(type_name: str):
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def test_contract_names_types_and_code_agree():
+    from flv_ros.ros import messages as m
+
+    names = {t["name"]: t for t in CONTRACT["topics"]}
+    code = {m.TOPIC_CLOCK, m.TOPIC_DIAGNOSTICS, m.TOPIC_TRUTH, m.TOPIC_DEFLECTION,
+            m.TOPIC_INS_RATE, m.TOPIC_INS_ANGLE, m.TOPIC_ESTIMATE, m.TOPIC_COMMAND}
+    assert set(names) == code
+    assert names["/flv/ins/rate"]["type"] == "geometry_msgs/msg/Vector3Stamped"
+    assert names["/flv/controller/command"]["type"] == "geometry_msgs/msg/Vector3Stamped"
+    allowed = ("std_msgs", "geometry_msgs", "rosgraph_msgs", "diagnostic_msgs",
+               "builtin_interfaces")
+    for t in CONTRACT["topics"]:
+        assert t["type"].split("/")[0] in allowed
+        _msg_class(t["type"])  # importable
+        assert t["qos"] in CONTRACT["qos"]
+    truth = names[m.TOPIC_TRUTH]["layout"]
+    assert [f["name"] for f in truth["fields"]] == list(m.TRUTH_FIELDS)
+    assert [h["name"] for h in truth["header"]] == list(m.TRUTH_HEADER)
+    assert truth["data_offset"] == m.TRUTH_OFFSET
+    est = names[m.TOPIC_ESTIMATE]["layout"]
+    assert [f["name"] for f in est["fields"]] == list(m.ESTIMATE_FIELDS)
+    assert est["data_offset"] == m.ESTIMATE_OFFSET
+    assert CONTRACT["qos"]["loop"]["depth"] == 1000
+
+
+def test_generated_docs_up_to_date():
+    from flv_ros.tools import topics_doc
+
+    assert topics_doc.main(["--check"]) == 0
+
+
+def test_config_defaults_equal_parameter_defaults():
+    from flv_ros.ros.common import COMMON_PARAMS
+    from flv_ros.ros.controller_node import controller_params
+    from flv_ros.ros.plant_node import PLANT_PARAMS
+
+    cfg = yaml.safe_load((ROOT / "config" / "flv_ros.yaml").read_text())
+    common = cfg["/**"]["ros__parameters"]
+    assert common == {p.name: p.default for p in COMMON_PARAMS}
+    assert cfg["plant"]["ros__parameters"] == {p.name: p.default for p in PLANT_PARAMS}
+    assert cfg["controller"]["ros__parameters"] == {
+        p.name: p.default for p in controller_params()}
+
+
+def test_launch_file_names_existing_executables_and_params():
+    text = (ROOT / "launch" / "flv_sil.launch.py").read_text()
+    tree = ast.parse(text)
+    nodes = params = None
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name):
+            if node.targets[0].id == "NODES":
+                nodes = ast.literal_eval(node.value)
+            if node.targets[0].id == "PARAMS_FILE":
+                params = [ast.literal_eval(a) for a in node.value.args]
+    assert nodes == ("plant", "ins", "estimator", "controller")
+    assert (ROOT.joinpath(*params)).is_file()
+    setup = (ROOT / "setup.py").read_text()
+    assert re.search(r'scripts \+= \[f"\{n\} = flv_ros\.ros\.\{n\}_node:main"', setup)
+    for n in nodes:  # each executable's entry point exists
+        mod = importlib.import_module(f"flv_ros.ros.{n}_node")
+        assert callable(mod.main)
+    # installed where the launch file looks for it
+    assert "share/flv_ros/config" in setup and "share/flv_ros/launch" in setup
+
+
+def test_truth_and_estimate_round_trip_bit_for_bit():
+    from flv_ros.core.closed_loop import make_estimators
+    from flv_ros.core.plant import Plant
+    from flv_ros.core.scenario import load_scenario
+    from flv_ros.core.vehicle import load_vehicle
+    from flv_ros.ros import messages as m
+
+    v = load_vehicle()
+    s = load_scenario(vehicle=v)
+    plant = Plant(v, s)
+    ests = make_estimators(v, s.rate_hz)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        truth = plant.step(rng.normal(0, 1e-3, 2))
+        back = m.truth_from_message(m.truth_message(truth))
+        for f in ("rigid", "g", "g_dot", "omega", "sigma", "delta", "delta_rate", "wind"):
+            assert np.array_equal(getattr(back, f), getattr(truth, f)), f
+        assert (back.k, back.t, back.flight_time) == (truth.k, truth.t, truth.flight_time)
+        outs = [e.update(float(truth.rigid[i, 1])) for i, e in enumerate(ests)]
+        again = m.estimator_outputs_from(m.estimate_message(truth.t, truth.k, outs))
+        for a, b in zip(again, outs, strict=True):
+            for f in ("omega_hat", "amplitude", "lock", "snr_db"):
+                assert np.array_equal(getattr(a, f), getattr(b, f)), f
+            assert a.rejected == b.rejected
+    k = 123457
+    ns = m.tick_to_stamp_ns(k, 500.0)
+    assert m.stamp_ns_to_tick(ns, 500.0) == k and m.tick_time(k, 500.0) == k * (1.0 / 500.0)
+
+
+def test_tick_sync_pairs_by_stamp_and_drops_lost():
+    from geometry_msgs.msg import Vector3Stamped
+
+    from flv_ros.ros import messages as m
+    from flv_ros.ros.common import TickSync
+
+    def msg(k):
+        return m.planes_stamped(m.time_msg(m.tick_to_stamp_ns(k, 500.0)), (k, -k))
+
+    key = lambda x: m.stamp_ns_to_tick(m.stamp_ns(x), 500.0)  # noqa: E731
+    got = []
+    sync = TickSync([key, key], lambda items: got.append([key(i) for i in items]))
+    for k in range(5):
+        if k != 2:
+            sync.put(0, msg(k))  # tick 2 lost on input 0
+        sync.put(1, msg(k))
+    assert got == [[0, 0], [1, 1], [3, 3], [4, 4]] and sync.dropped == 1
+    assert isinstance(msg(0), Vector3Stamped)
+
+
+def test_parameter_spec_refuses_with_name_and_range():
+    from flv_ros.core.errors import InputError
+    from flv_ros.ros.common import COMMON_PARAMS
+
+    rate = next(p for p in COMMON_PARAMS if p.name == "rate_hz")
+    assert rate.check(500, "plant") == 500.0
+    with pytest.raises(InputError, match=r"rate_hz.*\[10, 5000\]"):
+        rate.check(1e6, "plant")
+    timing = next(p for p in COMMON_PARAMS if p.name == "timing")
+    with pytest.raises(InputError, match="timing.*lockstep"):
+        timing.check("fast", "plant")
