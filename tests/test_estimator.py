@@ -189,3 +189,18 @@ def test_short_run_restart_matches():
     fresh = SubbandEstimator(BANDS, FS).process(s.q[start:])
     tail = int(20 * FS)
     assert np.max(np.abs(full["omega_hat"][start + tail:] - fresh["omega_hat"][tail:])) <= 1e-9
+
+
+@pytest.mark.parametrize("snr", [20, 0])
+def test_steady_error_beats_ipdft_on_stationary_modes(snr):
+    """Variable window: a stationary mode gets the long-lag estimate (module step 3b)."""
+    from flv_ros.core.reference_estimators import IpDFTEstimator
+
+    s = modal_signal(duration=8.0, snr_db=snr, seed=snr + 100)
+    _, o = run(s)
+    ip = IpDFTEstimator(BANDS, FS)
+    om_ip = np.array([ip.update(v).omega_hat for v in s.q])
+    m = s.t >= 4.0
+    e_sub = steady_error(rel_error(o["omega_hat"], s.omega), m)
+    e_ip = steady_error(rel_error(om_ip, s.omega), m)
+    assert np.all(e_sub < e_ip)

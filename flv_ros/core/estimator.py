@@ -67,6 +67,48 @@ Algorithm
    The sums are kept in ring buffers (add newest, subtract oldest) and re-summed from
    the buffer each time it wraps, so round-off is bounded.
 
+3b. **Variable (two-timescale) window: long-lag levels with a change detector.**  The
+   short window above (``M`` = 0.5 s, lag ``tau`` ~ 0.1-0.24 s) is fast but far from the
+   Cramer-Rao bound of a long stationary record.  Per band, levels ``l`` = 1, 2 with lags
+   ``K_l`` (``long_lags`` = 0.5, 1.5 s) keep *growing* sums over the products since the
+   last change, ``m_l`` = 1 .. ``M_l`` (``long_windows`` = 1.5, 4 s), then sliding::
+
+       R_l = sum_{i = n - m_l + 1}^{n} z[i] conj(z[i - K_l]),   (both samples after the change)
+       omega_l = omega_c + (arg R_l + 2 pi k_l) / tau_l,         tau_l = K_l D / fs
+
+   ``k_l`` (phase unwrapping) is the integer that puts ``omega_l`` nearest the best lower
+   level's estimate; a level is only used when that reference's standard deviation times
+   ``tau_l`` is <= 0.25 rad (no wrong wrap).  With the channel noise's normalised
+   autocorrelation ``r(k)`` at decimated lags and band SNR ``s``, the phase error of
+   ``R_l`` is ``(1/m) sum_i (dphi_i - dphi_{i-K})`` (+ a noise x noise term), so::
+
+       var(omega_l) = [lin(m, K)/s + nn(m, K)/s^2] / tau_l^2
+       lin(m, K) = (1/(2 m^2)) sum_k r(k) [2 T_m(k) - T_m(k - K) - T_m(k + K)]
+       nn(m, K)  = (1/(2 m^2)) sum_k T_m(k) r(k)^2,         T_m(k) = max(0, m - |k|)
+
+   (for white decimated noise: ``lin = 1/m`` for ``m <= K``, ``K/m^2`` beyond; with
+   ``K`` ~ 1.5 s and ``m`` ~ 4 s this is within ~10 % of the CRB ``12/(s S^3)`` of a span
+   ``S = m + K``, against ~``1/(m tau^2)`` for the short window).  The tables are computed
+   at construction; the output is the minimum-variance level (short window included).
+   ``s`` = max(lock-window SNR, short-window SNR - 6 dB): the lock-window coherence drops
+   under a frequency drift, which would inflate the predicted variance and blind the
+   detector below.
+
+   Change detector: once the short window holds only post-change data
+   (``n_since > L + M``), a change (step, onset, or a drift the long window can no longer
+   follow) is declared when::
+
+       (omega_short - omega_level)^2 > change_sigma^2 (var_short + var_level) + (1e-4 omega_c)^2
+
+   (``change_sigma`` = 4); all long levels then restart and the output falls back to the
+   short window, which re-settles a step in < 1 s.  Under a linear drift ``wdot`` the long
+   level lags the short one by ``wdot (delay_l - delay_short)``; the detector restarts it
+   as soon as that exceeds the bound, so drift tracking stays at the short window's
+   accuracy while a stationary mode gets the 4 s estimate.  Lock acquisition is a change
+   too.  A rejected sample at a decimation instant leaves a gap in the decimated sequence:
+   the levels restart and the output is held for the channel settling time plus the short
+   window (the held long estimate is better than any from the corrupted channel output).
+
 4. **Lock detector (band SNR).**  With ``Pbar = 1/2 sum (|z[i]|^2 + |z[i-L]|^2)``
    (``|R| <= Pbar`` always), the lag coherence ``c = |R|/Pbar`` is 1 for a pure tone
    and ~``|rho_n|`` for noise; for a tone of power ``S`` in noise ``N``,
@@ -117,6 +159,11 @@ __all__ = ["Band", "EstimatorOutput", "SubbandEstimator", "bands_from_table"]
 _FILL_PENALTY_DB = 20.0
 """Raise of the lock threshold per decade of missing lock-window fill, dB (the noise-only
 band SNR of a window of k products falls ~25 dB per decade of k, measured)."""
+
+
+_EST_MARGIN_DB = 6.0
+"""The short-window band SNR, less this margin, may raise the SNR used by the variance
+model above the lock-window SNR (which a frequency drift lowers), dB."""
 
 
 @dataclass(frozen=True)
@@ -252,6 +299,26 @@ def bands_from_table(
     return tuple(bands)
 
 
+def _lag_variance(r_dec: np.ndarray, lag: int, m_max: int) -> tuple[list[float], list[float]]:
+    """Variance coefficients of ``arg sum_{i<m} z[i] conj(z[i-lag])`` for m = 1..m_max.
+
+    ``r_dec`` is the normalised autocorrelation of the channel noise at decimated lags.
+    Returns ``lin[m-1]``, ``nn[m-1]`` with ``var(arg) = lin/snr + nn/snr^2`` (module
+    docstring, step 3b).
+    """
+    kc = r_dec.size - 1
+    ks = np.arange(-kc, kc + 1)
+    r = r_dec[np.abs(ks)]
+    lin, nn = [], []
+    for m in range(1, m_max + 1):
+        def tri(shift: int, m: int = m) -> np.ndarray:
+            return np.maximum(0.0, m - np.abs(ks - shift))
+        cw = 2.0 * tri(0) - tri(lag) - tri(-lag)
+        lin.append(float(max(np.dot(r, cw), 1e-12) / (2.0 * m * m)))
+        nn.append(float(np.dot(r * r, tri(0)) / (2.0 * m * m)))
+    return lin, nn
+
+
 def _sos_response(sos: np.ndarray, omega: np.ndarray, fs: float) -> np.ndarray:
     _, h = signal.sosfreqz(sos, worN=np.asarray(omega, dtype=float) / fs)
     return h
@@ -310,6 +377,9 @@ class SubbandEstimator:
         max_phase: float = 2.2,
         fill_penalty_db: float = _FILL_PENALTY_DB,
         prototype: str = "butter",
+        long_lags: Sequence[float] = (0.5, 1.5),
+        long_windows: Sequence[float] = (1.5, 4.0),
+        change_sigma: float = 4.0,
     ) -> None:
         bands = tuple(bands)
         if not bands or not all(isinstance(b, Band) for b in bands):
@@ -342,6 +412,18 @@ class SubbandEstimator:
             raise InputError("on_lock_loss must be 'hold' or 'nominal'", source="on_lock_loss")
         if grid <= 0:
             raise InputError("grid must be positive", source="grid")
+        long_lags = tuple(float(v) for v in long_lags)
+        long_windows = tuple(float(v) for v in long_windows)
+        if len(long_lags) != len(long_windows) or not all(
+            v > 0 for v in long_lags + long_windows
+        ):
+            raise InputError(
+                "long_lags and long_windows need equal lengths and positive values",
+                source="long_lags",
+            )
+        if not change_sigma > 0:
+            raise InputError("need change_sigma > 0", source="change_sigma")
+        self.change_sigma = float(change_sigma)
 
         self.bands = bands
         self.fs = fs
@@ -385,7 +467,7 @@ class SubbandEstimator:
             raise InputError("decimation must be >= 1", source="decimation")
         self.decimation = d = int(decimation)
         self._sos: list[list[tuple[float, float, float, float, float]]] = []
-        lags, rho_n, gain_tables = [], [], []
+        lags, rho_n, gain_tables, r_decs, settles = [], [], [], [], []
         self.n_window = max(2, int(round(window * fs / d)))
         self.n_lock = tuple(
             max(self.n_window, int(round(lock_tw / w * fs / d))) for w in self.half_width
@@ -418,6 +500,12 @@ class SubbandEstimator:
                     best, best_r = lag, r
             lags.append(best)
             rho_n.append(float(best_r))
+            kmax = min((n_imp - 1) // d, 400)
+            r_dec = np.array([1.0] + [float(np.dot(h[:-k * d], h[k * d:]) / energy)
+                                      for k in range(1, kmax + 1)])
+            r_decs.append(r_dec)
+            e_cum = np.cumsum(h * h) / energy
+            settles.append(int(np.searchsorted(e_cum, 0.999)) // d + 1)
             # gain of high-pass x channel low-pass across the band, for the amplitude
             grid_w = np.linspace(b.lo, b.hi, 257)
             g = np.abs(_sos_response(sos, grid_w - self.centres[j], fs)) * np.abs(
@@ -431,6 +519,32 @@ class SubbandEstimator:
         self.rho_n = tuple(rho_n)
         self.tau = tuple(lag * d / fs for lag in lags)
         self._gain = gain_tables
+        # --- long-lag levels (variable window), their variance tables
+        fs_d = fs / d
+        self.levels: list[tuple[tuple[int, int], ...]] = []
+        self._lvl_var: list[list[tuple[list[float], list[float], float]]] = []
+        self._var0: list[tuple[float, float, float]] = []
+        for j in range(self.n_modes):
+            r_dec = r_decs[j]
+            specs = []
+            prev = lags[j]
+            for lag_s, win_s in zip(long_lags, long_windows, strict=True):
+                k_l = max(prev + 1, int(round(lag_s * fs_d)))
+                specs.append((k_l, max(2, int(round(win_s * fs_d)))))
+                prev = k_l
+            self.levels.append(tuple(specs))
+            tabs = []
+            for k_l, m_max in specs:
+                lin, nn = _lag_variance(r_dec, k_l, m_max)
+                tau_l = k_l * d / fs
+                tabs.append((lin, nn, 1.0 / tau_l**2))
+            self._lvl_var.append(tabs)
+            lin0, nn0 = _lag_variance(r_dec, lags[j], self.n_window)
+            self._var0.append((lin0[-1], nn0[-1], 1.0 / self.tau[j] ** 2))
+        # after a gap (rejected sample at a decimation instant) the output is held while
+        # the channel transient and the short window clear
+        self._n_hold = tuple(lags[j] + self.n_window + settles[j] for j in range(self.n_modes))
+        self._hist_len = tuple(max(k for k, _ in sp) + 1 for sp in self.levels)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -438,6 +552,7 @@ class SubbandEstimator:
         """Return to the initial state (nominal estimates, no lock, zero counters)."""
         nb = self.n_modes
         self._n = 0
+        self._last_dec_n = 0
         self._dcount = 0
         self._idx = [0] * nb
         self._hs1 = 0.0
@@ -463,6 +578,16 @@ class SubbandEstimator:
         self._snr_db = [-30.0] * nb
         self._rejected = 0
         self._out: EstimatorOutput | None = None
+        self._hist = [[0j] * self._hist_len[j] for j in range(nb)]
+        self._hpos = [0] * nb
+        self._nsince = [0] * nb
+        self._lring = [[[0j] * m for _, m in self.levels[j]] for j in range(nb)]
+        self._lpos = [[0] * len(self.levels[j]) for j in range(nb)]
+        self._lcnt = [[0] * len(self.levels[j]) for j in range(nb)]
+        self._lsum = [[0j] * len(self.levels[j]) for j in range(nb)]
+        self._hold = [0] * nb  # output held while nsince <= hold (after a gap)
+        self._level = [-1] * nb  # level in use: -1 the short window, else a long level
+        self.changes = [0] * nb
 
     @property
     def rejected(self) -> int:
@@ -479,6 +604,10 @@ class SubbandEstimator:
             list(self._zprev), list(self._r1),
             list(self._r_est), list(self._p_est), list(self._r_lock), list(self._p_lock),
             list(self._omega), list(self._amp), list(self._lock), list(self._snr_db),
+            [list(r) for r in self._hist], list(self._hpos), list(self._nsince),
+            [[list(r) for r in rr] for rr in self._lring], [list(v) for v in self._lpos],
+            [list(v) for v in self._lcnt], [list(v) for v in self._lsum], list(self._level),
+            list(self._hold),
         )
 
     def _output(self) -> EstimatorOutput:
@@ -551,7 +680,14 @@ class SubbandEstimator:
                 k += 2
             ys[j] = u
         if dc == 0:
+            # a rejected sample at a decimation instant leaves a gap in the decimated
+            # sequence: the long lags would span one more interval than assumed
+            gap = self._n - self._last_dec_n != self.decimation
+            self._last_dec_n = self._n
             for j in range(nb):
+                if gap:
+                    self._restart_levels(j)
+                    self._hold[j] = self._n_hold[j]
                 self._decimated_update(j, ys[j])
             self._out = None
         return self._output()
@@ -610,7 +746,11 @@ class SubbandEstimator:
                 need = self.lock_on_db + self.fill_penalty_db * math.log10(n_lock / filled)
                 locked = snr_lock >= need
         band = self.bands[j]
-        om = self.centres[j] + math.atan2(r_est.imag, r_est.real) / self.tau[j]
+        centre = self.centres[j]
+        om = centre + math.atan2(r_est.imag, r_est.real) / self.tau[j]
+        if locked and not self._lock[j]:
+            self._restart_levels(j)  # acquisition is a change: long levels start afresh
+        om_best, level = self._long_levels(j, z, om, max(snr_lock, snr_est - _EST_MARGIN_DB))
         # coarse, unambiguous estimate from the lag-1 (one decimated sample) product
         zp1 = self._zprev[j]
         self._zprev[j] = z
@@ -623,6 +763,7 @@ class SubbandEstimator:
             # mode that left its band), not a lock
             locked = False
         if locked and snr_est >= self.lock_off_db:
+            om = om_best
             if om < band.lo:
                 om = band.lo
             elif om > band.hi:
@@ -632,6 +773,7 @@ class SubbandEstimator:
         elif self._lock[j] and self.on_lock_loss == "nominal":
             self._omega[j] = band.nominal
         self._lock[j] = locked
+        self._level[j] = level if locked else -1
         # amplitude at the current estimate
         lo, step, table = self._gain[j]
         pos = (self._omega[j] - lo) / step
@@ -643,6 +785,88 @@ class SubbandEstimator:
         frac = pos - i0
         gain = table[i0] + frac * (table[i0 + 1] - table[i0])
         self._amp[j] = 2.0 * math.sqrt(a_est / n_win) / gain if gain > 0 else 0.0
+
+    def _restart_levels(self, j: int) -> None:
+        self._nsince[j] = 0
+        cnt, sums, pos = self._lcnt[j], self._lsum[j], self._lpos[j]
+        for lv in range(len(cnt)):
+            cnt[lv] = 0
+            sums[lv] = 0j
+            pos[lv] = 0
+
+    def _long_levels(self, j: int, z: complex, om0: float, snr_db: float) -> tuple[float, int]:
+        """Advance the long-lag sums of band ``j``; the minimum-variance estimate.
+
+        ``om0`` is the short-window estimate.  Returns ``(omega, level)``, level -1 for
+        the short window.  A change (``|om0 - omega| > change_sigma * sigma``) restarts
+        the long levels (module docstring, step 3b).
+        """
+        hist = self._hist[j]
+        n_hist = len(hist)
+        hp = self._hpos[j]
+        hist[hp] = z
+        ns = self._nsince[j] + 1
+        self._nsince[j] = ns
+        specs = self.levels[j]
+        cnt, sums, pos, rings = self._lcnt[j], self._lsum[j], self._lpos[j], self._lring[j]
+        for lv in range(len(specs)):
+            k_l, m_max = specs[lv]
+            if ns <= k_l:
+                break  # longer lags are not post-change either
+            i = hp - k_l
+            zl = hist[i + n_hist if i < 0 else i]
+            prod = z * zl.conjugate()
+            ring = rings[lv]
+            p = pos[lv]
+            c = cnt[lv]
+            if c < m_max:
+                sm = sums[lv] + prod
+                cnt[lv] = c + 1
+            else:
+                sm = sums[lv] + prod - ring[p]
+            ring[p] = prod
+            p += 1
+            if p >= m_max:  # wrapped (ring full): re-sum, bounded round-off
+                p = 0
+                sm = sum(ring, 0j)
+            sums[lv] = sm
+            pos[lv] = p
+        hp += 1
+        self._hpos[j] = 0 if hp >= n_hist else hp
+        if not self._lock[j]:
+            return om0, -1
+        if ns <= self._hold[j]:
+            return self._omega[j], self._level[j]
+        snr = 10.0 ** (0.1 * snr_db)
+        if snr < 1e-3:
+            snr = 1e-3
+        lin0, nn0, it0 = self._var0[j]
+        v0 = (lin0 / snr + nn0 / (snr * snr)) * it0
+        best, v_best, level = om0, v0, -1
+        centre = self.centres[j]
+        tabs = self._lvl_var[j]
+        two_pi = 2.0 * math.pi
+        for lv in range(len(specs)):
+            c = cnt[lv]
+            if c == 0:
+                break
+            lin, nn, it = tabs[lv]
+            v = (lin[c - 1] / snr + nn[c - 1] / (snr * snr)) * it
+            if v >= v_best or v_best > 0.0625 * it:  # not better, or ambiguous phase
+                continue
+            sm = sums[lv]
+            a = math.atan2(sm.imag, sm.real)
+            tau_l = specs[lv][0] * self.decimation / self.fs
+            n_wrap = round(((best - centre) * tau_l - a) / two_pi)
+            best, v_best, level = centre + (a + two_pi * n_wrap) / tau_l, v, lv
+        if level >= 0 and ns > self.lags[j] + self.n_window:
+            d = om0 - best
+            tol = self.change_sigma**2 * (v0 + v_best) + (1e-4 * centre) ** 2
+            if d * d > tol:  # the short window disagrees: a change, restart
+                self._restart_levels(j)
+                self.changes[j] += 1
+                return om0, -1
+        return best, level
 
     @staticmethod
     def _snr_db_of(r_abs: float, p: float, rho_n: float) -> float:
