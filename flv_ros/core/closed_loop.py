@@ -2,10 +2,14 @@
 
 Tick k (t_k = k / rate_hz), the same order as the node graph in lockstep::
 
-    truth_k = plant state;  y_k = INS(truth_k);  est_k = estimator(y_k)
-    u_k = controller(y_k, est_k);  plant advances to k+1 under u_k
+    truth_k = plant state;  y_k = INS(truth_k) (None in a dropout)
+    est_k = estimation stage(y_k, k);  u_k = controller(y_k, est_k, k)
+    plant advances to k+1 under u_k
 
-The estimator runs when the vibration-control mode needs it or when asked.
+The estimator runs when the vibration-control mode needs it or when asked.  Faults of
+the scenario (:mod:`flv_ros.core.faults`) act in the plant and the INS; the estimation
+stage and the controller guard their input (:mod:`flv_ros.core.input_guard`).  In the
+recorded series a sample the INS did not deliver is NaN.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import numpy as np
 
 from flv_ros.core.controller import Controller
 from flv_ros.core.errors import UnstableRunError
+from flv_ros.core.estimation import EstimationStage
 from flv_ros.core.ins import Ins, bending_rate
 from flv_ros.core.plant import Plant
 from flv_ros.core.scenario import Scenario
@@ -56,12 +61,7 @@ class SimResult:
 
 def make_estimators(vehicle: Vehicle, rate_hz: float) -> list:
     """One sub-band estimator per plane, bands from the vehicle's modal table."""
-    from flv_ros.core.estimator import SubbandEstimator, bands_from_table
-
-    return [
-        SubbandEstimator(bands_from_table(vehicle.times, vehicle.modal_omega(p)), fs=rate_hz)
-        for p in ("pitch", "yaw")
-    ]
+    return EstimationStage(vehicle, rate_hz).estimators
 
 
 def simulate(
@@ -77,10 +77,11 @@ def simulate(
     rate = scenario.rate_hz
     n = int(round((duration or scenario.duration_s) * rate))
     plant = Plant(vehicle, scenario)
-    ins = Ins(scenario.sensor, seed=scenario.seed)
+    ins = Ins(scenario.sensor, seed=scenario.seed, faults=scenario.faults)
     ctrl = Controller(vehicle, scenario, mode=mode)
     use_est = ctrl.needs_estimator if with_estimator is None else with_estimator
-    estimators = make_estimators(vehicle, rate) if use_est else None
+    stage = EstimationStage(vehicle, rate) if use_est else None
+    nan2 = np.full(2, np.nan)
 
     rigid = np.empty((n, 2, 3))
     g = np.empty((n, 2, 3))
@@ -105,15 +106,16 @@ def simulate(
         y = ins.measure(truth)
         est = None
         if use_est:
-            est = [estimators[p].update(float(y.rate[p])) for p in (0, 1)]
+            est = stage.update(y, k=k)
             for p in (0, 1):
                 omega_hat[k, p] = est[p].omega_hat
                 amp[k, p] = est[p].amplitude
                 lock[k, p] = est[p].lock
-        u = ctrl.command(y, est)
+        u = ctrl.command(y, est, k=k)
         rigid[k], g[k], g_dot[k] = truth.rigid, truth.g, truth.g_dot
         delta[k], omega[k], flight[k] = truth.delta, truth.omega, truth.flight_time
-        command[k], ins_rate[k], ins_angle[k] = u, y.rate, y.angle
+        command[k] = u
+        ins_rate[k], ins_angle[k] = (y.rate, y.angle) if y is not None else (nan2, nan2)
         theta_cmd[k] = scenario.attitude_command(truth.t)
         q_b[k] = bending_rate(truth)
         if not (abs(truth.rigid[0, 1]) < DIVERGED_RATE and abs(truth.rigid[1, 1]) < DIVERGED_RATE):
@@ -130,7 +132,13 @@ def simulate(
         ins_rate=ins_rate[sl], ins_angle=ins_angle[sl],
         q_b=q_b[sl],
         truth_omega=omega[sl], stable=stable,
-        counters={"command_clamps": plant.command_clamps, "servo_clamps": plant.servo_clamps},
+        counters={
+            "command_clamps": plant.command_clamps,
+            "servo_clamps": plant.servo_clamps,
+            "controller_rejected": dict(ctrl.guard.rejected),
+            "controller_degraded_ticks": ctrl.stale_ticks,
+            "estimator_rejected": stage.counters if stage is not None else {},
+        },
     )
     if use_est:
         result.omega_hat, result.amplitude, result.lock = omega_hat[sl], amp[sl], lock[sl]

@@ -14,7 +14,16 @@ estimator's omega_hat (:mod:`flv_ros.core.notch`); ``proposed`` leaves the feedb
 untouched and adds vibration-cancelling components built from omega_hat and the model
 (:mod:`flv_ros.core.vibration`).  Gains (and V's model) are refreshed
 from the frozen-time vehicle at every model update (``scenario.model_update_s``), keyed
-on the sample's tick so that the offline loop and the ROS node agree exactly.
+on the tick so that the offline loop and the ROS node agree exactly.
+
+Stale or missing input (defined behaviour, DESIGN §6 / issue 7): each tick's sample
+passes an :class:`~flv_ros.core.input_guard.InputGuard` (finite, tick newer than the last
+accepted, not from the future).  A rejected or missing sample is replaced by the last
+accepted one (zero-order hold of the measurement).  When no sample has been accepted for
+more than ``STALE_TIMEOUT_S`` (20 ms = 10 ticks at 500 Hz) the controller is *degraded*:
+its safe command is the rigid autopilot alone on the held measurement, the vibration
+components faded out linearly over ``FADE_S`` (0.2 s); when fresh samples return they
+fade back in over the same time.  Before the first accepted sample the command is zero.
 """
 
 from __future__ import annotations
@@ -26,11 +35,15 @@ import numpy as np
 
 from flv_ros.core.autopilot import AutopilotGains, design_gains
 from flv_ros.core.errors import InputError
+from flv_ros.core.input_guard import InputGuard
 from flv_ros.core.ins import InsSample
 from flv_ros.core.notch import ADAPTIVE_NOTCH, FIXED_NOTCH, AdaptiveCentres, NotchPlane
 from flv_ros.core.scenario import Scenario
 from flv_ros.core.vehicle import PLANES, Vehicle, VehicleState
 from flv_ros.core.vibration import DEFAULT_DESIGN, ProposedDesign, ProposedPlane
+
+STALE_TIMEOUT_S = 0.02  # s without an accepted sample before the controller degrades
+FADE_S = 0.2  # s to fade the vibration components out (degraded) or back in
 
 
 class VibrationControl:
@@ -162,6 +175,18 @@ class Controller:
         self.mode = mode
         self.gains: tuple[AutopilotGains, AutopilotGains] | None = None
         self._block = -1
+        self.guard = InputGuard(n_values=4)
+        self.timeout_ticks = max(1, int(round(STALE_TIMEOUT_S * self.rate_hz)))
+        self._fade_step = self.dt / FADE_S
+        self.fade = 1.0  # weight of the vibration components, 0..1
+        self._last: InsSample | None = None
+        self._since_accept = 0  # ticks since the last accepted sample
+        self.stale_ticks = 0  # ticks spent degraded
+
+    @property
+    def degraded(self) -> bool:
+        """True while the input is stale or missing beyond the timeout."""
+        return self._since_accept > self.timeout_ticks
 
     @property
     def needs_estimator(self) -> bool:
@@ -181,22 +206,59 @@ class Controller:
         )
         self.vibration.update_model(state, self.gains)
 
+    def accept(self, sample: InsSample | None, k: int) -> InsSample | None:
+        """Input guard and hold: the sample to use at tick ``k`` (None before the first)."""
+        if sample is None:
+            self.guard.rejected["missing"] += 1
+            ok = False
+        else:
+            values = [float(sample.rate[0]), float(sample.rate[1]),
+                      float(sample.angle[0]), float(sample.angle[1])]
+            ok = self.guard.check(sample.k, values, k_expected=k) == ""
+        if ok:
+            self._last = sample
+            self._since_accept = 0
+        else:
+            self._since_accept += 1
+        if self.degraded:
+            self.stale_ticks += 1
+            self.fade = max(0.0, self.fade - self._fade_step)
+        elif self.fade < 1.0:
+            self.fade = min(1.0, self.fade + self._fade_step)
+        return self._last
+
     def command(
-        self, sample: InsSample, estimates: Sequence[Any | None] | None = None
+        self,
+        sample: InsSample | None,
+        estimates: Sequence[Any | None] | None = None,
+        *,
+        k: int | None = None,
     ) -> np.ndarray:
-        """Deflection command (pitch, yaw; rad) answering the INS sample of tick ``k``."""
-        self.schedule(sample.k)
-        theta_c = self.scenario.attitude_command(sample.t)
+        """Deflection command (pitch, yaw; rad) at tick ``k`` (default: the sample's tick).
+
+        ``sample`` is the INS sample held for this tick, or None when none arrived.
+        """
+        if k is None:
+            if sample is None:
+                raise ValueError("command() needs the tick k when there is no sample")
+            k = sample.k
+        use = self.accept(sample, k)
+        self.schedule(k)
+        if use is None:
+            return np.zeros(2)
+        theta_c = self.scenario.attitude_command(k * self.dt)
         out = np.empty(2)
         vib = self.vibration
+        fade = self.fade
         for p in (0, 1):
-            rate, angle = float(sample.rate[p]), float(sample.angle[p])
+            rate, angle = float(use.rate[p]), float(use.angle[p])
             g = self.gains[p]
             est = estimates[p] if estimates is not None else None
             vib.observe(p, est)
             rate_fb, angle_fb = vib.feedback(p, rate, angle)
-            comp = vib.component(p, rate, est)
+            comp = vib.component(p, rate, est) * fade
             dk_theta, dk_q = vib.gain_correction(p)
+            dk_theta, dk_q = dk_theta * fade, dk_q * fade
             out[p] = (
                 (g.k_theta + dk_theta) * (theta_c[p] - angle_fb) - (g.k_q + dk_q) * rate_fb
                 + comp

@@ -13,6 +13,16 @@ from flv_ros.core.scenario import Scenario
 PLANE_NAMES = ("pitch", "yaw")
 
 
+def scored_rate(result: SimResult, plane: int) -> np.ndarray:
+    """The measured q_T, with samples the INS did not deliver (dropout, NaN) taken from
+    plant truth q_r - q_b so the band-pass metric is defined under sensor faults."""
+    measured = result.ins_rate[:, plane]
+    finite = np.isfinite(measured)
+    if finite.all():
+        return measured
+    return np.where(finite, measured, result.q_r[:, plane] - result.q_b[:, plane])
+
+
 def summarize(result: SimResult, scenario: Scenario) -> dict[str, Any]:
     """Summary of one run; per-mode lists are for the pitch plane unless prefixed ``yaw_``."""
     fs = result.rate_hz
@@ -29,7 +39,7 @@ def summarize(result: SimResult, scenario: Scenario) -> dict[str, Any]:
         prefix = "" if p == 0 else "yaw_"
         om = result.truth_omega[:, p, :]
         out[f"{prefix}bending_rms_q_T"] = bending_content(
-            result.ins_rate[:, p], om, fs=fs, start_index=start)
+            scored_rate(result, p), om, fs=fs, start_index=start)
         out[f"{prefix}bending_rms_delta"] = bending_content(
             result.delta[:, p], om, fs=fs, start_index=start)
         out[f"{prefix}peak_delta_rad"] = float(np.max(np.abs(result.delta[:, p])))
