@@ -22,8 +22,8 @@ import numpy as np
 from flv_ros.core.controller import Controller
 from flv_ros.core.errors import UnstableRunError
 from flv_ros.core.estimation import EstimationStage
-from flv_ros.core.ins import Ins, bending_rate
-from flv_ros.core.plant import Plant
+from flv_ros.core.ins import Ins
+from flv_ros.core.plant import I_DELTA, I_G, I_GDOT, NX, Plant
 from flv_ros.core.scenario import Scenario
 from flv_ros.core.vehicle import Vehicle
 
@@ -81,24 +81,17 @@ def simulate(
     ctrl = Controller(vehicle, scenario, mode=mode)
     use_est = ctrl.needs_estimator if with_estimator is None else with_estimator
     stage = EstimationStage(vehicle, rate) if use_est else None
-    nan2 = np.full(2, np.nan)
 
-    rigid = np.empty((n, 2, 3))
-    g = np.empty((n, 2, 3))
-    g_dot = np.empty((n, 2, 3))
-    delta = np.empty((n, 2))
+    # per tick only a few whole-row copies; the named series are sliced out afterwards
+    states = np.empty((n, 2, NX))  # plant state: alpha, q, theta, g, g', delta, delta'
+    modal = np.empty((n, 2, 2, 3))  # true omega and sigma of the model in use
+    meas = np.empty((n, 4))  # INS rate (2) and angle (2); NaN when not delivered
     command = np.empty((n, 2))
-    theta_cmd = np.empty((n, 2))
-    ins_rate = np.empty((n, 2))
-    ins_angle = np.empty((n, 2))
-    q_b = np.empty((n, 2))
-    omega = np.empty((n, 2, 3))
-    t = np.arange(n) / rate
-    flight = np.empty(n)
     if use_est:
         omega_hat = np.empty((n, 2, 3))
         amp = np.empty((n, 2, 3))
         lock = np.empty((n, 2, 3), dtype=bool)
+    nan4 = np.full(4, np.nan)
     stable = True
     truth = plant.truth()
     every = max(1, n // 100)
@@ -112,12 +105,10 @@ def simulate(
                 amp[k, p] = est[p].amplitude
                 lock[k, p] = est[p].lock
         u = ctrl.command(y, est, k=k)
-        rigid[k], g[k], g_dot[k] = truth.rigid, truth.g, truth.g_dot
-        delta[k], omega[k], flight[k] = truth.delta, truth.omega, truth.flight_time
+        states[k] = plant.state_view
+        modal[k] = plant.modal_view
+        meas[k] = nan4 if y is None else (y.rate[0], y.rate[1], y.angle[0], y.angle[1])
         command[k] = u
-        ins_rate[k], ins_angle[k] = (y.rate, y.angle) if y is not None else (nan2, nan2)
-        theta_cmd[k] = scenario.attitude_command(truth.t)
-        q_b[k] = bending_rate(truth)
         if not (abs(truth.rigid[0, 1]) < DIVERGED_RATE and abs(truth.rigid[1, 1]) < DIVERGED_RATE):
             stable = False
             n = k + 1
@@ -126,12 +117,18 @@ def simulate(
         if progress is not None and k % every == 0:
             progress(k / max(n, 1))
     sl = slice(0, n)
+    states, modal = states[sl], modal[sl]
+    t = np.arange(n) / rate
+    g_dot = states[:, :, I_GDOT]
     result = SimResult(
-        mode=mode, rate_hz=rate, t=t[sl], flight_time=flight[sl], rigid=rigid[sl], g=g[sl],
-        g_dot=g_dot[sl], delta=delta[sl], command=command[sl], theta_cmd=theta_cmd[sl],
-        ins_rate=ins_rate[sl], ins_angle=ins_angle[sl],
-        q_b=q_b[sl],
-        truth_omega=omega[sl], stable=stable,
+        mode=mode, rate_hz=rate, t=t,
+        flight_time=np.array([scenario.flight_time(x) for x in t]),
+        rigid=states[:, :, 0:3], g=states[:, :, I_G], g_dot=g_dot,
+        delta=states[:, :, I_DELTA], command=command[sl],
+        theta_cmd=np.array([scenario.attitude_command(x) for x in t]).reshape(n, 2),
+        ins_rate=meas[sl, 0:2], ins_angle=meas[sl, 2:4],
+        q_b=np.einsum("npj,npj->np", modal[:, :, 1, :], g_dot),
+        truth_omega=modal[:, :, 0, :], stable=stable,
         counters={
             "command_clamps": plant.command_clamps,
             "servo_clamps": plant.servo_clamps,

@@ -119,6 +119,7 @@ class Discretization:
     step: np.ndarray  # (substeps, 22, 34) = [phi | gamma_i]: one product per sub-step
     omega: np.ndarray  # (2, 3)
     sigma: np.ndarray  # (2, 3)
+    modal: np.ndarray  # (2, 2, 3) = [plane][omega, sigma][mode]
 
 
 def discretize(
@@ -153,7 +154,8 @@ def discretize(
     sigma = np.stack([state.pitch.sigma, state.yaw.sigma])
     gamma = np.concatenate([g_old, g_new, np.broadcast_to(g_w, (substeps, *g_w.shape))], axis=2)
     step = np.concatenate([np.broadcast_to(phi, (substeps, *phi.shape)), gamma], axis=2)
-    return Discretization(phi, gamma, np.ascontiguousarray(step), omega, sigma)
+    modal = np.stack([omega, sigma], axis=1)
+    return Discretization(phi, gamma, np.ascontiguousarray(step), modal[:, 0], modal[:, 1], modal)
 
 
 def apply_plant_faults(
@@ -263,6 +265,16 @@ class Plant:
         view = self._xv[: 2 * NX]
         view.flags.writeable = False
         return view
+
+    @property
+    def state_view(self) -> np.ndarray:
+        """The state as (2, NX) (a view: copy it to keep it across steps)."""
+        return self._xv[: 2 * NX].reshape(2, NX)
+
+    @property
+    def modal_view(self) -> np.ndarray:
+        """(2, 2, 3): true omega and sigma of the model in use, per plane."""
+        return self._disc.modal
 
     @property
     def t(self) -> float:
