@@ -86,9 +86,7 @@ class NotchControl(VibrationControl):
     def __init__(self, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float):
         super().__init__(vehicle, scenario, rate_hz=rate_hz)
         self.planes = [NotchPlane(rate_hz, self.design) for _ in range(2)]
-        self.nominal = [vehicle.at(scenario.flight_time(0.0)).plane(p).omega for p in PLANES]
-        for p in (0, 1):
-            self.planes[p].set_centres(self.nominal[p])
+        NotchControl.update_model(self, vehicle.at(scenario.flight_time(0.0)), ())
 
     def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
         self.nominal = [state.plane(p).omega for p in PLANES]
