@@ -1,0 +1,254 @@
+"""Graph speed: real time at 500 Hz (drops, latency, CPU per node) and lockstep ticks/s.
+
+    scripts/bench graph [-- --duration 60 --lockstep-duration 10]
+
+1. Real time, all four nodes as processes at ``rate_hz`` for ``--duration`` s: a
+   monitor in this process subscribes to ``/flv/ins/rate`` and ``/flv/controller/command``
+   like ``ros2 topic echo``; drops = ticks missing on either topic (and the nodes' own
+   counters); sensor-to-command latency = arrival of the command minus arrival of the INS
+   sample it answers (same stamp), both in the monitor's clock; CPU per node from
+   /proc (utime + stime over the window, % of one core); commands that missed their tick.
+2. Lockstep across processes: ticks per second of the graph (mode ``proposed`` when
+   registered) next to a bare-message loop of the same shape (four processes, the same
+   message types, counts and QoS per tick, no numerics) measured in the same run, as a
+   ratio (target >= 0.7) and as a multiple of real time (target >= 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+RATE = 500.0
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+def _cpu_s(pid: int) -> float:
+    try:
+        f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(f[11]) + int(f[12])) / CLK_TCK
+    except (OSError, IndexError):
+        return float("nan")
+
+
+def real_time(duration: float) -> dict:
+    import rclpy
+
+    from flv_ros.ros import messages as m
+    from flv_ros.ros.capture import Capture, spin_in_thread
+    from flv_ros.tools.launch_cmd import launch
+
+    rclpy.init(args=["flv-bench-graph"])
+    mon = Capture("capture", topics=[m.TOPIC_INS_RATE, m.TOPIC_COMMAND])
+    th, stop, _ex = spin_in_thread(mon)
+    window: dict = {}
+
+    def on_up(graph, _cap) -> None:
+        time.sleep(1.0)
+        pids = {n: p.proc.pid for n, p in graph.procs.items()}
+        c0 = {n: _cpu_s(pid) for n, pid in pids.items()}
+        t0 = time.perf_counter()
+        time.sleep(duration)
+        c1 = {n: _cpu_s(pid) for n, pid in pids.items()}
+        dt = time.perf_counter() - t0
+        window["cpu"] = {n: 100.0 * (c1[n] - c0[n]) / dt for n in pids}
+        window["health"] = {k: dict(v) for k, v in mon.health.items()}
+
+    res = launch(timing="real-time", duration=duration + 2.0, echo=False, on_up=on_up,
+                 capture=False)
+    time.sleep(0.2)
+    stop.set()
+    th.join(2.0)
+    rates = {s: t for s, t in zip(mon.stamps_ns(m.TOPIC_INS_RATE), mon.arrival[m.TOPIC_INS_RATE],
+                                  strict=True)}
+    cmds = dict(zip(mon.stamps_ns(m.TOPIC_COMMAND), mon.arrival[m.TOPIC_COMMAND], strict=True))
+    common = sorted(set(rates) & set(cmds))
+    lat = np.array([cmds[s] - rates[s] for s in common]) * 1e3
+    ticks = np.array(sorted(rates), dtype=np.int64)
+    k = np.round(ticks * RATE / 1e9).astype(int)
+    expected = int(k.max() - k.min() + 1) if k.size else 0
+    drops = (expected - len(set(k))) + (len(rates) - len(common))
+    mon.destroy_node()
+    rclpy.try_shutdown()
+    plant = window.get("health", {}).get("plant", {})
+    return {"status": res["status"], "drops": int(drops), "samples": len(rates),
+            "latency_ms_median": float(np.median(lat)) if lat.size else float("nan"),
+            "latency_ms_p99": float(np.percentile(lat, 99)) if lat.size else float("nan"),
+            "cpu_percent": window.get("cpu", {}), "late_commands": plant.get("late_commands"),
+            "overruns": plant.get("overruns"), "ticks": plant.get("tick")}
+
+
+def lockstep_graph(duration: float, mode: str) -> float:
+    from flv_ros.tools.launch_cmd import launch
+
+    res = launch(timing="lockstep", duration=duration, vibration_control=mode, echo=False)
+    if res["status"] != 0:
+        raise RuntimeError(res.get("error"))
+    return duration * RATE / res["run_wall_s"]
+
+
+# ------------------------------------------------------------------ the bare loop
+def bare_node(name: str, n_ticks: int) -> int:
+    """One node of the bare loop: same topics, types, counts and QoS; no numerics."""
+    import rclpy
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray
+
+    from flv_ros.ros import messages as m
+    from flv_ros.ros.common import TickSync, clock_qos, loop_qos, make_executor
+
+    rclpy.init()
+    node = Node(f"bare_{name}")
+    q = loop_qos(1000)
+    state = {"k": 0, "done": False}
+    truth = Float64MultiArray(data=[0.0] * (m.TRUTH_OFFSET + 2 * m.NF_TRUTH))
+    est = Float64MultiArray(data=[0.0] * (m.ESTIMATE_OFFSET + 2 * m.NF_ESTIMATE))
+
+    def v3(k: int) -> Vector3Stamped:
+        return m.planes_stamped(m.time_msg(m.tick_to_stamp_ns(k, RATE)), (0.0, 0.0))
+
+    if name == "plant":
+        p_truth = node.create_publisher(Float64MultiArray, m.TOPIC_TRUTH, q)
+        p_clock = node.create_publisher(Clock, m.TOPIC_CLOCK, clock_qos())
+        p_defl = node.create_publisher(Vector3Stamped, m.TOPIC_DEFLECTION, q)
+
+        def tick(k: int) -> None:
+            truth.data[1] = float(k)
+            p_truth.publish(truth)
+            p_clock.publish(m.clock_msg(m.tick_to_stamp_ns(k, RATE)))
+            p_defl.publish(v3(k))
+
+        def on_cmd(_msg) -> None:
+            state["k"] += 1
+            if state["k"] >= n_ticks:
+                state["t1"] = time.perf_counter()
+                state["done"] = True
+            else:
+                tick(state["k"])
+
+        sub = node.create_subscription(Vector3Stamped, m.TOPIC_COMMAND, on_cmd, q)
+    elif name == "ins":
+        p_rate = node.create_publisher(Vector3Stamped, m.TOPIC_INS_RATE, q)
+        p_angle = node.create_publisher(Vector3Stamped, m.TOPIC_INS_ANGLE, q)
+
+        def on_truth(msg) -> None:
+            k = int(msg.data[1])
+            p_rate.publish(v3(k))
+            p_angle.publish(v3(k))
+
+        sub = node.create_subscription(Float64MultiArray, m.TOPIC_TRUTH, on_truth, q)
+    elif name == "estimator":
+        p_est = node.create_publisher(Float64MultiArray, m.TOPIC_ESTIMATE, q)
+
+        def on_rate(msg) -> None:
+            est.data[1] = float(m.stamp_ns_to_tick(m.stamp_ns(msg), RATE))
+            p_est.publish(est)
+
+        sub = node.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, on_rate, q)
+    else:
+        p_cmd = node.create_publisher(Vector3Stamped, m.TOPIC_COMMAND, q)
+
+        def key(msg) -> int:
+            return m.stamp_ns_to_tick(m.stamp_ns(msg), RATE)
+
+        sync = TickSync([key, key, m.array_tick],
+                        lambda items: p_cmd.publish(items[0]))
+        sub = [node.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, sync.subscriber(0), q),
+               node.create_subscription(Vector3Stamped, m.TOPIC_INS_ANGLE, sync.subscriber(1), q),
+               node.create_subscription(Float64MultiArray, m.TOPIC_ESTIMATE, sync.subscriber(2),
+                                        q)]
+    if name != "plant":  # the others mimic use_sim_time's /clock subscription
+        node.create_subscription(Clock, m.TOPIC_CLOCK, lambda _m: None, 1)
+    ex = make_executor("events")
+    ex.add_node(node)
+    if name == "plant":
+        t_end = time.monotonic() + 60
+        while time.monotonic() < t_end:  # every loop edge matched
+            ex.spin_once(timeout_sec=0.05)
+            counts = [node.count_subscribers(t) for t in (m.TOPIC_TRUTH, m.TOPIC_INS_RATE,
+                                                           m.TOPIC_INS_ANGLE, m.TOPIC_ESTIMATE,
+                                                           m.TOPIC_COMMAND)]
+            if (p_truth.get_subscription_count() >= 1 and sub.get_publisher_count() >= 1
+                    and counts[1] >= 2 and min(counts) >= 1):
+                break
+        time.sleep(1.0)
+        t0 = time.perf_counter()
+        tick(0)
+        while not state["done"]:
+            ex.spin_once(timeout_sec=0.05)
+        print(f"bare ticks/s {n_ticks / (state['t1'] - t0):.1f}", flush=True)
+    else:
+        try:
+            while rclpy.ok():
+                ex.spin_once(timeout_sec=0.05)
+        except Exception:
+            pass
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+def bare_loop(n_ticks: int) -> float:
+    from flv_ros.ros.bringup import clean_shm, shm_files
+
+    before = shm_files()
+    cmd = [sys.executable, "-m", "flv_ros.bench.graph", "--bare-node"]
+    others = [subprocess.Popen(cmd + [n, str(n_ticks)], stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+              for n in ("controller", "estimator", "ins")]
+    try:
+        out = subprocess.run(cmd + ["plant", str(n_ticks)], capture_output=True, text=True,
+                             timeout=300).stdout
+    finally:
+        for p in others:
+            p.send_signal(2)
+        for p in others:
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        clean_shm(before)
+    return float(out.split("bare ticks/s")[1].split()[0])
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="scripts/bench graph", description=__doc__)
+    parser.add_argument("--duration", type=float, default=60.0, help="real-time window, s")
+    parser.add_argument("--lockstep-duration", type=float, default=10.0,
+                        help="simulated seconds of the lockstep runs")
+    parser.add_argument("--bare-node", nargs=2, metavar=("NAME", "TICKS"), help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.bare_node:
+        return bare_node(args.bare_node[0], int(args.bare_node[1]))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from flv_ros.core.controller import VIBRATION_MODES
+
+    mode = "proposed" if "proposed" in VIBRATION_MODES else "none"
+    rt = real_time(args.duration)
+    print(f"real time {RATE:g} Hz, {args.duration:g} s, 4 node processes: drops {rt['drops']} "
+          f"({rt['samples']} samples seen), plant ticks {rt['ticks']}, commands late for their "
+          f"tick {rt['late_commands']}, timer overruns {rt['overruns']}")
+    print(f"  sensor-to-command latency: median {rt['latency_ms_median']:.3f} ms, "
+          f"p99 {rt['latency_ms_p99']:.3f} ms (target p99 <= 3 ms)")
+    print("  CPU per node (% of one core): " + ", ".join(
+        f"{n} {c:.1f}" for n, c in rt["cpu_percent"].items()))
+    n = int(args.lockstep_duration * RATE)
+    bare = bare_loop(n)
+    graph = lockstep_graph(args.lockstep_duration, mode)
+    print(f"lockstep across processes ({mode}): {graph:.0f} ticks/s; bare loop of the same "
+          f"shape {bare:.0f} ticks/s; ratio {graph / bare:.2f} (target >= 0.70); "
+          f"{graph / RATE:.2f}x real time (target >= 2)")
+    return 0 if rt["status"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
