@@ -24,8 +24,8 @@ def _record(tmp_path: Path, *, extra: int, duration: float, storage: str = "mcap
     env = T.ros_env(dom)
     bag = tmp_path / "bag"
     log = tmp_path / "recorder.log"
-    rec = T.start_recorder(bag, env=env, params={"storage": storage, **(params or {})},
-                           log=log)
+    rec = T.start_recorder(bag, env=env, params={"storage": storage, "record_all": True,
+                                                 **(params or {})}, log=log)
     try:
         assert T.wait_for_log(log, "recording", 30), log.read_text()
         report = T.run_synthetic(env=env, duration=duration, extra=extra)
@@ -129,8 +129,8 @@ def test_write_failure_midrun_stops_loudly_and_keeps_a_readable_bag(tmp_path):
     env = T.ros_env(T.new_domain_id())
     bag = tmp_path / "bag"
     log = tmp_path / "recorder.log"
-    rec = T.start_recorder(bag, env=env, params={"chunk_kb": 64}, preexec_fn=small_files,
-                           log=log)
+    rec = T.start_recorder(bag, env=env, params={"chunk_kb": 64, "record_all": True},
+                           preexec_fn=small_files, log=log)
     assert T.wait_for_log(log, "recording", 30)
     from flv_ros.bags.testing import run_synthetic
 
@@ -171,7 +171,7 @@ def test_graph_is_told_of_a_write_failure(tmp_path):
     bag = tmp_path / "bag"
     log = tmp_path / "recorder.log"
     rec = T.start_recorder(
-        bag, env=env, params={"chunk_kb": 16}, log=log,
+        bag, env=env, params={"chunk_kb": 16, "record_all": True}, log=log,
         preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000)))
     assert T.wait_for_log(log, "recording", 30)
     with contextlib.suppress(RuntimeError):

@@ -148,13 +148,15 @@ def _bulk(msgtype: str, raw: list[bytes]) -> tuple[np.ndarray, dict[str, np.ndar
         nsec = buf[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
         stamp = sec * 1_000_000_000 + nsec
         return stamp, {"clock.sec": sec.astype(float), "clock.nanosec": nsec.astype(float)}
+    if msgtype == "std_msgs/msg/Float64MultiArray":
+        return _bulk_array(raw, buf)
     names = _STAMPED_DOUBLES.get(msgtype)
     if names is None:
         return None
     strlen = int.from_bytes(raw[0][12:16], "little")
     if np.any(buf[:, 12:16].copy().view("<u4")[:, 0] != strlen):
         return None
-    body = 12 + 4 + strlen  # offset after frame_id, relative to the CDR data start (4)
+    body = 12 + strlen  # end of frame_id relative to the CDR data start (byte 4)
     off = 4 + ((body + 7) // 8) * 8
     if off + 8 * len(names) != size:
         return None
@@ -162,6 +164,21 @@ def _bulk(msgtype: str, raw: list[bytes]) -> tuple[np.ndarray, dict[str, np.ndar
     nsec = buf[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
     doubles = buf[:, off:off + 8 * len(names)].copy().view("<f8")
     return sec * 1_000_000_000 + nsec, {n: doubles[:, i].copy() for i, n in enumerate(names)}
+
+
+def _bulk_array(raw: list[bytes], buf: np.ndarray):
+    """Float64MultiArray of one size: the data doubles are the last 8 L bytes."""
+    first = types.deserialize(raw[0], "std_msgs/msg/Float64MultiArray")
+    last = types.deserialize(raw[-1], "std_msgs/msg/Float64MultiArray")
+    n = len(first.data)
+    size = buf.shape[1]
+    if n == 0 or len(last.data) != n or (size - 8 * n - 4) % 8 != 0:
+        return None
+    doubles = buf[:, size - 8 * n:].copy().view("<f8")
+    if not (np.array_equal(doubles[0], first.data, equal_nan=True)
+            and np.array_equal(doubles[-1], last.data, equal_nan=True)):
+        return None
+    return None, {f"data[{i}]": doubles[:, i].copy() for i in range(n)}
 
 
 def read_bag(path: str | Path, *, topics: set[str] | None = None) -> BagData:
@@ -189,6 +206,8 @@ def read_bag(path: str | Path, *, topics: set[str] | None = None) -> BagData:
             bulk = _bulk(msgtype, raw)
             if bulk is not None:
                 td.stamp_ns, td.fields = bulk
+                if msgtype == "std_msgs/msg/Float64MultiArray":
+                    td.stamp_ns = None
             else:
                 _decode_slow(td, msgtype, raw)
             if c.topic in out:  # a topic recorded with two types/QoS: keep both, merged

@@ -23,6 +23,14 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import yaml
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 
 from flv_ros import __version__
 from flv_ros.core.errors import InputError
@@ -32,6 +40,10 @@ from flv_ros.core.vehicle import Vehicle, default_vehicle_path
 PREFIX = "flv_ros."
 RUN_INFO_TOPIC = "/flv/recorder/run_info"
 RUN_INFO_TYPE = "std_msgs/msg/String"
+# offered as latched (reliable, transient local, depth 1), so `ros2 bag play` latches it
+RUN_INFO_QOS = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE,
+                   QosDurability.TRANSIENT_LOCAL, QosTime(0, 0), QosTime(0, 0),
+                   QosLiveliness.AUTOMATIC, QosTime(0, 0), False)
 FORMAT = "1"
 
 

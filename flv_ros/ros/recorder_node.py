@@ -2,11 +2,12 @@
 
 What it does (see ``docs/bags.md``):
 
-* subscribes to every topic of ``msg_schemas/topics.yaml`` (parameter ``topics`` for an
-  explicit comma-separated list, ``record_all`` for every topic that appears; with no
-  contract and no list it records every ``/flv/...`` topic plus ``/clock`` and
-  ``/diagnostics`` as they are discovered), as raw serialized messages (no
-  deserialization), with deep keep-last queues and the QoS the publishers offer;
+* subscribes, from the start (before any publisher exists, so tick 0 is not missed), to
+  every topic of ``msg_schemas/topics.yaml`` (without a contract: the graph's topics of
+  :mod:`flv_ros.ros.messages`; parameter ``topics`` for an explicit comma-separated list;
+  ``record_all`` adds every other topic that appears), as raw serialized messages (no
+  deserialization), with deep keep-last queues; the QoS is the contract's (reliable,
+  volatile by default), or for discovered topics the one compatible with the offer;
 * stamps each message with the node clock on receipt (sim time in lockstep: with
   ``timing: lockstep`` the node turns ``use_sim_time`` on);
 * stores each topic's offered QoS profiles and RIHS01 type hash as the publishers report
@@ -54,15 +55,15 @@ from flv_ros.ros.common import COMMON_PARAMS, ParamSpec, declare_parameters, dia
 
 NODE_NAME = "recorder"
 DIAG_NAME = f"flv_ros: {NODE_NAME}"
-ALWAYS = ("/clock", "/diagnostics")
 SKIP = ("/rosout", "/parameter_events")
 
 RECORDER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("bag_path", "", "bag folder to create (must not exist)"),
     ParamSpec("storage", "mcap", "storage plugin", choices=tuple(STORAGES)),
     ParamSpec("topics", "", "comma-separated topics to record; empty: every topic of the "
-              "contract (msg_schemas/topics.yaml)"),
-    ParamSpec("record_all", False, "record every topic that appears (like ros2 bag record -a)"),
+              "contract (msg_schemas/topics.yaml; without one, the graph's topics)"),
+    ParamSpec("record_all", False, "also record every other topic that appears (like "
+              "ros2 bag record -a)"),
     ParamSpec("contract_file", "", "topic contract YAML; empty: msg_schemas/topics.yaml"),
     ParamSpec("queue_depth", 5000, "keep-last depth of each subscription, messages",
               minimum=10, maximum=1000000),
@@ -83,6 +84,19 @@ RECORDER_PARAMS: tuple[ParamSpec, ...] = (
 )
 
 
+def default_topics() -> dict[str, str]:
+    """The graph's topics and types (:mod:`flv_ros.ros.messages`), used without a contract."""
+    from flv_ros.ros import messages as m
+
+    vec, arr = "geometry_msgs/msg/Vector3Stamped", "std_msgs/msg/Float64MultiArray"
+    return {
+        m.TOPIC_CLOCK: "rosgraph_msgs/msg/Clock",
+        m.TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+        m.TOPIC_TRUTH: arr, m.TOPIC_DEFLECTION: vec, m.TOPIC_INS_RATE: vec,
+        m.TOPIC_INS_ANGLE: vec, m.TOPIC_ESTIMATE: arr, m.TOPIC_COMMAND: vec,
+    }
+
+
 class RecorderNode(Node):
     """The recorder (see the module docstring)."""
 
@@ -95,6 +109,7 @@ class RecorderNode(Node):
         self._keys: dict[str, int] = {}
         self._wanted: dict[str, str | None] = {}  # topic -> type (None: discover)
         self._contract_qos: dict[str, dict] = {}
+        self._explicit = False
         self._peers: dict[str, dict[str, str]] = {}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_pub = None
@@ -122,7 +137,8 @@ class RecorderNode(Node):
         self.writer = BagWriter(path, storage=p["storage"], chunk_bytes=p["chunk_kb"] * 1024,
                                 flush_interval_s=p["flush_interval_s"], on_error=self._on_error)
         self.writer.open()
-        key = self.writer.add_topic(runinfo.RUN_INFO_TOPIC, runinfo.RUN_INFO_TYPE)
+        key = self.writer.add_topic(runinfo.RUN_INFO_TOPIC, runinfo.RUN_INFO_TYPE,
+                                    offered_qos=[runinfo.RUN_INFO_QOS])
         self.writer.write(key, self._now(), serialize_message(String(data=runinfo.to_json(info))))
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics",
                                                diagnostics_qos())
@@ -143,26 +159,27 @@ class RecorderNode(Node):
         try:
             from flv_ros.bags.contract import load_contract
 
-            specs = {s.name: s for s in load_contract(p["contract_file"] or None)}
+            specs = {s.name: s.type for s in load_contract(p["contract_file"] or None)}
+            for s in load_contract(p["contract_file"] or None):
+                self._contract_qos[s.name] = s.qos
         except InputError:
             if p["contract_file"]:
                 raise
+        known = {**default_topics(), **specs}
         if explicit:
             for t in explicit:
                 name = t if t.startswith("/") else "/" + t
-                self._wanted[name] = specs[name].type if name in specs else None
-        elif specs and not p["record_all"]:
-            for name, s in specs.items():
-                self._wanted[name] = s.type
-        for name, s in specs.items():
-            self._contract_qos[name] = s.qos
+                self._wanted[name] = known.get(name)
+        else:
+            self._wanted.update(specs or default_topics())
+        self._explicit = bool(explicit)
 
     def _accepts(self, topic: str) -> bool:
-        if self._wanted:
-            return topic in self._wanted
-        if topic in SKIP or topic.startswith("/_"):
+        if topic in self._wanted:
+            return True
+        if self._explicit or not self.params["record_all"]:
             return False
-        return self.params["record_all"] or topic.startswith("/flv/") or topic in ALWAYS
+        return topic not in SKIP and not topic.startswith("/_")
 
     def _discover(self) -> None:
         for topic, type_names in self.get_topic_names_and_types():
@@ -216,13 +233,18 @@ class RecorderNode(Node):
 
     # ------------------------------------------------------------------ health
     def ready(self) -> bool:
-        """Every wanted topic subscribed and every publisher of a subscribed topic matched."""
-        if any(t not in self._subs for t, ty in self._wanted.items() if ty is not None):
+        """Every wanted topic subscribed with a publisher matched, and every publisher of
+        a subscribed topic matched (the plant waits for this before tick 0)."""
+        if self.failed is not None:
             return False
+        for topic in self._wanted:
+            sub = self._subs.get(topic)
+            if sub is None or sub.get_publisher_count() < 1:
+                return False
         for topic, sub in self._subs.items():
             if sub.get_publisher_count() < len(self.get_publishers_info_by_topic(topic)):
                 return False
-        return self.failed is None
+        return True
 
     def _health_tick(self) -> None:
         now = self._steady.now().nanoseconds * 1e-9

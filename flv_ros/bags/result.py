@@ -1,0 +1,169 @@
+"""A recorded run rebuilt into the core's :class:`~flv_ros.core.closed_loop.SimResult`.
+
+The bag's truth and measured topics (layouts of :mod:`flv_ros.ros.messages`, the contract
+``msg_schemas/topics.yaml``) are aligned on the sample tick (header stamp, or the tick
+carried in the array messages), and the run's scenario comes from the bag's run info,
+so :func:`flv_ros.tools.summary.summarize` scores a bag with the same code, and to the
+same values, as ``flv-ros sim`` scores the offline loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from flv_ros.bags.reader import BagData, TopicData, read_bag
+from flv_ros.bags.runinfo import vehicle_and_scenario
+from flv_ros.core.closed_loop import DIVERGED_RATE, SimResult
+from flv_ros.core.errors import InputError
+from flv_ros.core.scenario import Scenario
+from flv_ros.core.vehicle import Vehicle
+
+
+@dataclass
+class BagRun:
+    """A bag's run: the rebuilt result, its scenario and vehicle, and the bag."""
+
+    result: SimResult
+    scenario: Scenario
+    vehicle: Vehicle | None
+    bag: BagData
+    info: dict[str, str]
+
+
+def _m():
+    from flv_ros.ros import messages
+
+    return messages
+
+
+def array_rows(td: TopicData, width: int) -> np.ndarray:
+    """(n, width) values of a ``Float64MultiArray`` topic (fields ``data[i]``)."""
+    cols = [td.fields.get(f"data[{i}]") for i in range(width)]
+    if any(c is None for c in cols):
+        raise InputError(f"{td.name}: messages do not have {width} values", source="bag")
+    return np.column_stack(cols)
+
+
+def _by_tick(ticks: np.ndarray, values: np.ndarray, n: int, topic: str) -> np.ndarray:
+    """Rows of ticks 0..n-1 (first message of each tick)."""
+    out = np.full((n, *values.shape[1:]), np.nan)
+    seen = np.zeros(n, dtype=bool)
+    for i, k in enumerate(ticks):
+        if 0 <= k < n and not seen[k]:
+            out[k] = values[i]
+            seen[k] = True
+    if not seen.all():
+        missing = int(n - seen.sum())
+        first = int(np.argmin(seen))
+        raise InputError(f"{topic}: {missing} of {n} ticks missing (first: tick {first})",
+                         source="bag")
+    return out
+
+
+def needs_estimator(mode: str) -> bool:
+    """Whether ``flv-ros sim`` runs the estimator in ``mode`` (and so reports its errors)."""
+    from flv_ros.core.controller import VIBRATION_MODES
+
+    return bool(getattr(VIBRATION_MODES.get(mode), "needs_estimator", True))
+
+
+def rebuild(bag: BagData, *, scenario: Scenario | None = None, mode: str | None = None,
+            with_estimator: bool | None = None) -> BagRun:
+    """The :class:`BagRun` of a bag recorded from the graph.
+
+    Ticks 0..n-1 are those the plant published truth for; every other topic must hold
+    each of them (a lost message is an error naming the topic and tick).  The estimator
+    outputs are kept when the mode needs the estimator (``with_estimator=None``, as
+    ``flv-ros sim`` does), so the summary has the same keys as the offline one.
+
+    Raises
+    ------
+    InputError
+        If the bag lacks run info (and no ``scenario`` is given), a topic, or a tick.
+    """
+    m = _m()
+    info = bag.run_info()
+    src = str(bag.path)
+    if scenario is None:
+        vehicle, scenario = vehicle_and_scenario(info, source=src)
+    else:
+        vehicle = None
+    rate = float(info.get("rate_hz") or scenario.rate_hz)
+    if rate != scenario.rate_hz:
+        scenario = scenario.with_overrides(rate_hz=rate)
+    width_t = m.TRUTH_OFFSET + 2 * m.NF_TRUTH
+    truth_td = bag.require(m.TOPIC_TRUTH)
+    truth = array_rows(truth_td, width_t)
+    tick = truth[:, 1].astype(np.int64)
+    n = int(tick.max()) + 1 if tick.size else 0
+    truth = _by_tick(tick, truth, n, m.TOPIC_TRUTH)
+
+    def pairs(topic: str) -> np.ndarray:
+        td = bag.require(topic)
+        k = np.rint(td.stamp_ns * rate / 1e9).astype(np.int64)
+        v = np.column_stack([td.fields["vector.y"], td.fields["vector.z"]])
+        return _by_tick(k, v, n, topic)
+
+    ins_rate, ins_angle, command = (pairs(t) for t in (m.TOPIC_INS_RATE, m.TOPIC_INS_ANGLE,
+                                                        m.TOPIC_COMMAND))
+    a = truth[:, m.TRUTH_OFFSET:].reshape(n, 2, m.NF_TRUTH)
+    sigma, g_dot = a[:, :, 12:15], a[:, :, 6:9]
+    t = truth[:, 0].copy()
+    result = SimResult(
+        mode=mode or info.get("vibration_control") or "unknown", rate_hz=rate, t=t,
+        flight_time=truth[:, 2].copy(), rigid=a[:, :, 0:3].copy(), g=a[:, :, 3:6].copy(),
+        g_dot=g_dot.copy(), delta=a[:, :, 15].copy(), command=command,
+        theta_cmd=np.array([scenario.attitude_command(x) for x in t]).reshape(-1, 2),
+        ins_rate=ins_rate, ins_angle=ins_angle,
+        q_b=np.array([(sigma[k] * g_dot[k]).sum(axis=1) for k in range(n)]).reshape(-1, 2),
+        truth_omega=a[:, :, 9:12].copy(), stable=True,
+        counters=plant_counters(bag),
+    )
+    est = bag.topics.get(m.TOPIC_ESTIMATE)
+    if with_estimator is None:
+        with_estimator = needs_estimator(result.mode)
+    if with_estimator and est is not None and len(est):
+        rows = array_rows(est, m.ESTIMATE_OFFSET + 2 * m.NF_ESTIMATE)
+        e = _by_tick(rows[:, 1].astype(np.int64), rows, n, m.TOPIC_ESTIMATE)
+        e = e[:, m.ESTIMATE_OFFSET:].reshape(n, 2, m.NF_ESTIMATE)
+        result.omega_hat, result.amplitude = e[:, :, 0:3].copy(), e[:, :, 3:6].copy()
+        result.lock = e[:, :, 9:12] > 0.5
+    q_r = result.rigid[:, :, 1]
+    bad = np.flatnonzero(~(np.abs(q_r) < DIVERGED_RATE).all(axis=1))
+    if bad.size:  # the offline loop stops at the first diverged tick, so does this
+        _truncate(result, int(bad[0]) + 1)
+        result.stable = False
+    return BagRun(result=result, scenario=scenario, vehicle=vehicle, bag=bag, info=info)
+
+
+def _truncate(res: SimResult, n: int) -> None:
+    for name, v in vars(res).items():
+        if isinstance(v, np.ndarray) and v.ndim >= 1:
+            setattr(res, name, v[:n])
+
+
+def plant_counters(bag: BagData) -> dict[str, int]:
+    """The plant's final clamp counters (its last ``/diagnostics`` status)."""
+    out: dict[str, int] = {}
+    diag = bag.topics.get("/diagnostics")
+    for arr in (diag.messages or []) if diag is not None else []:
+        for st in arr.status:
+            if st.name == "flv_ros: plant":
+                for kv in st.values:
+                    if kv.key in ("command_clamps", "servo_clamps"):
+                        out[kv.key] = int(kv.value)
+    if not out:
+        import json
+
+        graph = json.loads(bag.custom_data.get("flv_ros.graph_diagnostics", "{}") or "{}")
+        for key in ("command_clamps", "servo_clamps"):
+            if key in graph.get("plant", {}):
+                out[key] = int(graph["plant"][key])
+    return out
+
+
+def load_run(path: str, **kwargs) -> BagRun:
+    """Read and rebuild a bag in one call."""
+    return rebuild(read_bag(path), **kwargs)
