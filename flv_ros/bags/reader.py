@@ -193,7 +193,7 @@ def read_bag(path: str | Path, *, topics: set[str] | None = None) -> BagData:
     try:
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
         by_id: dict[int, tuple[list[int], list[bytes]]] = {c.id: ([], []) for c in conns}
-        for conn, ts, data in reader.messages(connections=conns):
+        for conn, ts, data in (reader.messages(connections=conns) if conns else ()):
             lst = by_id[conn.id]
             lst[0].append(ts)
             lst[1].append(bytes(data))

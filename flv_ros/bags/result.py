@@ -110,14 +110,14 @@ def rebuild(bag: BagData, *, scenario: Scenario | None = None, mode: str | None 
                                                         m.TOPIC_COMMAND))
     a = truth[:, m.TRUTH_OFFSET:].reshape(n, 2, m.NF_TRUTH)
     sigma, g_dot = a[:, :, 12:15], a[:, :, 6:9]
-    t = truth[:, 0].copy()
+    t = np.arange(n) / rate  # as the offline loop builds its time axis
     result = SimResult(
         mode=mode or info.get("vibration_control") or "unknown", rate_hz=rate, t=t,
         flight_time=truth[:, 2].copy(), rigid=a[:, :, 0:3].copy(), g=a[:, :, 3:6].copy(),
         g_dot=g_dot.copy(), delta=a[:, :, 15].copy(), command=command,
         theta_cmd=np.array([scenario.attitude_command(x) for x in t]).reshape(-1, 2),
         ins_rate=ins_rate, ins_angle=ins_angle,
-        q_b=np.array([(sigma[k] * g_dot[k]).sum(axis=1) for k in range(n)]).reshape(-1, 2),
+        q_b=np.einsum("npj,npj->np", sigma, g_dot),
         truth_omega=a[:, :, 9:12].copy(), stable=True,
         counters=plant_counters(bag),
     )
@@ -144,24 +144,39 @@ def _truncate(res: SimResult, n: int) -> None:
             setattr(res, name, v[:n])
 
 
-def plant_counters(bag: BagData) -> dict[str, int]:
-    """The plant's final clamp counters (its last ``/diagnostics`` status)."""
-    out: dict[str, int] = {}
+COUNTERS = ("command_clamps", "servo_clamps", "controller_rejected",
+            "controller_degraded_ticks", "estimator_rejected")
+
+
+def _counter(value: str):
+    import json
+
+    try:
+        v = json.loads(value)
+    except (json.JSONDecodeError, TypeError):
+        return value
+    return v
+
+
+def plant_counters(bag: BagData) -> dict:
+    """The run's counters (``SimResult.counters`` names) from the nodes' last
+    ``/diagnostics`` values (ints, or JSON mappings of counts by reason)."""
+    import json
+
+    out: dict = {}
     diag = bag.topics.get("/diagnostics")
     for arr in (diag.messages or []) if diag is not None else []:
         for st in arr.status:
-            if st.name == "flv_ros: plant":
+            if st.name.startswith("flv_ros: ") and st.name != "flv_ros: recorder":
                 for kv in st.values:
-                    if kv.key in ("command_clamps", "servo_clamps"):
-                        out[kv.key] = int(kv.value)
-    if not out:
-        import json
-
-        graph = json.loads(bag.custom_data.get("flv_ros.graph_diagnostics", "{}") or "{}")
-        for key in ("command_clamps", "servo_clamps"):
-            if key in graph.get("plant", {}):
-                out[key] = int(graph["plant"][key])
-    return out
+                    if kv.key in COUNTERS:
+                        out[kv.key] = _counter(kv.value)
+    graph = json.loads(bag.custom_data.get("flv_ros.graph_diagnostics", "{}") or "{}")
+    for values in graph.values():
+        for key in COUNTERS:
+            if key in values and key not in out:
+                out[key] = _counter(values[key])
+    return {k: out[k] for k in COUNTERS if k in out}
 
 
 def load_run(path: str, **kwargs) -> BagRun:

@@ -31,7 +31,7 @@ from io import BytesIO
 from pathlib import Path
 
 from rosbags.interfaces import Qos
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.rosbag2.storage_mcap import (
     Channel,
     McapWriter,
@@ -45,6 +45,7 @@ from flv_ros.core.errors import InputError
 
 BAG_VERSION = 9
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
+COMPRESSIONS = ("none", "zstd")
 _STOP = object()
 
 
@@ -122,6 +123,8 @@ class BagWriter:
         mcap chunk size at which a chunk is closed and flushed.
     flush_interval_s:
         A chunk holding messages is closed (sqlite3: committed) at least this often.
+    compression:
+        ``"none"`` (default) or ``"zstd"``: mcap chunk compression.
     on_error:
         Called once, from the writer thread, with the exception of a failed write.
     """
@@ -133,11 +136,18 @@ class BagWriter:
         storage: str = "mcap",
         chunk_bytes: int = 256 * 1024,
         flush_interval_s: float = 0.5,
+        compression: str = "none",
         on_error: Callable[[BaseException], None] | None = None,
     ) -> None:
         if storage not in STORAGES:
             raise InputError(f"unknown storage {storage!r}; choose from {', '.join(STORAGES)}",
                              source="storage")
+        if compression not in COMPRESSIONS:
+            raise InputError(f"unknown compression {compression!r}; choose from "
+                             f"{', '.join(COMPRESSIONS)}", source="compression")
+        if compression != "none" and storage != "mcap":
+            raise InputError("chunk compression needs the mcap storage", source="compression")
+        self.compression = compression
         self.path = Path(path)
         self.storage = storage
         self.chunk_bytes = int(chunk_bytes)
@@ -173,6 +183,8 @@ class BagWriter:
     def _open_storage(self) -> None:
         self._writer = _Writer(self.path, version=BAG_VERSION,
                                storage_plugin=STORAGES[self.storage])
+        if self.compression == "zstd":  # mcap chunk compression (ros2 bag reads it natively)
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._writer.open()
         st = self._writer.storage
         if isinstance(st, FlushingMcapWriter):

@@ -49,7 +49,7 @@ from std_msgs.msg import String
 
 from flv_ros.bags import runinfo, types
 from flv_ros.bags.preflight import check_output_path
-from flv_ros.bags.writer import STORAGES, BagWriter
+from flv_ros.bags.writer import COMPRESSIONS, STORAGES, BagWriter
 from flv_ros.core.errors import InputError
 from flv_ros.ros.common import COMMON_PARAMS, ParamSpec, declare_parameters, diagnostics_qos
 
@@ -60,6 +60,7 @@ SKIP = ("/rosout", "/parameter_events")
 RECORDER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("bag_path", "", "bag folder to create (must not exist)"),
     ParamSpec("storage", "mcap", "storage plugin", choices=tuple(STORAGES)),
+    ParamSpec("compression", "none", "mcap chunk compression", choices=COMPRESSIONS),
     ParamSpec("topics", "", "comma-separated topics to record; empty: every topic of the "
               "contract (msg_schemas/topics.yaml; without one, the graph's topics)"),
     ParamSpec("record_all", False, "also record every other topic that appears (like "
@@ -135,7 +136,8 @@ class RecorderNode(Node):
         )
         self.info = info
         self.writer = BagWriter(path, storage=p["storage"], chunk_bytes=p["chunk_kb"] * 1024,
-                                flush_interval_s=p["flush_interval_s"], on_error=self._on_error)
+                                flush_interval_s=p["flush_interval_s"],
+                                compression=p["compression"], on_error=self._on_error)
         self.writer.open()
         key = self.writer.add_topic(runinfo.RUN_INFO_TOPIC, runinfo.RUN_INFO_TYPE,
                                     offered_qos=[runinfo.RUN_INFO_QOS])
