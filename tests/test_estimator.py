@@ -154,9 +154,10 @@ def test_dft_grid_period_exact():
 
 @settings(max_examples=12, deadline=None)
 @given(
-    # KNOWN LIMIT: mode 1 in the top ~20 % of 12:30 (>= 27 rad/s) leaks ~-8 dB into the
-    # 35:60 channel and can cost mode 2 its lock (found by this test); domain restricted
-    f=st.tuples(st.floats(0.1, 0.8), st.floats(0.1, 0.9), st.floats(0.1, 0.9)),
+    # full bands: the neighbour cancellation (module docstring, step 2b) puts a zero of each
+    # channel at its neighbours' frequencies, so a mode at a shared band edge no longer
+    # costs the neighbour its lock
+    f=st.tuples(st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.floats(0.0, 1.0)),
     phase=st.tuples(*[st.floats(0.0, 2 * math.pi)] * 3),
 )
 def test_property_random_frequencies_inside_bands(f, phase):
@@ -164,9 +165,8 @@ def test_property_random_frequencies_inside_bands(f, phase):
     s = modal_signal(duration=4.0, snr_db=20, seed=1, omega=omega, phase=phase)
     _, o = run(s)
     err = rel_error(o["omega_hat"], s.omega)
-    # 2 %: two modes near a shared band edge leak into each other's channel (measured
-    # worst cases ~1.1 %); away from the edges the error is < 0.5 % (tests above)
-    assert np.all(steady_error(err, s.t >= 2.5) <= 0.02)
+    # the T target (0.5 %) over the whole bands (measured worst ~0.12 % at the edges)
+    assert np.all(steady_error(err, s.t >= 2.5) <= 0.005)
     assert o["lock"][-1].all()
 
 

@@ -161,6 +161,11 @@ _FILL_PENALTY_DB = 20.0
 band SNR of a window of k products falls ~25 dB per decade of k, measured)."""
 
 
+_CHANGE_FLOOR = 2e-3
+"""Relative floor of the change detector's bound: with the neighbours cancelled the band
+SNR reaches ~40 dB, and residual (non-noise) short-window errors of ~0.1 % must not
+count as a change."""
+
 _EST_MARGIN_DB = 6.0
 """The short-window band SNR, less this margin, may raise the SNR used by the variance
 model above the lock-window SNR (which a frequency drift lowers), dB."""
@@ -366,7 +371,7 @@ class SubbandEstimator:
         *,
         window: float = 0.5,
         lock_tw: float = 25.0,
-        lock_on_db: float = 8.0,
+        lock_on_db: float = 9.0,
         lock_off_db: float = 4.0,
         highpass: float | None = None,
         passband_margin: float = 0.25,
@@ -380,6 +385,8 @@ class SubbandEstimator:
         long_lags: Sequence[float] = (0.5, 1.5),
         long_windows: Sequence[float] = (1.5, 4.0),
         change_sigma: float = 4.0,
+        annihilate: int = 0,
+        cancel: bool = True,
     ) -> None:
         bands = tuple(bands)
         if not bands or not all(isinstance(b, Band) for b in bands):
@@ -468,6 +475,9 @@ class SubbandEstimator:
         self.decimation = d = int(decimation)
         self._sos: list[list[tuple[float, float, float, float, float]]] = []
         lags, rho_n, gain_tables, r_decs, settles = [], [], [], [], []
+        r_ws, ann, kappa_tabs = [], [], []
+        if annihilate not in (0, 1, 2):
+            raise InputError("annihilate must be 0, 1 or 2", source="annihilate")
         self.n_window = max(2, int(round(window * fs / d)))
         self.n_lock = tuple(
             max(self.n_window, int(round(lock_tw / w * fs / d))) for w in self.half_width
@@ -492,18 +502,33 @@ class SubbandEstimator:
             h = signal.sosfilt(sos, imp)
             energy = float(np.dot(h, h))
             max_lag = max(1, int(max_phase / (self.half_width[j] * d / fs)))
-            best, best_r = 1, None
-            for lag in range(1, max_lag + 1):
-                k = lag * d
-                r = float(np.dot(h[:-k], h[k:]) / energy) if k < n_imp else 0.0
-                if best_r is None or abs(r) < abs(best_r) - 1e-12:
-                    best, best_r = lag, r
-            lags.append(best)
-            rho_n.append(float(best_r))
             kmax = min((n_imp - 1) // d, 400)
             r_dec = np.array([1.0] + [float(np.dot(h[:-k * d], h[k * d:]) / energy)
                                       for k in range(1, kmax + 1)])
             r_decs.append(r_dec)
+            # transient annihilator: FIR zeros on the slowest decimated pole pair(s)
+            lam = np.asarray(signal.sos2zpk(sos)[1], dtype=complex) ** d
+            lam = lam[np.argsort(-np.abs(lam), kind="stable")]
+            a_w = np.array([1.0])
+            for pr in range(annihilate):
+                pair = lam[2 * pr:2 * pr + 2]
+                a_w = np.convolve(a_w, np.real(np.poly(pair)))
+            ann.append(tuple(float(v) for v in a_w[1:]))
+            # autocorrelation of the annihilated channel noise at decimated lags
+            na = a_w.size
+            r_full = np.concatenate([r_dec[:0:-1], r_dec])
+            rw = np.convolve(np.convolve(r_full, a_w), a_w[::-1])
+            rw = rw[kmax + na - 1:]
+            noise_gain = float(rw[0])
+            r_w = rw[:kmax + 1 - na] / noise_gain
+            r_ws.append(r_w)
+            best, best_r = 1, None
+            for lag in range(1, min(max_lag, r_w.size - 1) + 1):
+                r = float(r_w[lag])
+                if best_r is None or abs(r) < abs(best_r) - 1e-12:
+                    best, best_r = lag, r
+            lags.append(best)
+            rho_n.append(float(best_r))
             e_cum = np.cumsum(h * h) / energy
             settles.append(int(np.searchsorted(e_cum, 0.999)) // d + 1)
             # gain of high-pass x channel low-pass across the band, for the amplitude
@@ -511,6 +536,11 @@ class SubbandEstimator:
             g = np.abs(_sos_response(sos, grid_w - self.centres[j], fs)) * np.abs(
                 _sos_response(sos_hp, grid_w, fs)
             )
+            zz = np.exp(-1j * (grid_w - self.centres[j]) * d / fs)
+            g_ann = np.abs(np.polyval(a_w[::-1], zz))
+            g = g * g_ann
+            # band SNR of the plain channel = band SNR of the annihilated one * kappa
+            kappa_tabs.append([float(v) for v in 10.0 * np.log10(noise_gain / g_ann**2)])
             gain_tables.append((float(b.lo), float(grid_w[1] - grid_w[0]), [float(v) for v in g]))
         self._edge_tol = tuple(0.02 * (b.hi - b.lo) for b in bands)
         self._fs_dec = fs / d
@@ -519,6 +549,33 @@ class SubbandEstimator:
         self.rho_n = tuple(rho_n)
         self.tau = tuple(lag * d / fs for lag in lags)
         self._gain = gain_tables
+        self._kappa_db = kappa_tabs
+        # --- neighbour cancellation: channel b subtracts channel c's output times
+        # H_b(w - c_b) / H_c(w - c_c) at c's estimated frequency w (module docstring)
+        self.cancel = bool(cancel) and self.n_modes > 1
+        ng = 257
+        self._ratio: list[list[tuple[int, list[complex]]]] = []
+        self._hown: list[tuple[list[complex], list[list[complex]]]] = []
+        sos_np = [np.array([[b0, b1, b2, 1.0, a1, a2] for b0, b1, b2, a1, a2 in sj])
+                  for sj in self._sos]
+        for j, b in enumerate(bands):
+            grid_j = np.linspace(b.lo, b.hi, ng)
+            rows = []
+            hn = []
+            for c in range(self.n_modes):
+                if c == j or not self.cancel:
+                    continue
+                bc = bands[c]
+                grid_c = np.linspace(bc.lo, bc.hi, ng)
+                r = (_sos_response(sos_np[j], grid_c - self.centres[j], fs)
+                     / _sos_response(sos_np[c], grid_c - self.centres[c], fs))
+                rows.append((c, [complex(v) for v in r]))
+                hn.append([complex(v) for v in
+                           _sos_response(sos_np[c], grid_j - self.centres[c], fs)])
+            self._ratio.append(rows)
+            own = [complex(v) for v in _sos_response(sos_np[j], grid_j - self.centres[j], fs)]
+            self._hown.append((own, hn))
+        self.annihilator = tuple(ann)
         # --- long-lag levels (variable window), their variance tables
         fs_d = fs / d
         self.levels: list[tuple[tuple[int, int], ...]] = []
@@ -539,7 +596,7 @@ class SubbandEstimator:
                 tau_l = k_l * d / fs
                 tabs.append((lin, nn, 1.0 / tau_l**2))
             self._lvl_var.append(tabs)
-            lin0, nn0 = _lag_variance(r_dec, lags[j], self.n_window)
+            lin0, nn0 = _lag_variance(r_ws[j], lags[j], self.n_window)
             self._var0.append((lin0[-1], nn0[-1], 1.0 / self.tau[j] ** 2))
         # after a gap (rejected sample at a decimation instant) the output is held while
         # the channel transient and the short window clear
@@ -565,6 +622,9 @@ class SubbandEstimator:
         self._wring = [[0.0] * self.n_lock[j] for j in range(nb)]
         self._ppos = [0] * nb
         self._zprev = [0j] * nb
+        self._coarse = [b.nominal for b in self.bands]
+        self._ratio_now = [[0j] * len(self._ratio[j]) for j in range(nb)]
+        self._zpast = [[0j] * len(self.annihilator[j]) for j in range(nb)]
         self._r1 = [0j] * nb
         self._filled = [-lag for lag in self.lags]  # products with a real lagged sample
         self._r_est = [0j] * nb
@@ -601,7 +661,8 @@ class SubbandEstimator:
             [list(s) for s in self._fs_state], list(self._y),
             [list(r) for r in self._zring], list(self._zpos),
             [list(r) for r in self._pring], [list(r) for r in self._wring], list(self._ppos),
-            list(self._zprev), list(self._r1),
+            list(self._zprev), list(self._r1), [list(v) for v in self._zpast],
+            list(self._coarse), [list(v) for v in self._ratio_now],
             list(self._r_est), list(self._p_est), list(self._r_lock), list(self._p_lock),
             list(self._omega), list(self._amp), list(self._lock), list(self._snr_db),
             [list(r) for r in self._hist], list(self._hpos), list(self._nsince),
@@ -684,22 +745,65 @@ class SubbandEstimator:
             # sequence: the long lags would span one more interval than assumed
             gap = self._n - self._last_dec_n != self.decimation
             self._last_dec_n = self._n
+            zs = self._cancel_neighbours(ys) if self.cancel else ys
             for j in range(nb):
                 if gap:
                     self._restart_levels(j)
                     self._hold[j] = self._n_hold[j]
-                self._decimated_update(j, ys[j])
+                self._decimated_update(j, zs[j])
             self._out = None
         return self._output()
 
+    def _ratio_at(self, c: int, table: list[complex]) -> complex:
+        band = self.bands[c]
+        # the neighbour's locked estimate, else its coarse lag-1 estimate
+        om = self._omega[c] if self._lock[c] else self._coarse[c]
+        pos = (om - band.lo) / (band.hi - band.lo) * (len(table) - 1)
+        i0 = int(pos)
+        if i0 >= len(table) - 1:
+            i0 = len(table) - 2
+        elif i0 < 0:
+            i0 = 0
+            pos = 0.0
+        frac = pos - i0
+        if frac > 1.0:
+            frac = 1.0
+        return table[i0] + frac * (table[i0 + 1] - table[i0])
+
+    def _cancel_neighbours(self, ys: list[complex]) -> list[complex]:
+        idx = self._idx
+        tw = self._twiddle
+        n_dft = self.n_dft
+        out = []
+        ratios = self._ratio_now
+        for j in range(self.n_modes):
+            zj = ys[j]
+            rr = ratios[j]
+            for k, (c, table) in enumerate(self._ratio[j]):
+                r = self._ratio_at(c, table)
+                rr[k] = r
+                i = idx[j] - idx[c]
+                zj -= r * ys[c] * tw[i + n_dft if i < 0 else i]
+            out.append(zj)
+        return out
+
     def _decimated_update(self, j: int, z: complex) -> None:
+        # transient annihilator (module docstring, step 3)
+        past = self._zpast[j]
+        w = z
+        if past:
+            coef = self.annihilator[j]
+            for i in range(len(past)):
+                w += coef[i] * past[i]
+            past.pop()
+            past.insert(0, z)
         zr = self._zring[j]
         zp = self._zpos[j]
         zl = zr[zp]
-        zr[zp] = z
+        zr[zp] = w
         zp += 1
         self._zpos[j] = 0 if zp >= len(zr) else zp
-        prod = z * zl.conjugate()
+        prod = w * zl.conjugate()
         pw = abs(prod)
         pring = self._pring[j]
         wring = self._wring[j]
@@ -734,8 +838,20 @@ class SubbandEstimator:
         if filled < n_lock:
             filled += 1
             self._filled[j] = filled
-        snr_est = self._snr_db_of(a_est, p_est, rho_n)
-        snr_lock = self._snr_db_of(abs(r_lock), p_lock, rho_n)
+        band = self.bands[j]
+        lo_g, step_g, table = self._gain[j]
+        pos = (self._omega[j] - lo_g) / step_g
+        i0 = int(pos)
+        if i0 >= len(table) - 1:
+            i0 = len(table) - 2
+        elif i0 < 0:
+            i0 = 0
+        frac = pos - i0
+        gain = table[i0] + frac * (table[i0 + 1] - table[i0])
+        kt = self._kappa_db[j]
+        kap = kt[i0] + frac * (kt[i0 + 1] - kt[i0])
+        snr_est = self._snr_db_of(a_est, p_est, rho_n) + kap
+        snr_lock = self._snr_db_of(abs(r_lock), p_lock, rho_n) + kap
         self._snr_db[j] = snr_lock
         locked = self._lock[j]
         if locked:
@@ -745,7 +861,6 @@ class SubbandEstimator:
             if filled >= self.n_window:
                 need = self.lock_on_db + self.fill_penalty_db * math.log10(n_lock / filled)
                 locked = snr_lock >= need
-        band = self.bands[j]
         centre = self.centres[j]
         om = centre + math.atan2(r_est.imag, r_est.real) / self.tau[j]
         if locked and not self._lock[j]:
@@ -757,6 +872,7 @@ class SubbandEstimator:
         r1 = self._coarse_lambda * self._r1[j] + z * zp1.conjugate()
         self._r1[j] = r1
         om1 = self.centres[j] + math.atan2(r1.imag, r1.real) * self._fs_dec
+        self._coarse[j] = om1
         tol = self._edge_tol[j]
         if locked and not (band.lo - tol <= om1 <= band.hi + tol):
             # the band's dominant tone lies outside the band: a neighbour's leakage (or a
@@ -774,16 +890,18 @@ class SubbandEstimator:
             self._omega[j] = band.nominal
         self._lock[j] = locked
         self._level[j] = level if locked else -1
-        # amplitude at the current estimate
-        lo, step, table = self._gain[j]
-        pos = (self._omega[j] - lo) / step
-        i0 = int(pos)
-        if i0 >= len(table) - 1:
-            i0 = len(table) - 2
-        elif i0 < 0:
-            i0 = 0
-        frac = pos - i0
-        gain = table[i0] + frac * (table[i0 + 1] - table[i0])
+        # amplitude (gain at the estimate before this update), with the neighbour
+        # cancellation's effect on the own tone
+        if self.cancel:
+            own, hn = self._hown[j]
+            h = own[i0] + frac * (own[i0 + 1] - own[i0])
+            rr = self._ratio_now[j]
+            for k in range(len(hn)):
+                tab = hn[k]
+                h -= rr[k] * (tab[i0] + frac * (tab[i0 + 1] - tab[i0]))
+            ho = abs(own[i0] + frac * (own[i0 + 1] - own[i0]))
+            if ho > 0:
+                gain *= abs(h) / ho
         self._amp[j] = 2.0 * math.sqrt(a_est / n_win) / gain if gain > 0 else 0.0
 
     def _restart_levels(self, j: int) -> None:
@@ -861,7 +979,7 @@ class SubbandEstimator:
             best, v_best, level = centre + (a + two_pi * n_wrap) / tau_l, v, lv
         if level >= 0 and ns > self.lags[j] + self.n_window:
             d = om0 - best
-            tol = self.change_sigma**2 * (v0 + v_best) + (1e-4 * centre) ** 2
+            tol = self.change_sigma**2 * (v0 + v_best) + (_CHANGE_FLOOR * centre) ** 2
             if d * d > tol:  # the short window disagrees: a change, restart
                 self._restart_levels(j)
                 self.changes[j] += 1
