@@ -22,7 +22,8 @@ so one numpy operation advances all runs.  What is per run and what is shared:
   sliding window, band-SNR lock with hysteresis and fill penalty, out-of-band coarse check,
   hold on loss), parameters read from a :class:`SubbandEstimator` built with the same
   bands (:func:`short_window_estimator`): the variable-window long-lag refinement
-  (step 3b) is not batched.  The MC therefore uses the short-window estimate, which has the larger variance
+  (step 3b) is not batched, nor the neighbour cancellation / annihilator options (off).
+  The MC therefore uses the short-window estimate, which has the larger variance
   (conservative for the control); it is validated against that SubbandEstimator sample by
   sample.  Amplitudes are not computed (the controllers use omega_hat and lock only).
 
@@ -167,9 +168,15 @@ def short_window_estimator(bands: Sequence[Band], fs: float, duration_s: float
                            ) -> SubbandEstimator:
     """The scalar estimator the batch reproduces: the long-lag refinement (step 3b) kept
     out of a run of ``duration_s`` by one long level whose lag exceeds the run (its sums
-    never fill, so the short-window estimate is output and no change test runs)."""
+    never fill, so the short-window estimate is output and no change test runs).
+    Later options of the estimator that change the per-sample algorithm (neighbour
+    cancellation, transient annihilator) are switched off when the constructor has them."""
+    import inspect
+
+    params = inspect.signature(SubbandEstimator.__init__).parameters
+    extra = {k: v for k, v in (("cancel", False), ("annihilate", 0)) if k in params}
     return SubbandEstimator(bands, fs=fs, long_lags=(float(duration_s) + 1.0,),
-                            long_windows=(1.0,))
+                            long_windows=(1.0,), **extra)
 
 
 class BatchEstimator:

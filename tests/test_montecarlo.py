@@ -1,0 +1,60 @@
+"""Monte Carlo campaign: determinism, chunk/worker independence, CLI, stability."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from flv_ros.core.montecarlo import Campaign, draw, run_campaign, summarize_campaign
+from flv_ros.tools.cli import main as cli_main
+
+SHORT = Campaign(n_runs=4, duration_s=8.0, chunk=2)
+
+
+def test_draws_are_per_run_and_in_range():
+    d = SHORT.dispersion
+    a, b = draw(1, 3, d), draw(1, 3, d)
+    assert a["seed"] == b["seed"] and np.array_equal(a["omega"], b["omega"])
+    assert draw(1, 4, d)["seed"] != a["seed"]
+    xs = [draw(1, r, d) for r in range(200)]
+    om = np.array([x["omega"] for x in xs])
+    z = np.array([x["zeta"] for x in xs])
+    assert om.min() >= 0.7 and om.max() <= 1.3 and z.min() >= 0.5 and z.max() <= 2.0
+    assert all(0.8 <= x["aero"]["Cm_q"] <= 1.2 for x in xs)
+
+
+def test_campaign_is_deterministic_and_independent_of_chunking():
+    a = run_campaign(SHORT)
+    b = run_campaign(replace(SHORT, chunk=4))
+    for k in ("stable", "content", "clamps"):
+        np.testing.assert_array_equal(a[k], b[k])
+    s = summarize_campaign(SHORT, a)
+    assert set(s["modes"]) == set(SHORT.modes)
+    assert s["modes"]["proposed"]["suppression_q_T_db"][0]["n"] == 4
+
+
+def test_cli_writes_summary(tmp_path):
+    rc = cli_main(["montecarlo", "-n", "2", "--duration", "6", "--workers", "2",
+                   "--modes", "proposed", "--out", str(tmp_path)])
+    assert rc == 0
+    s = json.loads((tmp_path / "montecarlo.json").read_text())
+    assert set(s["modes"]) == {"none", "proposed"}
+    assert s["n_runs"] == 2 and s["wall_s"] > 0
+    assert (tmp_path / "montecarlo.md").exists()
+
+
+def test_cli_rejects_bad_arguments(tmp_path, capsys):
+    assert cli_main(["montecarlo", "-n", "0", "--out", str(tmp_path)]) != 0
+    assert cli_main(["montecarlo", "-n", "2", "--modes", "bogus", "--out", str(tmp_path)]) != 0
+
+
+@pytest.mark.slow
+def test_100_runs_of_30s_proposed_all_stable():
+    c = Campaign(n_runs=100, seed=3)
+    s = summarize_campaign(c, run_campaign(c, workers=2))
+    assert s["modes"]["proposed"]["stable_fraction"] == 1.0
+    med = [d["median"] for d in s["modes"]["proposed"]["suppression_q_T_db"]]
+    assert all(m < -5.0 for m in med)
