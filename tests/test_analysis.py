@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from flv_ros.core.analysis import analyze, l1_norm, margins
+from flv_ros.core.analysis import analyze, l1_norm, margins, structured_l1
 from flv_ros.core.linear_loop import StateSpace, frozen_loop
 from flv_ros.core.vehicle import load_vehicle
 
@@ -108,3 +108,34 @@ def test_records_have_the_json_fields(records):
                    "-0.9); the frozen +-3 % eigenvalue check passes", strict=True)
 def test_l1_margin_positive_across_envelope(records):
     assert all(r["l1_margin"] > 0 for r in records if r["mode"] == "proposed")
+
+
+def test_structured_l1_is_the_perron_root_and_scaling_equalizes_rows():
+    n = np.array([2.0, 5.0, 1.0])
+    N = np.outer(n, np.ones(3))  # equal columns: rho = sum(n)
+    rho, d = structured_l1(N)
+    assert rho == pytest.approx(8.0, rel=1e-12)
+    rows = (d[:, None] * N / d[None, :]).sum(axis=1)
+    np.testing.assert_allclose(rows, rho, rtol=1e-12)
+    M = np.array([[1.0, 2.0], [0.5, 3.0]])
+    rho2, d2 = structured_l1(M)
+    assert rho2 == pytest.approx(max(abs(np.linalg.eigvals(M))), rel=1e-12)
+    np.testing.assert_allclose((d2[:, None] * M / d2[None, :]).sum(axis=1), rho2, rtol=1e-12)
+
+
+def test_structured_l1_records(records):
+    for r in records:
+        if r["mode"] != "proposed":
+            continue
+        rho, _ = structured_l1(np.array(r["l1_entrywise"]))
+        assert r["l1_structured"] == pytest.approx(rho)
+        assert r["l1_structured"] <= r["l1_norm"] + 1e-9  # D = I is one of the scalings
+        assert r["l1_eps_star"] == pytest.approx(1.0 / rho)
+        # met: the margin at the 20 dB verified bound (0.5 %) is positive everywhere
+        assert r["l1_structured_margin_20db"] > 0
+
+
+@pytest.mark.xfail(reason="structured (D-scaled) L1 with L = 3 % (0 dB bound) is not met: "
+                   "rho(N) ~ 46-55, eps* ~ 1.8-2.2 % < 3 %", strict=True)
+def test_structured_l1_margin_positive_at_0db_bound(records):
+    assert all(r["l1_structured_margin"] > 0 for r in records if r["mode"] == "proposed")

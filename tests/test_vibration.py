@@ -184,3 +184,32 @@ def test_proposed_beats_better_notch_on_q_T(default_runs):
     q = {m: _content(r, sc, "q") for m, r in runs.items()}
     best_notch = np.minimum(q["notch"], q["adaptive-notch"])
     assert np.all(q["proposed"] <= best_notch)
+
+
+def _frozen_suppression(t: float) -> tuple[np.ndarray, np.ndarray]:
+    from flv_ros.tools.summary import summarize
+
+    v = load_vehicle()
+    sc = load_scenario(vehicle=v).with_overrides(flight_time_start_s=float(t), frozen_time=True)
+    s = {m: summarize(simulate(v, sc, mode=m), sc) for m in ("none", "proposed")}
+    q = 20 * np.log10(np.array(s["proposed"]["bending_rms_q_T"]) / s["none"]["bending_rms_q_T"])
+    d = 20 * np.log10(np.array(s["proposed"]["bending_rms_delta"])
+                      / s["none"]["bending_rms_delta"])
+    return q, d
+
+
+def test_frozen_time_max_q_q_T_suppression_20db():
+    """Frozen at t = 60 s (max-q): >= 20 dB on every mode of q_T (measured 24/31/26)."""
+    q, d = _frozen_suppression(60.0)
+    assert np.all(q <= -20.0), q
+    assert np.all(d <= -20.0), d
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason="frozen-time >= 20 dB per mode is not met away from max-q: e.g. "
+                   "t = 0 s mode 2 -3.8 dB, t = 90-150 s mode 3 -2.5..-5.6 dB, delta content "
+                   "rises at 110-150 s (none is already damped there)", strict=True)
+@pytest.mark.parametrize("t", [0.0, 20.0, 40.0, 72.0, 90.0, 110.0, 130.0, 150.0])
+def test_frozen_time_every_point_20db(t):
+    q, d = _frozen_suppression(t)
+    assert np.all(q <= -20.0) and np.all(d <= -20.0), (q, d)

@@ -37,6 +37,25 @@ tail bound, with A = V Lambda V^-1::
 
 is <= 1e-6 of the total.  The second-order remainder O(eps^2) is not covered by the
 first-order bound; :func:`eigen_check_eps` checks the frozen loops at eps = +-L exactly.
+
+Structured (per-mode) bound with diagonal scaling.  Delta = diag(eps_1, eps_2, eps_3)
+is diagonal, so for any positive diagonal D the loop (G, Delta) is the loop
+(D G D^-1, D Delta D^-1 = Delta): the small-gain condition ||D G D^-1||_l1 L < 1 is
+sufficient for every D.  With N_ij = sum_k |g_ij[k]| (the entry-wise l1 norms),
+||D G D^-1||_l1 <= max_i sum_j d_i N_ij / d_j, and the infimum over D of the right side
+is the Perron root rho(N) (attained at d_j = 1/x_j, x the Perron vector of N: every row
+sum equals rho(N)).  So the loop is stable for all |eps_j(t)| <= L if rho(N) L < 1; the
+largest tolerable estimation error is eps* = 1/rho(N), the structured margin
+1 - rho(N) L.  (Here the three perturbation outputs enter at the same actuator, so the
+columns of N are equal, N = n 1^T, and rho(N) = sum_i n_i: the scaling replaces
+3 max_i n_i by sum_i n_i.)
+
+The bound L.  eps is the relative error of a *locked* estimate (the component of an
+unlocked mode is held, then faded out).  The estimator's tests (issue 3) assert a steady
+error <= 3 % at 0 dB band SNR and <= 0.5 % at 20 dB; the lock is kept down to the 4 dB
+lock-off threshold, so the bound that covers every locked sample is the 0 dB one:
+L = 3 % (:data:`FREQ_ERROR_BOUND`).  ``analyze`` also reports the margin at the 20 dB
+bound (:data:`FREQ_ERROR_BOUND_20DB`), valid only while the band SNR is >= 20 dB.
 """
 
 from __future__ import annotations
@@ -58,7 +77,8 @@ from flv_ros.core.linear_loop import (
 from flv_ros.core.vehicle import Vehicle
 from flv_ros.core.vibration import DEFAULT_DESIGN, ProposedDesign
 
-FREQ_ERROR_BOUND = 0.03  # L: the estimator's verified relative error bound (issue 3)
+FREQ_ERROR_BOUND = 0.03  # L: the estimator's verified relative error bound at 0 dB (issue 3)
+FREQ_ERROR_BOUND_20DB = 0.005  # the verified steady bound at 20 dB band SNR (issue 3)
 L1_TAIL_REL = 1e-6
 
 
@@ -201,6 +221,16 @@ def l1_loop(fl: FrozenLoop, design: ProposedDesign = DEFAULT_DESIGN) -> StateSpa
     return closed_loop(fl.plant, fl.ctrl, extra_out=stacked, n_inject=3)
 
 
+def structured_l1(sums: np.ndarray) -> tuple[float, np.ndarray]:
+    """(rho(N), d): the Perron root of the entry-wise l1 norms N and the scaling d = 1/x
+    with which every row sum of D N D^-1 equals rho(N) (module docstring)."""
+    N = np.asarray(sums, dtype=float)
+    lam, vec = np.linalg.eig(N)
+    i = int(np.argmax(lam.real))
+    x = np.abs(vec[:, i].real)
+    return float(lam[i].real), 1.0 / x
+
+
 def eigen_check_eps(vehicle: Vehicle, t: float, eps: float, *, plane: str = "pitch",
                     rate_hz: float = 500.0, design: ProposedDesign = DEFAULT_DESIGN) -> float:
     """Spectral radius of the flexible proposed loop with every omega_hat = omega (1+eps)."""
@@ -233,9 +263,14 @@ def analyze(
                 "modal_damping": modal_damping(fl).tolist(),
             }
             if mode == "proposed" and with_l1:
-                norm, _, steps, tail = l1_norm(l1_loop(fl, design))
+                norm, sums, steps, tail = l1_norm(l1_loop(fl, design))
+                rho, _ = structured_l1(sums)
                 rec.update({
                     "l1_norm": norm, "l1_bound_L": bound, "l1_margin": 1.0 - norm * bound,
+                    "l1_entrywise": sums.tolist(), "l1_structured": rho,
+                    "l1_structured_margin": 1.0 - rho * bound,
+                    "l1_eps_star": 1.0 / rho,
+                    "l1_structured_margin_20db": 1.0 - rho * FREQ_ERROR_BOUND_20DB,
                     "l1_steps": steps, "l1_tail_bound": tail,
                     "eps_check_spectral_radius": max(
                         eigen_check_eps(vehicle, float(t), e, plane=plane, rate_hz=rate_hz,

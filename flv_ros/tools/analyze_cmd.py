@@ -53,13 +53,17 @@ def run(args: argparse.Namespace) -> int:
         print()
         return 0
     print(f"{'t[s]':>6} {'mode':15} {'GM[dB]':>7} {'PM[deg]':>8} {'cost':>6} {'DM[ms]':>7} "
-          f"{'wc':>6} {'rho_flex':>9} {'L1':>8} {'L1 margin':>9}")
+          f"{'wc':>6} {'rho_flex':>9} {'L1':>8} {'L1 margin':>9} {'rho(N)':>7} {'eps*':>6} "
+          f"{'margin':>7}")
     for r in records:
-        l1 = f"{r['l1_norm']:8.2f} {r['l1_margin']:9.3f}" if "l1_norm" in r else ""
+        l1 = (f"{r['l1_norm']:8.2f} {r['l1_margin']:9.3f} {r['l1_structured']:7.2f} "
+              f"{100 * r['l1_eps_star']:5.2f}% {r['l1_structured_margin']:7.3f}"
+              if "l1_norm" in r else "")
         print(f"{r['t']:6.1f} {r['mode']:15} {r['gain_margin_db']:7.2f} "
               f"{r['phase_margin_deg']:8.2f} {r['pm_cost_deg']:6.2f} "
               f"{1e3 * r['delay_margin_s']:7.1f} {r['crossover_rad_s']:6.3f} "
               f"{r['flexible_spectral_radius']:9.6f} {l1}")
     print(f"L1 check: loop v -> z = dT/d(eps) q_T, |eps| <= L = {args.bound:g} "
-          "(see flv_ros.core.analysis)")
+          "(see flv_ros.core.analysis); rho(N): D-scaled per-mode norm, eps* = 1/rho(N), "
+          "margin = 1 - rho(N) L")
     return 0
