@@ -136,6 +136,6 @@ def test_structured_l1_records(records):
 
 
 @pytest.mark.xfail(reason="structured (D-scaled) L1 with L = 3 % (0 dB bound) is not met: "
-                   "rho(N) ~ 46-55, eps* ~ 1.8-2.2 % < 3 %", strict=True)
+                   "rho(N) 45-61, eps* 1.6-2.2 % < 3 %", strict=True)
 def test_structured_l1_margin_positive_at_0db_bound(records):
     assert all(r["l1_structured_margin"] > 0 for r in records if r["mode"] == "proposed")
