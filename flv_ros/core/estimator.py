@@ -46,6 +46,26 @@ Algorithm
    so the decimated Nyquist frequency is >= 5 omega_cut (Butterworth-4: > 55 dB alias
    rejection).
 
+2b. **Neighbour cancellation.**  A mode ``c`` leaks into channel ``b`` through the skirt
+   of ``h_b`` (a mode 1 near the top of 12:30 rad/s reaches ~-8 dB in the 35:60 channel).
+   For a tone at ``w`` the two channel outputs differ by a known complex factor, so at
+   every decimation instant::
+
+       z_b[m] = y_b[mD] - sum_{c != b} rho_bc(w_c) y_c[mD] W_N^{(k_b - k_c) mD}
+       rho_bc(w) = H_b(w - omega_c,b) / H_c(w - omega_c,c)
+
+   (``H`` the channel low-pass responses, the common high-pass cancels; ``rho_bc``
+   tabulated over band ``c``, 257 points, linear interpolation; the twiddle of the index
+   difference ``(k_b n - k_c n) mod N`` from the same table).  ``w_c`` is band ``c``'s
+   locked estimate, else its coarse lag-1 estimate (step 4).  This puts a zero of channel
+   ``b`` at ``w_c`` without a sharper (longer-transient) filter; the own tone's gain
+   becomes ``|H_b(w_b - omega_c,b) - sum_c rho_bc H_c(w_b - omega_c,c)|``, used by the
+   amplitude (step 5).  Measured: band SNR at 20 dB from 37/23/21 dB to 41/39/37 dB; a
+   mode anywhere in its band keeps its neighbours locked (property test, full bands).
+   An optional transient annihilator (``annihilate=1``: FIR zeros on the slowest
+   decimated pole pair of ``h_b`` ahead of the predictor) is off by default: it removes
+   the channel's onset transient but its SNR loss and image/leakage gain delay the lock.
+
 3. **Per-band adaptive estimator: one-pole complex linear predictor at lag ``L_b``.**
    In band ``b`` the dominant mode is ``z_b[m] ~ (A/2)|H| e^{j(Delta m D/fs + phi)}``
    with ``Delta = omega - omega_c,b``.  The one-pole predictor
@@ -98,11 +118,13 @@ Algorithm
    (``n_since > L + M``), a change (step, onset, or a drift the long window can no longer
    follow) is declared when::
 
-       (omega_short - omega_level)^2 > change_sigma^2 (var_short + var_level) + (1e-4 omega_c)^2
+       (omega_short - omega_level)^2 > change_sigma^2 (var_short + var_level) + (2e-3 omega_c)^2
 
-   (``change_sigma`` = 4); all long levels then restart and the output falls back to the
-   short window, which re-settles a step in < 1 s.  Under a linear drift ``wdot`` the long
-   level lags the short one by ``wdot (delay_l - delay_short)``; the detector restarts it
+   (``change_sigma`` = 4.5: with the neighbours cancelled the band SNR is higher and the
+   variance model tighter, 4 gave false changes at 6-10 dB); all long levels then
+   restart and the output falls back to the short window, which re-settles a step in
+   < 1 s.  Under a linear drift ``wdot`` the long level lags the short one by
+   ``wdot (delay_l - delay_short)``; the detector restarts it
    as soon as that exceeds the bound, so drift tracking stays at the short window's
    accuracy while a stationary mode gets the 4 s estimate.  Lock acquisition is a change
    too.  A rejected sample at a decimation instant leaves a gap in the decimated sequence:
@@ -119,8 +141,9 @@ Algorithm
    computed on the estimation window (``window`` = 0.5 s) and on a longer lock window
    of ``lock_tw / W_b`` s (equal time-bandwidth product in every band, ``lock_tw`` = 25,
    so the noise-only statistic has the same spread in every band).  Lock is acquired
-   when the lock-window SNR is >= ``lock_on_db`` (raised by ``fill_penalty_db`` per
-   decade while that window is still filling after a reset), and
+   when the lock-window SNR is >= ``lock_on_db`` (9 dB: noise-only maxima 5.5/5.7/7.2 dB
+   over 8 min; 8.7 dB seen once in a band next to a cancelled neighbour), raised by
+   ``fill_penalty_db`` per decade while that window is still filling after a reset, and
    lost when it falls below ``lock_off_db`` (hysteresis).  A band whose dominant tone
    lies outside the band is not locked: the check uses the coarse, unambiguous
    lag-1 estimate ``omega_c + arg(R1) fs/D``, ``R1[m] = lambda R1[m-1] + z[m] conj(z[m-1])``
@@ -384,7 +407,7 @@ class SubbandEstimator:
         prototype: str = "butter",
         long_lags: Sequence[float] = (0.5, 1.5),
         long_windows: Sequence[float] = (1.5, 4.0),
-        change_sigma: float = 4.0,
+        change_sigma: float = 4.5,
         annihilate: int = 0,
         cancel: bool = True,
     ) -> None:
