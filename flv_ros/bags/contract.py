@@ -75,14 +75,15 @@ def load_contract(path: str | Path | None = None) -> list[TopicSpec]:
         data = yaml.safe_load(p.read_text(encoding="utf-8"))
     except (OSError, yaml.YAMLError) as exc:
         raise InputError(f"cannot read: {exc}", source=str(p)) from None
+    profiles = data.get("qos", {}) if isinstance(data, dict) else {}
     specs = []
     for name, spec in _entries(data, str(p)):
         msgtype = spec.get("type") or spec.get("msg_type") or spec.get("message_type")
         if not msgtype:
             raise InputError("no message type", source=str(p), key=f"topics.{name}.type")
         qos = spec.get("qos") or {}
-        if isinstance(qos, str):
-            qos = {"profile": qos}
+        if isinstance(qos, str):  # a named profile of the top-level ``qos`` mapping
+            qos = {"profile": qos, **(profiles.get(qos) or {})}
         rate = spec.get("rate_hz", spec.get("rate"))
         specs.append(TopicSpec(
             name=name if name.startswith("/") else "/" + name,

@@ -90,12 +90,15 @@ def default_topics() -> dict[str, str]:
     from flv_ros.ros import messages as m
 
     vec, arr = "geometry_msgs/msg/Vector3Stamped", "std_msgs/msg/Float64MultiArray"
-    return {
+    out = {
         m.TOPIC_CLOCK: "rosgraph_msgs/msg/Clock",
         m.TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
         m.TOPIC_TRUTH: arr, m.TOPIC_DEFLECTION: vec, m.TOPIC_INS_RATE: vec,
         m.TOPIC_INS_ANGLE: vec, m.TOPIC_ESTIMATE: arr, m.TOPIC_COMMAND: vec,
     }
+    if hasattr(m, "TOPIC_INS_TICK"):  # the INS tick marker (Vector3Stamped)
+        out[m.TOPIC_INS_TICK] = vec
+    return out
 
 
 class RecorderNode(Node):
@@ -172,8 +175,8 @@ class RecorderNode(Node):
             for t in explicit:
                 name = t if t.startswith("/") else "/" + t
                 self._wanted[name] = known.get(name)
-        else:
-            self._wanted.update(specs or default_topics())
+        else:  # the contract, and the graph's topics in case the contract lags behind
+            self._wanted.update({**default_topics(), **specs})
         self._explicit = bool(explicit)
 
     def _accepts(self, topic: str) -> bool:

@@ -4,18 +4,31 @@ rosbag2_bagfile_information:
   custom_data:
     flv_ros.duration_s: '6.0'
     flv_ros.format: '1'
-    flv_ros.git_commit: 3cf799f126c3380633061204442c9fb765d1c7d4+dirty
-    flv_ros.graph_diagnostics: '{"controller": {"commands": "3000", "dropped": "0",
-      "inputs_matched": "false", "needs_estimator": "false", "outputs_matched": "true",
-      "rate_hz": "500.0", "ready": "false", "timing": "lockstep", "vibration_control":
-      "none"}, "estimator": {"inputs_matched": "false", "outputs_matched": "true",
-      "rate_hz": "500.0", "ready": "false", "rejected_pitch": "0", "rejected_yaw":
-      "0", "samples": "3000", "timing": "lockstep"}, "ins": {"inputs_matched": "false",
-      "outputs_matched": "true", "rate_hz": "500.0", "ready": "false", "rejected":
-      "0", "samples": "3000", "timing": "lockstep"}, "plant": {"command_clamps": "0",
-      "commands": "3000", "inputs_matched": "true", "late_commands": "0", "n_ticks":
-      "3000", "outputs_matched": "true", "overruns": "0", "rate_hz": "500.0", "ready":
-      "true", "servo_clamps": "0", "state": "done", "tick": "2999", "timing": "lockstep"}}'
+    flv_ros.git_commit: 9568c0016586a85e7eff0bf59a282b558d45669a+dirty
+    flv_ros.graph_diagnostics: '{"controller": {"commands": "3000", "degraded": "false",
+      "degraded_ticks": "0", "fade": "1.0", "foreign_future": "0", "foreign_nonfinite":
+      "0", "foreign_shape": "0", "foreign_stale": "0", "inputs_matched": "false",
+      "instance": "26581-2855845735977", "last_tick": "2999", "max_tick_ms": "9.328",
+      "needs_estimator": "false", "outputs_matched": "true", "overruns": "124", "rate_hz":
+      "500.0", "ready": "false", "rejected_future": "0", "rejected_missing": "0",
+      "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0", "timing":
+      "lockstep", "vibration_control": "none", "watchdog_ticks": "0"}, "estimator":
+      {"foreign_future": "0", "foreign_nonfinite": "0", "foreign_shape": "0", "foreign_stale":
+      "0", "inputs_matched": "false", "instance": "26583-2857547805235", "last_tick":
+      "2999", "lock_acquired": "6", "lock_lost": "0", "locked_pitch": "3", "locked_yaw":
+      "3", "max_tick_ms": "247.08", "outputs_matched": "true", "overruns": "8", "rate_hz":
+      "500.0", "ready": "false", "rejected_future": "0", "rejected_missing": "0",
+      "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0", "ticks":
+      "3000", "timing": "lockstep"}, "ins": {"dropouts": "0", "inputs_matched": "false",
+      "instance": "26585-2856190704609", "outputs_matched": "true", "overruns": "135",
+      "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_nonfinite":
+      "0", "rejected_shape": "0", "rejected_stale": "0", "samples": "3000", "ticks":
+      "3000", "timing": "lockstep"}, "plant": {"command_clamps": "0", "commands":
+      "3000", "inputs_matched": "true", "instance": "26587-2856804930285", "late_commands":
+      "0", "n_ticks": "3000", "outputs_matched": "true", "overruns": "0", "rate_hz":
+      "500.0", "ready": "true", "rejected_future": "0", "rejected_nonfinite": "0",
+      "rejected_stale": "0", "restarts": "0", "servo_clamps": "0", "state": "done",
+      "tick": "2999", "timing": "lockstep"}}'
     flv_ros.parameters: "# file: /work/main/config/flv_ros.yaml\n# Default parameters
       of the flv_ros nodes (ROS 2 parameter file layout).\n#   ros2 run flv_ros plant
       --ros-args --params-file config/flv_ros.yaml\n#   flv-ros node plant --ros-args
@@ -120,11 +133,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 5998000000
-    message_count: 21036
+    message_count: 24071
     path: golden_none.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 21036
+  message_count: 24071
   relative_file_paths:
   - golden_none.mcap
   ros_distro: rosbags
@@ -155,55 +168,10 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 35
+  - message_count: 70
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
       - avoid_ros_namespace_conventions: false
         deadline:
           nsec: 854775807
@@ -263,52 +231,6 @@ rosbag2_bagfile_information:
         RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
   - message_count: 3000
     topic_metadata:
-      name: /clock
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: rosgraph_msgs/msg/Clock
-      type_description_hash: 
-        RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-  - message_count: 3000
-    topic_metadata:
-      name: /flv/plant/deflection
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: geometry_msgs/msg/Vector3Stamped
-      type_description_hash: 
-        RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
-  - message_count: 3000
-    topic_metadata:
       name: /flv/ins/rate
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
@@ -355,7 +277,7 @@ rosbag2_bagfile_information:
         RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
   - message_count: 3000
     topic_metadata:
-      name: /flv/controller/command
+      name: /flv/ins/tick
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
@@ -399,4 +321,73 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/Float64MultiArray
       type_description_hash: 
         RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
+  - message_count: 3000
+    topic_metadata:
+      name: /flv/controller/command
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: geometry_msgs/msg/Vector3Stamped
+      type_description_hash: 
+        RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
+  - message_count: 3000
+    topic_metadata:
+      name: /clock
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: rosgraph_msgs/msg/Clock
+      type_description_hash: 
+        RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
+  - message_count: 3000
+    topic_metadata:
+      name: /flv/plant/deflection
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: geometry_msgs/msg/Vector3Stamped
+      type_description_hash: 
+        RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
   version: 9
