@@ -104,8 +104,9 @@ def test_records_have_the_json_fields(records):
             assert r["eps_check_spectral_radius"] < 1.0
 
 
-@pytest.mark.xfail(reason="L1 small gain with L = 3 % is not met: ||G||_L1 ~ 60 (margin ~ "
-                   "-0.9); the frozen +-3 % eigenvalue check passes", strict=True)
+@pytest.mark.xfail(reason="unscaled L1 (max row sum, D = I) with L = 3 % is not met: "
+                   "||G||_L1 27-40 (margin down to -0.18 at t = 0); the D-scaled bound is",
+                   strict=True)
 def test_l1_margin_positive_across_envelope(records):
     assert all(r["l1_margin"] > 0 for r in records if r["mode"] == "proposed")
 
@@ -135,7 +136,6 @@ def test_structured_l1_records(records):
         assert r["l1_structured_margin_20db"] > 0
 
 
-@pytest.mark.xfail(reason="structured (D-scaled) L1 with L = 3 % (0 dB bound) is not met: "
-                   "rho(N) 45-61, eps* 1.6-2.2 % < 3 %", strict=True)
 def test_structured_l1_margin_positive_at_0db_bound(records):
+    """D-scaled small gain with L = 3 %: rho(N) 26-31.5, eps* >= 3.2 % at every point."""
     assert all(r["l1_structured_margin"] > 0 for r in records if r["mode"] == "proposed")

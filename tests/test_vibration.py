@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import cmath
-
 import numpy as np
 import pytest
 from scipy import signal
@@ -22,7 +20,6 @@ from flv_ros.core.vibration import (
     butter_highpass2,
     component_response,
     fixed_frame_realization,
-    modal_gain,
     zoh_servo_response,
 )
 
@@ -66,10 +63,11 @@ def test_streaming_component_equals_lti_filter_at_frozen_estimate():
     class Est:
         omega_hat = state.pitch.omega
         lock = np.array([True, True, True])
+        snr_db = np.array([30.0, 30.0, 30.0])
 
     from flv_ros.core.linear_loop import proposed_component_ss
 
-    plane._alpha = [1.0, 1.0, 1.0]  # full fade, as in the linear analysis
+    plane._alpha = np.ones(3)  # full fade, as in the linear analysis
     ss = proposed_component_ss(state.pitch, state.servo, gains, state.pitch.omega, DT)
     rng = np.random.default_rng(0)
     x = rng.standard_normal(3000) * 1e-3
@@ -83,25 +81,49 @@ def test_streaming_component_equals_lti_filter_at_frozen_estimate():
 
 
 @pytest.mark.parametrize("t", [0.0, 60.0, 72.0, 150.0])
-def test_modal_gain_meets_first_order_damping_target(t):
-    """zeta_eff = zeta + Re{sigma K f H F_eff}/(2 w) = target (independent evaluation)."""
+def test_joint_gains_meet_first_order_damping_target(t):
+    """Sum of all components (their realization) at each omega_k: zeta_eff = zeta_t
+    with zeta_eff = zeta + Re{sigma K f H F_eff}/(2 w) (independent evaluation)."""
+    from flv_ros.core.linear_loop import proposed_component_ss
+
     v = load_vehicle()
     st = v.at(t)
     m = st.pitch
     g = design_gains(m, st.servo, crossover_rad_s=2.5, phase_margin_deg=40.0)
+    comp = proposed_component_ss(m, st.servo, g, m.omega, DT)
     for j in range(3):
         w = float(m.omega[j])
-        c = modal_gain(m, st.servo, g, j, w, dt=DT)
-        hp = butter_highpass2(DEFAULT_DESIGN.highpass_rad_s, DT)
-        z = cmath.exp(1j * w * DT)
-        hpz = (hp[0] + hp[1] / z + hp[2] / z**2) / (1 + hp[3] / z + hp[4] / z**2)
-        f = c * hpz - (g.k_q + g.k_theta / (1j * w))  # total feedback at w
+        f = complex(comp.freqresp(np.array([w]))[0, 0, 0]) - (g.k_q + g.k_theta / (1j * w))
         s = 1j * w
         a1, a2, a3, a4 = m.tf_coefficients
         h = zoh_servo_response(st.servo, w, DT)
         f_eff = f / (1 - f * h * (a1 * s + a2) / (s * s + a3 * s + a4))
         zeta = m.zeta[j] + (m.sigma[j] * m.kf[j] * h * f_eff).real / (2 * w)
         assert zeta == pytest.approx(DEFAULT_DESIGN.target_zeta[j], rel=1e-9)
+
+
+def test_mode_without_lock_contributes_nothing_until_first_lock():
+    from flv_ros.core.vibration import ProposedPlane
+
+    v = load_vehicle()
+    state = v.at(60.0)
+    gains = design_gains(state.pitch, state.servo, crossover_rad_s=2.5, phase_margin_deg=40.0)
+    plane = ProposedPlane(FS)
+    plane.update_model(state.pitch, state.servo, gains)
+
+    class Est:
+        omega_hat = state.pitch.omega
+        lock = np.array([False, True, False])
+        snr_db = np.array([0.0, 30.0, 0.0])
+
+    rng = np.random.default_rng(1)
+    for q in rng.standard_normal(800) * 1e-3:
+        plane.step(float(q), Est())
+        assert plane.last_components[0] == 0.0 and plane.last_components[2] == 0.0
+    assert plane.last_components[1] != 0.0
+    Est.lock = np.array([False, False, False])  # lost: held (ratio to the schedule), kept on
+    plane.step(1e-3, Est())
+    assert plane.last_components[1] != 0.0 and plane.last_components[0] == 0.0
 
 
 @pytest.mark.parametrize("t", [0.0, 20.0, 40.0, 60.0, 72.0, 90.0, 110.0, 130.0, 150.0])

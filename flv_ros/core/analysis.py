@@ -189,7 +189,7 @@ def _derivative_ss(fl: FrozenLoop, j: int, design: ProposedDesign, h: float = 1e
     def comp(eps: float) -> StateSpace:
         w = w0.copy()
         w[j] *= 1.0 + eps
-        return proposed_component_ss(fl.model, fl.servo, fl.gains, w, fl.dt, design, modes=(j,))
+        return proposed_component_ss(fl.model, fl.servo, fl.gains, w, fl.dt, design)
 
     s0, sp, sm = comp(0.0), comp(h), comp(-h)
     dA, dB = (sp.A - sm.A) / (2 * h), (sp.B - sm.B) / (2 * h)

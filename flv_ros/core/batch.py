@@ -51,7 +51,13 @@ from flv_ros.core.notch import ADAPTIVE_NOTCH, FIXED_NOTCH
 from flv_ros.core.plant import NOISE_BLOCK, NW, NX
 from flv_ros.core.scenario import Scenario
 from flv_ros.core.vehicle import PLANES, Vehicle
-from flv_ros.core.vibration import DEFAULT_DESIGN, ProposedDesign, butter_highpass2
+from flv_ros.core.vibration import (
+    DEFAULT_DESIGN,
+    ModelArrays,
+    ProposedDesign,
+    butter_highpass2,
+    proposed_tick,
+)
 
 BLOCK = NOISE_BLOCK
 MODES = ("none", "notch", "adaptive-notch", "proposed")
@@ -240,6 +246,7 @@ class BatchEstimator:
         self.p_lock = np.zeros((Bn, C))
         self.omega = np.broadcast_to(self.nominal, (Bn, C)).copy()
         self.lock = np.zeros((Bn, C), dtype=bool)
+        self.snr = np.full((Bn, C), -30.0)  # EstimatorOutput.snr_db (lock-window band SNR)
         self._ar = np.arange(C)
 
     def _snr_db(self, r_abs: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -306,6 +313,7 @@ class BatchEstimator:
         self.filled = np.where(self.filled < self.n_lock, self.filled + 1, self.filled)
         snr_est = self._snr_db(np.abs(r_est), p_est)
         snr_lock = self._snr_db(np.abs(r_lock), p_lock)
+        self.snr = snr_lock
         prev = self.lock
         with np.errstate(divide="ignore"):
             need = self.lock_on + self.pen * np.log10(self.n_lock / np.maximum(self.filled, 1))
@@ -327,6 +335,10 @@ class BatchEstimator:
         B = self.omega.shape[0]
         return self.omega.reshape(B, self.P, self.nb), self.lock.reshape(B, self.P, self.nb)
 
+    def snr_db(self) -> np.ndarray:
+        """Band SNR (dB) as EstimatorOutput.snr_db, (B, P, n_modes)."""
+        return self.snr.reshape(self.snr.shape[0], self.P, self.nb)
+
 
 # ---------------------------------------------------------------------- controller pieces
 def notch_coefficients_v(w: np.ndarray, zeta_z: float, zeta_p: float, dt: float):
@@ -343,46 +355,6 @@ def _biquad_resp(coef, z):
     b0, b1, b2, a1, a2 = coef
     zi = 1.0 / z
     return (b0 + b1 * zi + b2 * zi * zi) / (1.0 + a1 * zi + a2 * zi * zi)
-
-
-def proposed_gains_v(models: Sequence, servo, gains: Sequence, omega: np.ndarray, dt: float,
-                     design: ProposedDesign, omega_c: float):
-    """Vectorized ``modal_gain``, ``lowpass_coefficient`` and ``component_response`` at
-    omega_c: omega (..., P, 3) -> c, a, leak (same shape)."""
-    P = omega.shape[-2]
-    tf = np.array([m.tf_coefficients for m in models])  # (P, 4)
-    sig = np.array([m.sigma for m in models])
-    kf = np.array([m.kf for m in models])
-    zeta = np.array([m.zeta for m in models])
-    kq = np.array([g.k_q for g in gains])[:, None]
-    kth = np.array([g.k_theta for g in gains])[:, None]
-    zt = np.asarray(design.target_zeta)
-    beta = np.asarray(design.bandwidth_ratio)
-    s = 1j * omega
-    wn, zs = servo.omega_n, servo.zeta
-    half = 0.5 * omega * dt
-    zoh = np.exp(-0.5 * s * dt) * (np.sin(half) / half)
-    h = wn * wn / (s * s + 2.0 * zs * wn * s + wn * wn) * np.exp(-s * servo.delay_s) * zoh
-    a1, a2, a3, a4 = (tf[:, i][:, None] for i in range(4))
-    g_r = h * (a1 * s + a2) / (s * s + a3 * s + a4)
-    residue = sig * kf * h
-    f_eff = 2.0 * omega * (zt - zeta) / residue
-    f_tot = f_eff / (1.0 + f_eff * g_r)
-    c_over_s = kq + kth / s
-    hpc = butter_highpass2(design.highpass_rad_s, dt)
-    hp = _biquad_resp(hpc, np.exp(s * dt))
-    c = (f_tot + c_over_s) / hp
-    a = 1.0 - np.exp(-beta * omega * dt)
-    n = design.lp_order
-    z = complex(math.cos(omega_c * dt), math.sin(omega_c * dt))
-
-    def lp(zz):
-        return (a / (1.0 - (1.0 - a) / zz)) ** n
-
-    leak = _biquad_resp(hpc, z) * (c * lp(z * np.exp(-1j * omega * dt))
-                                   + c.conj() * lp(z * np.exp(1j * omega * dt)))
-    del P
-    return c, a, leak
 
 
 # ---------------------------------------------------------------------- the loop
@@ -497,14 +469,19 @@ def simulate_batch(
     fixed_coef = None
     held_an = np.full((R, 2, 3), np.nan)
     hpp = butter_highpass2(design.highpass_rad_s, dt)
-    pst = {
-        "h": np.zeros((2, R, 2)), "y": np.zeros((design.lp_order, R, 2, 3), dtype=complex),
-        "phi": np.zeros((R, 2, 3)), "alpha": np.zeros((R, 2, 3)), "hold": np.zeros((R, 2, 3)),
-        "ratio": np.full((R, 2, 3), np.nan), "cache_w": None, "c": None, "a": None,
-        "leak": None,
-    }
-    step_alpha = dt / design.fade_s if design.fade_s > 0 else 1.0
-    omega_c = model.crossover_rad_s
+    pst = {"h": np.zeros((2, R, 2))}
+
+    class _PState:  # the state proposed_tick works on, arrays over (run, plane, mode)
+        pass
+
+    pp = _PState()
+    pp.design, pp.dt, pp.omega_c, pp.servo = design, dt, model.crossover_rad_s, servo
+    pp._y = np.zeros((design.lp_order, R, 2, 3), dtype=complex)
+    pp._phi = np.zeros((R, 2, 3))
+    pp._alpha = np.zeros((R, 2, 3))
+    pp._hold = np.zeros((R, 2, 3))
+    pp._ratio = np.full((R, 2, 3), np.nan)
+    pp._cache = None
 
     step_mat = None
     sigma = None
@@ -540,8 +517,10 @@ def simulate_batch(
         kq[:] = [g.k_q for g in gains]
         nom = np.array([m.omega for m in models])  # (2, 3)
         fixed_coef = notch_coefficients_v(nom, FIXED_NOTCH.zeta_z, FIXED_NOTCH.zeta_p, dt)
-        pst["cache_w"] = None
         pst["nominal"] = nom
+        pp._nominal = nom
+        pp._ma = ModelArrays.of(models, gains)
+        pp._cache = None
 
     def notch_step(m: str, coef, rate_in, angle_in):
         stt = notch_st[m]  # (R, plane, signal, mode, 2)
@@ -558,40 +537,13 @@ def simulate_batch(
             out.append(x)
         return out
 
-    def proposed_step(rate_in, w_hat, lock):
+    def proposed_step(rate_in, w_hat, lock, snr):
         b0, b1, b2, a1, a2 = hpp
         h1, h2 = pst["h"]
         x = b0 * rate_in + h1
         pst["h"][0] = b1 * rate_in - a1 * x + h2
         pst["h"][1] = b2 * rate_in - a2 * x
-        nominal = pst["nominal"]
-        alpha, hold, ratio = pst["alpha"], pst["hold"], pst["ratio"]
-        ratio = np.where(lock, w_hat / nominal, ratio)
-        alpha = np.where(lock, np.minimum(1.0, alpha + step_alpha),
-                         np.where(hold > 0.0, alpha, np.maximum(0.0, alpha - step_alpha)))
-        hold = np.where(lock, design.hold_s, np.where(hold > 0.0, hold - dt, hold))
-        omega = np.where(lock, w_hat, np.where(np.isnan(ratio), w_hat, ratio * nominal))
-        pst["alpha"], pst["hold"], pst["ratio"] = alpha, hold, ratio
-        if pst["cache_w"] is None or not np.array_equal(pst["cache_w"], omega):
-            pst["c"], pst["a"], pst["leak"] = proposed_gains_v(
-                models, servo, gains, omega, dt, design, omega_c)
-            pst["cache_w"] = omega
-        c, a, leak = pst["c"], pst["a"], pst["leak"]
-        lt = alpha * leak
-        leak_total = ((0j + lt[..., 0]) + lt[..., 1]) + lt[..., 2]
-        phi = pst["phi"] + omega * dt
-        phi = np.where(phi > math.pi, phi - 2.0 * math.pi, phi)
-        pst["phi"] = phi
-        rot = np.cos(phi) + 1j * np.sin(phi)
-        v = x[..., None] * rot.conj()
-        ys = pst["y"]
-        for i in range(ys.shape[0]):
-            ys[i] = ys[i] + a * (v - ys[i])
-            v = ys[i]
-        u = alpha * (c * (2.0 * v * rot)).real
-        total = ((0.0 + u[..., 0]) + u[..., 1]) + u[..., 2]
-        dk_theta = -omega_c * leak_total.imag
-        dk_q = leak_total.real
+        total, dk_theta, dk_q, _ = proposed_tick(pp, x, w_hat, lock, snr)
         return total, dk_theta, dk_q
 
     refresh(0)
@@ -649,7 +601,7 @@ def simulate_batch(
                 rf, af = notch_step(m, coef, rate_i, ang_i)
                 u[:, i] = (kth + 0.0) * (theta_c - af) - (kq + 0.0) * rf + 0.0
             elif m == "proposed":
-                comp, dkt, dkq = proposed_step(rate_i, w_hat, lock)
+                comp, dkt, dkq = proposed_step(rate_i, w_hat, lock, e.snr_db())
                 u[:, i] = (kth + dkt) * (theta_c - ang_i) - (kq + dkq) * rate_i + comp
             else:
                 raise ValueError(f"unknown mode {m!r}")

@@ -30,12 +30,13 @@ from flv_ros.core.plant import NX, plane_matrices, zoh_integral
 from flv_ros.core.vehicle import PlaneModel, Servo, Vehicle
 from flv_ros.core.vibration import (
     DEFAULT_DESIGN,
+    ModelArrays,
     ProposedDesign,
     butter_highpass2,
     crossover_correction,
-    fixed_frame_realization,
-    lowpass_coefficient,
-    modal_gain,
+    fixed_frame_realization_stages,
+    gain_stages,
+    plane_gains_v,
 )
 
 LINEAR_MODES = ("none", "notch", "adaptive-notch", "proposed")
@@ -160,15 +161,22 @@ def plant_ss(model: PlaneModel, servo: Servo, dt: float, *, rigid: bool = False)
 def proposed_component_ss(
     model: PlaneModel, servo: Servo, gains: AutopilotGains, omega_hat: Sequence[float],
     dt: float, design: ProposedDesign = DEFAULT_DESIGN, *, modes: Sequence[int] = (0, 1, 2),
+    omega_c: float = 2.5,
 ) -> StateSpace:
-    """q_T -> sum_j u_j of the proposed control at frozen omega_hat (all fades = 1)."""
+    """q_T -> sum_j u_j of the proposed control at frozen omega_hat (all fades = 1), the
+    joint gains of the active set ``modes`` (:func:`flv_ros.core.vibration.plane_gains_v`)."""
     hp = biquad_ss(butter_highpass2(design.highpass_rad_s, dt), dt)
     total: StateSpace | None = None
+    w_all = np.asarray(omega_hat, dtype=float)
+    active = np.zeros(3, dtype=bool)
+    active[list(modes)] = True
+    c_all, a_all, _ = plane_gains_v(ModelArrays.one(model, gains), servo, w_all, active, dt,
+                                    design, omega_c)
+    stages = gain_stages(design)
     for j in modes:
-        w = float(omega_hat[j])
-        c = modal_gain(model, servo, gains, j, w, dt=dt, design=design)
-        a = lowpass_coefficient(j, w, dt, design)
-        ss = StateSpace(*fixed_frame_realization(c, w, a, design.lp_order, dt), dt)
+        w = float(w_all[j])
+        ss = StateSpace(*fixed_frame_realization_stages(
+            [complex(v) for v in c_all[j]], stages, w, float(a_all[j]), design.lp_order, dt), dt)
         total = ss if total is None else parallel(total, ss)
     return series(hp, total)
 
@@ -201,7 +209,7 @@ def controller_ss(
                     gain(-gains.k_theta, dt))
         return parallel(q, th)
     if mode == "proposed":
-        comp_q = proposed_component_ss(model, servo, gains, w, dt, design)
+        comp_q = proposed_component_ss(model, servo, gains, w, dt, design, omega_c=omega_c)
         leak = complex(comp_q.freqresp(np.array([omega_c]))[0, 0, 0])
         dk_theta, dk_q = crossover_correction(leak, omega_c)
         law = gain([[-(gains.k_q + dk_q), -(gains.k_theta + dk_theta)]], dt, 2)

@@ -19,10 +19,18 @@ frequencies widened by the dispersion (``bands_from_table`` over the window, mar
 Every run flies each control mode with the same dispersion and noise (paired), so the
 suppression of mode j, 20 log10(content(mode)/content(none)) of q_T and of delta (pitch,
 DESIGN §7 band-pass content after the settle time), is a paired difference.  A run is
-*stable* when its rigid rates stay below the divergence limit of the offline loop
-(10 rad/s) for the whole run (the criterion of ``simulate``); also reported: the
-fraction of runs whose servo never hit a limit, and per mode the fraction of runs whose
-bending content grew (last 5 s over the 5 s after the settle time, > +6 dB).
+*stable* when all three hold:
+
+1. bounded: its rigid rates stay below the divergence limit of the offline loop
+   (10 rad/s) for the whole run (the criterion of ``simulate``, reported as
+   ``bounded_fraction``);
+2. no growing bending: for every mode the q_T bending content of the last 5 s is at most
+   ``GROWTH_DB`` (+6 dB) above that of the 5 s after the settle time;
+3. no sustained servo-limit cycling: in the last ``LATE_S`` (10 s) neither deflection nor
+   deflection rate (pitch or yaw) comes within 1 % of its servo limit.
+
+Also reported: the fraction of runs whose servo never hit a limit, and per mode the
+fraction of runs whose bending content grew by more than 6 dB.
 
 The loop is :func:`flv_ros.core.batch.simulate_batch` (validated against ``simulate``);
 chunks of runs go to worker processes (``concurrent.futures``), results are assembled
@@ -46,6 +54,9 @@ from flv_ros.core.metrics import bending_content
 from flv_ros.core.scenario import Scenario, load_scenario
 from flv_ros.core.vehicle import PLANES, Vehicle, load_vehicle
 
+LATE_S = 10.0  # s: the window at the end of a run checked for servo-limit cycling
+LIMIT_FRAC = 0.99  # a deflection or rate within 1 % of the servo limit counts as a hit
+GROWTH_DB = 6.0  # bending content growth (last 5 s over the first 5 s) that fails a run
 AERO_KEYS = ("Cz_alpha", "Cx0", "Cz_q", "Cm_q", "Cy_beta", "Cy_r", "Cn_r")
 MC_TAG = 0x4D43
 
@@ -137,6 +148,12 @@ def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
     w5 = int(round(5.0 * fs))
     content = np.full((R, M, 2, 3), np.nan)  # [run, mode, (q_T, delta), bending mode]
     growth = np.full((R, M, 3), np.nan)
+    late = slice(max(start, n - int(round(LATE_S * fs))), n)
+    srv = vehicle.servo
+    d_late = res.delta[:, :, late, :]
+    limit_late = ((np.max(np.abs(d_late), axis=(2, 3)) >= LIMIT_FRAC * srv.max_deflection_rad)
+                  | (np.max(np.abs(np.diff(d_late, axis=2)), axis=(2, 3)) * fs
+                     >= LIMIT_FRAC * srv.max_rate_rad_s))
     for r in range(R):
         om = res.truth_omega(r, n)[:, 0, :]
         for m in range(M):
@@ -149,7 +166,10 @@ def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
             early = bending_content(q[:start + w5], om[:start + w5], fs=fs, start_index=start)
             late = bending_content(q, om, fs=fs, start_index=n - w5)
             growth[r, m] = 20.0 * np.log10(np.asarray(late) / np.asarray(early))
-    return {"runs": list(runs), "stable": res.stable, "clamps": res.servo_clamps,
+    growing = np.any(growth > GROWTH_DB, axis=2)
+    strict = res.stable & ~growing & ~limit_late
+    return {"runs": list(runs), "stable": strict, "bounded": res.stable,
+            "limit_late": limit_late, "clamps": res.servo_clamps,
             "content": content, "growth_db": growth,
             "omega_factor": np.array([dr["omega"] for dr in draws])}
 
@@ -180,7 +200,8 @@ def run_campaign(c: Campaign, *, workers: int = 1, vehicle_path: str | None = No
                 if progress:
                     progress(done, c.n_runs)
     cat = {k: np.concatenate([p[k] for p in parts]) for k in
-           ("stable", "clamps", "content", "growth_db", "omega_factor")}
+           ("stable", "bounded", "limit_late", "clamps", "content", "growth_db",
+            "omega_factor")}
     cat["runs"] = [r for p in parts for r in p["runs"]]
     return cat
 
@@ -205,6 +226,8 @@ def summarize_campaign(c: Campaign, res: dict) -> dict:
     for m, name in enumerate(modes):
         st = res["stable"][:, m]
         rec = {"stable_fraction": float(np.mean(st)), "n_unstable": int(np.sum(~st)),
+               "bounded_fraction": float(np.mean(res["bounded"][:, m])),
+               "servo_limit_late_fraction": float(np.mean(res["limit_late"][:, m])),
                "unstable_runs": [int(res["runs"][i]) for i in np.flatnonzero(~st)][:50],
                "no_servo_limit_fraction": float(np.mean(res["clamps"][:, m] == 0)),
                "growing_fraction": [float(np.mean(res["growth_db"][:, m, j] > 6.0))

@@ -105,15 +105,26 @@ class ProposedDesign:
     highpass_rad_s : float
         Corner of the 2nd-order Butterworth high-pass in front of the demodulators.
     fade_s, hold_s : float
-        Fade-in/out time and hold time after a loss of lock, s.
+        Fade-in/out time and hold time after a loss of lock, s (inf: never fade out
+        once acquired).
+    zeta_gain : float
+        Damping schedule: zeta_t = max(target_zeta, zeta_gain |zeta_0|) (0: off).
+    ratio_tau_s : float
+        Time constant of the frequency-ratio filter (s).
+    snr_gate_db : float
+        Band SNR below which a locked estimate does not update the ratio.
     """
 
     target_zeta: tuple[float, float, float] = (0.05, 0.04, 0.022)
-    bandwidth_ratio: tuple[float, float, float] = (0.25, 0.25, 0.25)
+    bandwidth_ratio: tuple[float, float, float] = (0.5, 0.5, 0.5)
     lp_order: int = 2
     highpass_rad_s: float = 8.0
     fade_s: float = 0.5
-    hold_s: float = 10.0
+    hold_s: float = math.inf
+    zeta_gain: float = 0.0
+    ratio_tau_s: float = 2.0
+    snr_gate_db: float = 9.0
+    match_slope: bool = False
 
 
 DEFAULT_DESIGN = ProposedDesign()
@@ -199,36 +210,28 @@ class ProposedPlane:
         self.model: PlaneModel | None = None
         self.servo: Servo | None = None
         self.gains: AutopilotGains | None = None
+        self._ma: ModelArrays | None = None
         self.reset()
 
     def reset(self) -> None:
         self._h1 = 0.0
         self._h2 = 0.0
         n = self.design.lp_order
-        self._y = [[0j] * n for _ in range(N_MODES)]
-        self._phi = [0.0] * N_MODES
-        self._alpha = [0.0] * N_MODES
-        self._hold = [0.0] * N_MODES
-        self._omega = [float("nan")] * N_MODES  # last locked omega_hat / nominal (nan: never)
-        self._cache: list[tuple[float, complex, float, complex] | None] = [None] * N_MODES
+        self._y = np.zeros((n, N_MODES), dtype=complex)
+        self._phi = np.zeros(N_MODES)
+        self._alpha = np.zeros(N_MODES)
+        self._hold = np.zeros(N_MODES)
+        self._ratio = np.full(N_MODES, np.nan)  # omega_hat / nominal (nan: never locked)
+        self._cache: tuple | None = None
         self.last_components = [0.0] * N_MODES
+        self.omega_used = np.full(N_MODES, np.nan)
         self.gain_correction = (0.0, 0.0)
 
     def update_model(self, model: PlaneModel, servo: Servo, gains: AutopilotGains) -> None:
         self.model, self.servo, self.gains = model, servo, gains
-        self._cache = [None] * N_MODES
-
-    def _gain(self, j: int, omega: float) -> tuple[complex, float, complex]:
-        cached = self._cache[j]
-        if cached is not None and cached[0] == omega:
-            return cached[1], cached[2], cached[3]
-        c = modal_gain(self.model, self.servo, self.gains, j, omega, dt=self.dt,
-                       design=self.design)
-        a = lowpass_coefficient(j, omega, self.dt, self.design)
-        leak = component_response(c, omega, a, self.design.lp_order, self.hp, self.omega_c,
-                                  self.dt)
-        self._cache[j] = (omega, c, a, leak)
-        return c, a, leak
+        self._ma = ModelArrays.one(model, gains)
+        self._nominal = np.asarray(model.omega, dtype=float)
+        self._cache = None
 
     def step(self, rate: float, estimate: Any | None) -> float:
         """Vibration-cancelling component (rad) answering the INS rate ``rate`` (rad/s)."""
@@ -240,44 +243,65 @@ class ProposedPlane:
             self.last_components = [0.0] * N_MODES
             self.gain_correction = (0.0, 0.0)
             return 0.0
-        d = self.design
-        dt = self.dt
-        step_alpha = dt / d.fade_s if d.fade_s > 0 else 1.0
-        total = 0.0
-        leak_total = 0j
-        for j in range(N_MODES):
-            locked = bool(estimate.lock[j])
-            nominal = float(self.model.omega[j])
-            if locked:
-                omega = float(estimate.omega_hat[j])
-                self._omega[j] = omega / nominal  # held as a ratio to the model schedule
-                self._alpha[j] = min(1.0, self._alpha[j] + step_alpha)
-                self._hold[j] = d.hold_s
-            else:
-                if self._hold[j] > 0.0:
-                    self._hold[j] -= dt
-                else:
-                    self._alpha[j] = max(0.0, self._alpha[j] - step_alpha)
-                ratio = self._omega[j]
-                # never locked: demodulate at the estimator's (nominal) value
-                omega = float(estimate.omega_hat[j]) if ratio != ratio else ratio * nominal
-            c, a, leak = self._gain(j, omega)
-            leak_total += self._alpha[j] * leak
-            phi = self._phi[j] + omega * dt
-            if phi > math.pi:
-                phi -= 2.0 * math.pi
-            self._phi[j] = phi
-            rot = complex(math.cos(phi), math.sin(phi))
-            v = x * rot.conjugate()
-            ys = self._y[j]
-            for i in range(len(ys)):
-                ys[i] += a * (v - ys[i])
-                v = ys[i]
-            u = self._alpha[j] * (c * (2.0 * v * rot)).real
-            self.last_components[j] = u
-            total += u
-        self.gain_correction = crossover_correction(leak_total, self.omega_c)
-        return total
+        snr = getattr(estimate, "snr_db", None)  # absent: every locked sample passes the gate
+        snr = np.full(N_MODES, np.inf) if snr is None else np.asarray(snr, dtype=float)
+        total, dkt, dkq, comps = proposed_tick(self, x, np.asarray(estimate.omega_hat, float),
+                                               np.asarray(estimate.lock, bool), snr)
+        self.last_components = [float(v) for v in comps]
+        self.gain_correction = (float(dkt), float(dkq))
+        return float(total)
+
+
+def proposed_tick(st: Any, x: np.ndarray | float, w_hat: np.ndarray, lock: np.ndarray,
+                  snr: np.ndarray):
+    """One tick of the proposed control on arrays (..., 3) (scalar plane and batch).
+
+    ``st`` carries design, dt, omega_c, servo, _ma, _nominal and the state arrays
+    _ratio, _alpha, _hold, _phi, _y, _cache; ``x`` is the high-passed rate (...).
+    Returns (total, dK_theta, dK_q, components).
+    """
+    d = st.design
+    dt = st.dt
+    step_alpha = dt / d.fade_s if d.fade_s > 0 else 1.0
+    nominal = st._nominal
+    ratio = st._ratio
+    meas = w_hat / nominal
+    first = lock & np.isnan(ratio)
+    good = lock & (snr >= d.snr_gate_db) & ~first
+    k = dt / d.ratio_tau_s if d.ratio_tau_s > 0 else 1.0
+    ratio = np.where(first, meas, np.where(good, ratio + k * (meas - ratio), ratio))
+    acquired = ~np.isnan(ratio)
+    hold = np.where(lock, d.hold_s, np.where(st._hold > 0.0, st._hold - dt, st._hold))
+    alpha = np.where(lock | (acquired & (st._hold > 0.0)),
+                     np.minimum(1.0, st._alpha + step_alpha),
+                     np.maximum(0.0, st._alpha - step_alpha))
+    alpha = np.where(acquired, alpha, 0.0)
+    omega = np.where(acquired, ratio * nominal, w_hat)
+    st._ratio, st._alpha, st._hold = ratio, alpha, hold
+    cache = st._cache
+    if cache is None or not (np.array_equal(cache[0], omega)
+                             and np.array_equal(cache[1], acquired)):
+        c, a, leak = plane_gains_v(st._ma, st.servo, omega, acquired, dt, d, st.omega_c)
+        st._cache = cache = (omega, acquired, c, a, leak)
+    c, a, leak = cache[2], cache[3], cache[4]
+    lt = alpha * leak
+    leak_total = ((0j + lt[..., 0]) + lt[..., 1]) + lt[..., 2]
+    phi = st._phi + omega * dt
+    phi = np.where(phi > math.pi, phi - 2.0 * math.pi, phi)
+    st._phi = phi
+    rot = np.cos(phi) + 1j * np.sin(phi)
+    v = np.asarray(x)[..., None] * rot.conj()
+    ys = st._y
+    for i in range(ys.shape[0]):
+        ys[i] = ys[i] + a * (v - ys[i])
+        v = ys[i]
+    acc = 0j
+    for i, s in enumerate(gain_stages(d)):
+        acc = acc + c[..., i] * ys[s - 1]
+    u = alpha * (2.0 * acc * rot).real
+    total = ((0.0 + u[..., 0]) + u[..., 1]) + u[..., 2]
+    st.omega_used = omega
+    return total, -st.omega_c * leak_total.imag, leak_total.real, u
 
 
 def plane_models(state: VehicleState) -> tuple[PlaneModel, PlaneModel]:
@@ -310,4 +334,210 @@ def fixed_frame_realization(
     C[0, 2 * (n - 1)] = cc.real
     C[0, 2 * (n - 1) + 1] = -cc.imag
     # state xi[k] = s[k-1]: xi[k+1] = A xi[k] + B x[k], output Re{2c s_n[k]} = C (A xi + B x)
+    return A, B, C @ A, C @ B
+
+
+# ---------------------------------------------------------------------- joint design (v2)
+@dataclass(frozen=True)
+class ModelArrays:
+    """The model data the gains need, as arrays broadcastable against omega (..., 3)."""
+
+    sigma: np.ndarray  # (..., 3)
+    kf: np.ndarray  # (..., 3)
+    zeta: np.ndarray  # (..., 3)
+    tf: np.ndarray  # (..., 1, 4): a1, a2, a3, a4
+    k_q: np.ndarray  # (..., 1)
+    k_theta: np.ndarray  # (..., 1)
+
+    @staticmethod
+    def of(models: Sequence[PlaneModel], gains: Sequence[AutopilotGains]) -> ModelArrays:
+        """Stack of planes (P, 3) from sequences of models and gains."""
+        return ModelArrays(
+            sigma=np.array([m.sigma for m in models], dtype=float),
+            kf=np.array([m.kf for m in models], dtype=float),
+            zeta=np.array([m.zeta for m in models], dtype=float),
+            tf=np.array([m.tf_coefficients for m in models], dtype=float)[:, None, :],
+            k_q=np.array([g.k_q for g in gains], dtype=float)[:, None],
+            k_theta=np.array([g.k_theta for g in gains], dtype=float)[:, None],
+        )
+
+    @staticmethod
+    def one(model: PlaneModel, gains: AutopilotGains) -> ModelArrays:
+        m = ModelArrays.of([model], [gains])
+        return ModelArrays(m.sigma[0], m.kf[0], m.zeta[0], m.tf[0], m.k_q[0], m.k_theta[0])
+
+
+def servo_response_v(servo: Servo, omega: np.ndarray, dt: float) -> np.ndarray:
+    """Vectorized :func:`zoh_servo_response` (omega > 0)."""
+    s = 1j * omega
+    wn, zs = servo.omega_n, servo.zeta
+    half = 0.5 * omega * dt
+    zoh = np.exp(-0.5 * s * dt) * (np.sin(half) / half)
+    return wn * wn / (s * s + 2.0 * zs * wn * s + wn * wn) * np.exp(-s * servo.delay_s) * zoh
+
+
+def rigid_reaction_v(ma: ModelArrays, servo: Servo, omega: np.ndarray, dt: float):
+    """(residue sigma K f H, G_r = H (a1 s + a2)/(s^2 + a3 s + a4), C/s) at omega."""
+    s = 1j * omega
+    h = servo_response_v(servo, omega, dt)
+    a1, a2, a3, a4 = (ma.tf[..., i] for i in range(4))
+    g_r = h * (a1 * s + a2) / (s * s + a3 * s + a4)
+    return ma.sigma * ma.kf * h, g_r, ma.k_q + ma.k_theta / s
+
+
+def autopilot_damping_v(ma: ModelArrays, servo: Servo, omega: np.ndarray, dt: float
+                        ) -> np.ndarray:
+    """First-order modal damping with the rigid autopilot alone (mode ``none``)::
+
+        zeta_0 = zeta + Re{sigma K f H F0_eff} / (2 omega),  F0 = -C/s,
+        F0_eff = F0 / (1 - F0 G_r)
+    """
+    residue, g_r, c_over_s = rigid_reaction_v(ma, servo, omega, dt)
+    f0 = -c_over_s
+    return ma.zeta + (residue * f0 / (1.0 - f0 * g_r)).real / (2.0 * omega)
+
+
+def target_zeta_v(ma: ModelArrays, servo: Servo, omega: np.ndarray, dt: float,
+                  design: ProposedDesign) -> np.ndarray:
+    """Scheduled target damping per mode (module docstring)::
+
+        zeta_t = max(zeta_floor, zeta_gain * zeta_0)   (zeta_0: autopilot-only damping)
+    """
+    floor = np.asarray(design.target_zeta, dtype=float)
+    if design.zeta_gain <= 0.0:
+        return np.broadcast_to(floor, np.shape(omega)).copy()
+    z0 = autopilot_damping_v(ma, servo, omega, dt)
+    return np.maximum(floor, design.zeta_gain * z0)
+
+
+def _lp(a: np.ndarray, n: int, z: np.ndarray) -> np.ndarray:
+    return (a / (1.0 - (1.0 - a) / z)) ** n
+
+
+def desired_feedback_v(ma: ModelArrays, servo: Servo, omega: np.ndarray, dt: float,
+                       design: ProposedDesign) -> np.ndarray:
+    """D(omega): the vibration feedback (q_T -> u, on top of the rigid law) that cancels the
+    autopilot's reaction and injects the target damping of a mode at ``omega``::
+
+        D = F_eff / (1 + F_eff G_r) + C/s,   F_eff = 2 omega (zeta_t - zeta) / (sigma K f H)
+    """
+    residue, g_r, c_over_s = rigid_reaction_v(ma, servo, omega, dt)
+    zt = target_zeta_v(ma, servo, omega, dt, design)
+    f_eff = 2.0 * omega * (zt - ma.zeta) / residue
+    return f_eff / (1.0 + f_eff * g_r) + c_over_s
+
+
+SLOPE_STEP = 1e-4  # relative step of the central differences in omega
+
+
+def gain_stages(design: ProposedDesign) -> tuple[int, ...]:
+    """The low-pass stages whose outputs carry a gain: (n,), or (n-1, n) with slope matching."""
+    n = design.lp_order
+    return (n - 1, n) if design.match_slope and n >= 2 else (n,)
+
+
+def plane_gains_v(
+    ma: ModelArrays, servo: Servo, omega: np.ndarray, active: np.ndarray, dt: float,
+    design: ProposedDesign, omega_c: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Joint complex gains of the active components: (c (..., 3, S), a (..., 3), leak (..., 3)).
+
+    Component j is u_j = Re{2 e^{j phi_j} sum_s c_js y_js}, y_js the output of low-pass
+    stage s (:func:`gain_stages`), so at a frequency w it is::
+
+        T_j(w) = HP(z) sum_s [c_js LP_j(z e^{-j w_j dt})^s + conj(c_js) LP_j(z e^{+j w_j dt})^s]
+
+    At every active estimate w_k the sum of the active components must equal the desired
+    feedback D(w_k) (:func:`desired_feedback_v`) and, with slope matching (S = 2), also
+    its slope dD/dw (module docstring, "Joint, slope-matched design")::
+
+        sum_j T_j(w_k) = D(w_k),   sum_j T_j'(w_k) = D'(w_k)
+
+    a real-linear system of size 2 S |A| (inactive rows/columns: identity, c = 0).
+    Slopes are central differences with step SLOPE_STEP w_k.  ``leak`` is each component's
+    response at the design crossover omega_c.
+    """
+    omega = np.asarray(omega, dtype=float)
+    active = np.asarray(active, dtype=bool)
+    stages = gain_stages(design)
+    S = len(stages)
+    beta = np.asarray(design.bandwidth_ratio, dtype=float)
+    a = 1.0 - np.exp(-beta * omega * dt)
+    hpc = butter_highpass2(design.highpass_rad_s, dt)
+    rot = np.exp(1j * omega * dt)  # demodulation rotation of component j
+    aj = a[..., None, :]
+    rj = rot[..., None, :]
+
+    def basis(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(plus, minus)[..., k, j, s] at the frequencies w (..., 3) indexed by k."""
+        z = np.exp(1j * w * dt)[..., :, None]
+        hp = biquad_response_v(hpc, z)
+        lp_p = a[..., None, :] / (1.0 - (1.0 - aj) * rj / z)
+        lp_m = a[..., None, :] / (1.0 - (1.0 - aj) / (rj * z))
+        return (np.stack([hp * lp_p ** s for s in stages], axis=-1),
+                np.stack([hp * lp_m ** s for s in stages], axis=-1))
+
+    rows_p, rows_m, rhs = [], [], []
+    p0, m0 = basis(omega)
+    rows_p.append(p0)
+    rows_m.append(m0)
+    rhs.append(desired_feedback_v(ma, servo, omega, dt, design))
+    if S == 2:
+        h = SLOPE_STEP * omega
+        pp, mp = basis(omega + h)
+        pm, mm = basis(omega - h)
+        scale = (omega / (2.0 * h))[..., :, None, None]  # omega d/d omega
+        rows_p.append((pp - pm) * scale)
+        rows_m.append((mp - mm) * scale)
+        dp = desired_feedback_v(ma, servo, omega + h, dt, design)
+        dm = desired_feedback_v(ma, servo, omega - h, dt, design)
+        rhs.append((dp - dm) * (omega / (2.0 * h)))
+    shape = omega.shape[:-1]
+    nu = 2 * 3 * S
+    A = np.zeros(shape + (nu, nu))
+    b = np.zeros(shape + (nu,))
+    # row index (k, e, re/im) -> 2 (S k + e) + r; column (j, s, re/im) -> 2 (S j + s) + r
+    for e in range(S):
+        p = rows_p[e].reshape(shape + (3, 3 * S))  # [k, (j, s)]
+        m = rows_m[e].reshape(shape + (3, 3 * S))
+        sp, sm = p + m, p - m
+        r0 = 2 * e
+        A[..., r0::2 * S, 0::2] = sp.real
+        A[..., r0::2 * S, 1::2] = -sm.imag
+        A[..., r0 + 1::2 * S, 0::2] = sp.imag
+        A[..., r0 + 1::2 * S, 1::2] = sm.real
+        b[..., r0::2 * S] = rhs[e].real
+        b[..., r0 + 1::2 * S] = rhs[e].imag
+    act = np.repeat(active, 2 * S, axis=-1)  # (..., nu)
+    keep = act[..., :, None] & act[..., None, :]
+    eye = np.broadcast_to(np.eye(nu), A.shape)
+    A = np.where(keep, A, np.where(act[..., :, None], 0.0, eye))
+    b = np.where(act, b, 0.0)
+    x = np.linalg.solve(A, b[..., None])[..., 0]
+    c = (x[..., 0::2] + 1j * x[..., 1::2]).reshape(shape + (3, S))
+    zc = complex(math.cos(omega_c * dt), math.sin(omega_c * dt))
+    lpc_p = a / (1.0 - (1.0 - a) * rot / zc)
+    lpc_m = a / (1.0 - (1.0 - a) / (rot * zc))
+    leak = biquad_response(hpc, zc) * sum(
+        c[..., i] * lpc_p ** s + c[..., i].conj() * lpc_m ** s for i, s in enumerate(stages))
+    return c, a, leak
+
+
+def biquad_response_v(coef: Sequence[float], z: np.ndarray) -> np.ndarray:
+    b0, b1, b2, a1, a2 = coef
+    zi = 1.0 / z
+    return (b0 + b1 * zi + b2 * zi * zi) / (1.0 + a1 * zi + a2 * zi * zi)
+
+
+def fixed_frame_realization_stages(
+    cs: Sequence[complex], stages: Sequence[int], omega_hat: float, a: float, n: int, dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`fixed_frame_realization` with the output Re{2 sum_s c_s s_s[k]} over the
+    given stages (1-based)."""
+    A, B, _, _ = fixed_frame_realization(1.0, omega_hat, a, n, dt)
+    C = np.zeros((1, 2 * n))
+    for c, st in zip(cs, stages, strict=True):
+        cc = 2.0 * complex(c)
+        C[0, 2 * (st - 1)] += cc.real
+        C[0, 2 * (st - 1) + 1] += -cc.imag
     return A, B, C @ A, C @ B
