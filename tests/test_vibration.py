@@ -187,13 +187,14 @@ def test_proposed_suppression_default_scenario(default_runs):
     assert all(r.stable for r in runs.values())
     q = 20 * np.log10(_content(runs["proposed"], sc, "q") / _content(runs["none"], sc, "q"))
     d = 20 * np.log10(_content(runs["proposed"], sc, "d") / _content(runs["none"], sc, "d"))
-    # measured: q [-23.9, -25.3, -19.2] dB, delta [-22.6, -22.4, -20.4] dB
+    # measured: q [-27.7, -26.8, -20.0] dB, delta [-24.4, -23.3, -21.4] dB
     assert np.all(d <= -20.0)
     assert np.all(q[:2] <= -20.0)
-    assert q[2] <= -18.5  # mode 3 of q_T misses the 20 dB target by ~1 dB (see docs)
+    assert q[2] <= -19.5  # mode 3 of q_T sits a few hundredths of a dB above -20 (docs)
 
 
-@pytest.mark.xfail(reason="mode 3 of q_T reaches ~19 dB, not 20 dB, on the default scenario",
+@pytest.mark.xfail(reason="mode 3 of q_T reaches -20.0 dB rounded but not <= -20 on the default "
+                   "scenario (the controller's mode-1 omega_hat is biased ~8 %, see docs)",
                    strict=True)
 def test_proposed_twenty_db_every_mode_q_T(default_runs):
     sc, runs = default_runs
@@ -221,16 +222,18 @@ def _frozen_suppression(t: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_frozen_time_max_q_q_T_suppression_20db():
-    """Frozen at t = 60 s (max-q): >= 20 dB on every mode of q_T (measured 24/31/26)."""
+    """Frozen at t = 60 s (max-q): >= 20 dB on every mode of q_T (measured 27/33/27)
+    and delta (24/30/28)."""
     q, d = _frozen_suppression(60.0)
     assert np.all(q <= -20.0), q
     assert np.all(d <= -20.0), d
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="frozen-time >= 20 dB per mode is not met away from max-q: e.g. "
-                   "t = 0 s mode 2 -3.8 dB, t = 90-150 s mode 3 -2.5..-5.6 dB, delta content "
-                   "rises at 110-150 s (none is already damped there)", strict=True)
+@pytest.mark.xfail(reason="frozen-time >= 20 dB per mode is not met away from max-q: "
+                   "t = 0 s mode 2 -6.6 dB (delta +2.4), t = 0-40 s delta mode 1 -9..-15 dB, "
+                   "t = 90-150 s mode 3 -2.7..-6.2 dB against a noise floor of -17..-21 dB "
+                   "(none already stable there: RMS ~ 1/sqrt(zeta))", strict=True)
 @pytest.mark.parametrize("t", [0.0, 20.0, 40.0, 72.0, 90.0, 110.0, 130.0, 150.0])
 def test_frozen_time_every_point_20db(t):
     q, d = _frozen_suppression(t)
