@@ -49,12 +49,16 @@ def test_sigkill_midrun_then_recover(tmp_path, capsys):
     pub = subprocess.Popen([sys.executable, "-m", "flv_ros.bags.synthetic", "--duration", "6",
                             "--extra", "2"], env=env, cwd=T.ROOT, stdout=subprocess.PIPE,
                            stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)  # about 2-3 s of publishing
+    mcap_file = bag / "bag.mcap"
+    t_end = time.monotonic() + 60.0  # kill once ~1.5 s of data are on the file (any load)
+    while time.monotonic() < t_end and pub.poll() is None:
+        if mcap_file.exists() and mcap_file.stat().st_size > 250_000:
+            break
+        time.sleep(0.05)
     rec.send_signal(signal.SIGKILL)
     rec.wait(10)
     pub.wait(60)
     assert not (bag / "metadata.yaml").exists()
-    mcap_file = bag / "bag.mcap"
     expected = _complete_chunk_messages(mcap_file)
     assert expected.get("/flv/ins/rate", 0) > 300  # chunks reached the file before the kill
 
