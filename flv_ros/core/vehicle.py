@@ -104,6 +104,33 @@ class VehicleState:
         return self.pitch if name == "pitch" else self.yaw
 
 
+def rigid_coefficients(c: dict, plane: str) -> tuple:
+    """Eq. (1) coefficients of one plane from the physical ones (module docstring).
+
+    ``c`` maps the names of :data:`RIGID_KEYS` to floats or to arrays of equal shape
+    (one value per run of a batch); returns ``(Z_alpha, Z_q, M_alpha, M_q, b_alpha, b_q,
+    Z_aero)`` with ``Z_aero`` the aerodynamic part of Z_alpha (the wind-angle input).
+    """
+    rho, U0, S, D, T, m = c["rho"], c["U0"], c["S"], c["D"], c["T"], c["m"]
+    if plane == "pitch":
+        inertia = c["Iy"]
+        z_aero = rho * U0 * S * (c["Cz_alpha"] - c["Cx0"]) / (2.0 * m)
+        z_q = rho * S * D * c["Cz_q"] / (4.0 * m) + 1.0
+        m_a = rho * U0**2 * S * c["x_ac"] * c["Cz_alpha"] / (2.0 * inertia)
+        m_q = rho * U0 * S * D**2 * c["Cm_q"] / (4.0 * inertia)
+        b_a = -2.0 * c["C_T"] / (m * U0)
+    else:
+        inertia = c["Iz"]
+        z_aero = rho * U0 * S * (c["Cy_beta"] - c["Cx0"]) / (2.0 * m)
+        z_q = rho * S * D * c["Cy_r"] / (4.0 * m) - 1.0
+        m_a = -rho * U0**2 * S * c["x_ac"] * c["Cy_beta"] / (2.0 * inertia)
+        m_q = rho * U0 * S * D**2 * c["Cn_r"] / (4.0 * inertia)
+        b_a = 2.0 * c["C_T"] / (m * U0)
+    z_a = z_aero - T / (m * U0)
+    b_q = -2.0 * c["C_T"] * c["d_x"] / inertia
+    return z_a, z_q, m_a, m_q, b_a, b_q, z_aero
+
+
 def rigid_tf_coefficients(A: np.ndarray, B: np.ndarray) -> tuple[float, float, float, float]:
     """Eq. (2) coefficients of the rate output of a 2-state rigid model (see module doc)."""
     a1 = B[1]
@@ -209,24 +236,7 @@ class Vehicle:
         )
 
     def _plane(self, c: dict, plane: str, t: float) -> PlaneModel:
-        rho, U0, S, D, T, m = c["rho"], c["U0"], c["S"], c["D"], c["T"], c["m"]
-        if plane == "pitch":
-            inertia = c["Iy"]
-            z_aero = rho * U0 * S * (c["Cz_alpha"] - c["Cx0"]) / (2.0 * m)
-            z_a = z_aero - T / (m * U0)
-            z_q = rho * S * D * c["Cz_q"] / (4.0 * m) + 1.0
-            m_a = rho * U0**2 * S * c["x_ac"] * c["Cz_alpha"] / (2.0 * inertia)
-            m_q = rho * U0 * S * D**2 * c["Cm_q"] / (4.0 * inertia)
-            b_a = -2.0 * c["C_T"] / (m * U0)
-        else:
-            inertia = c["Iz"]
-            z_aero = rho * U0 * S * (c["Cy_beta"] - c["Cx0"]) / (2.0 * m)
-            z_a = z_aero - T / (m * U0)
-            z_q = rho * S * D * c["Cy_r"] / (4.0 * m) - 1.0
-            m_a = -rho * U0**2 * S * c["x_ac"] * c["Cy_beta"] / (2.0 * inertia)
-            m_q = rho * U0 * S * D**2 * c["Cn_r"] / (4.0 * inertia)
-            b_a = 2.0 * c["C_T"] / (m * U0)
-        b_q = -2.0 * c["C_T"] * c["d_x"] / inertia
+        z_a, z_q, m_a, m_q, b_a, b_q, z_aero = rigid_coefficients(c, plane)
         md = self.modes[plane]
         return PlaneModel(
             A=np.array([[z_a, z_q], [m_a, m_q]]),
