@@ -113,6 +113,10 @@ class ProposedDesign:
         Time constant of the frequency-ratio filter (s).
     snr_gate_db : float
         Band SNR below which a locked estimate does not update the ratio.
+    resolve_tol : float
+        The joint gains of a plane are re-solved only when one of its frequencies moved by
+        more than this (relative) since the last solve, its active set changed, or the model
+        was updated (the demodulation always uses the exact omega).
     """
 
     target_zeta: tuple[float, float, float] = (0.05, 0.04, 0.022)
@@ -125,6 +129,7 @@ class ProposedDesign:
     ratio_tau_s: float = 2.0
     snr_gate_db: float = 9.0
     match_slope: bool = False
+    resolve_tol: float = 2e-3
 
 
 DEFAULT_DESIGN = ProposedDesign()
@@ -278,12 +283,7 @@ def proposed_tick(st: Any, x: np.ndarray | float, w_hat: np.ndarray, lock: np.nd
     alpha = np.where(acquired, alpha, 0.0)
     omega = np.where(acquired, ratio * nominal, w_hat)
     st._ratio, st._alpha, st._hold = ratio, alpha, hold
-    cache = st._cache
-    if cache is None or not (np.array_equal(cache[0], omega)
-                             and np.array_equal(cache[1], acquired)):
-        c, a, leak = plane_gains_v(st._ma, st.servo, omega, acquired, dt, d, st.omega_c)
-        st._cache = cache = (omega, acquired, c, a, leak)
-    c, a, leak = cache[2], cache[3], cache[4]
+    c, a, leak = _gains_cached(st, omega, acquired)
     lt = alpha * leak
     leak_total = ((0j + lt[..., 0]) + lt[..., 1]) + lt[..., 2]
     phi = st._phi + omega * dt
@@ -302,6 +302,43 @@ def proposed_tick(st: Any, x: np.ndarray | float, w_hat: np.ndarray, lock: np.nd
     total = ((0.0 + u[..., 0]) + u[..., 1]) + u[..., 2]
     st.omega_used = omega
     return total, -st.omega_c * leak_total.imag, leak_total.real, u
+
+
+def _gains_cached(st: Any, omega: np.ndarray, acquired: np.ndarray):
+    """Joint gains, re-solved only for the planes (rows) whose active set changed or one of
+    whose frequencies moved by more than ``resolve_tol`` (relative) since their last solve
+    (``st._cache = None`` after a model update forces every row).  The demodulation uses
+    the exact omega; the gains are those of omega_g, |omega/omega_g - 1| <= resolve_tol."""
+    d = st.design
+    cache = st._cache
+    if cache is None:
+        c, a, leak = plane_gains_v(st._ma, st.servo, omega, acquired, st.dt, d, st.omega_c)
+        st._cache = (omega.copy(), acquired.copy(), c, a, leak)
+        return c, a, leak
+    og, ag, c, a, leak = cache
+    moved = np.any((acquired != ag) | (np.abs(omega - og) > d.resolve_tol * og), axis=-1)
+    if not np.any(moved):
+        return c, a, leak
+    if omega.ndim == 1:
+        c, a, leak = plane_gains_v(st._ma, st.servo, omega, acquired, st.dt, d, st.omega_c)
+        st._cache = (omega.copy(), acquired.copy(), c, a, leak)
+        return c, a, leak
+    idx = np.nonzero(moved)
+    lead = omega.shape[:-1]
+    ma = st._ma
+    sub = ModelArrays(*(_rows(f, lead, idx)
+                        for f in (ma.sigma, ma.kf, ma.zeta, ma.tf, ma.k_q, ma.k_theta)))
+    cs, as_, ls = plane_gains_v(sub, st.servo, omega[idx], acquired[idx], st.dt, d, st.omega_c)
+    og, ag, c, a, leak = og.copy(), ag.copy(), c.copy(), a.copy(), leak.copy()
+    og[idx], ag[idx], c[idx], a[idx], leak[idx] = omega[idx], acquired[idx], cs, as_, ls
+    st._cache = (og, ag, c, a, leak)
+    return c, a, leak
+
+
+def _rows(f: np.ndarray, lead: tuple, idx: tuple) -> np.ndarray:
+    """Rows ``idx`` of a per-plane model field broadcast to the lead shape (..., planes)."""
+    trail = f.shape[1:] if f.ndim >= 2 else ()
+    return np.broadcast_to(f, lead + trail)[idx]
 
 
 def plane_models(state: VehicleState) -> tuple[PlaneModel, PlaneModel]:
