@@ -19,6 +19,7 @@ plant:
     settle_s: 0.2           # wait after all peers are ready, s
     exit_when_done: true
     wait_for: ins,controller
+    hold_for_restarts: false  # lockstep: hold at node_restart faults (flv-ros launch sets it)
 # ins, estimator: the common parameters only
 controller:
   ros__parameters:

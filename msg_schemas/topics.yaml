@@ -92,6 +92,25 @@ topics:
       vector.y: {units: rad, meaning: "measured pitch attitude theta_T = theta_r - theta_b + noise"}
       vector.z: {units: rad, meaning: "measured yaw attitude psi_T"}
 
+  - name: /flv/ins/tick
+    type: geometry_msgs/msg/Vector3Stamped
+    publisher: ins
+    subscribers: [estimator, controller]
+    rate: graph
+    qos: loop
+    stamp: header.stamp      # t_k of the truth tick the INS handled
+    meaning: >-
+      Per-tick marker of the INS, published after that tick's /flv/ins/rate and
+      /flv/ins/angle (or alone when the INS delivered no sample: a dropout).  It clocks
+      the estimator and the controller: tick k is produced once marker k and the sample
+      it announces are held (no wall-clock timeout in lockstep), so a dropout still yields
+      an estimate and a command for tick k.  The consumer pairs the marker with the first
+      queued rate/angle message stamped vector.y; anything else is foreign input.
+    fields:
+      vector.x: {units: "1", meaning: "1.0: a sample went out on /flv/ins/rate and /flv/ins/angle for this tick; 0.0: none (dropout)"}
+      vector.y: {units: "1", meaning: "tick of that sample's stamp (k - latency; the previous sample's tick when the sensor is stuck); -1 when none"}
+      vector.z: {units: "1", meaning: "samples published so far by this INS instance"}
+
   - name: /flv/estimator/modes
     type: std_msgs/msg/Float64MultiArray
     publisher: estimator
@@ -102,8 +121,8 @@ topics:
     layout:
       data_offset: 2
       header:
-        - {index: 0, name: t, units: s, meaning: "time of the INS sample processed"}
-        - {index: 1, name: k, units: "1", meaning: "tick of that sample"}
+        - {index: 0, name: t, units: s, meaning: "t_k of the tick the estimate is for (= the INS sample's time unless the sample was missing or stale)"}
+        - {index: 1, name: k, units: "1", meaning: "tick k"}
       dims: [{label: plane, size: 2, stride: 26}, {label: field, size: 13, stride: 13}]
       fields:
         - {index: 0, name: omega_hat1, units: rad/s, meaning: "frequency estimate, mode 1"}
@@ -126,7 +145,7 @@ topics:
     subscribers: [plant]
     rate: graph
     qos: loop
-    stamp: header.stamp      # the stamp of the INS sample it answers
+    stamp: header.stamp      # t_k of the tick it answers (the INS marker's stamp)
     fields:
       vector.y: {units: rad, meaning: "pitch deflection command delta"}
       vector.z: {units: rad, meaning: "yaw deflection command"}
@@ -134,10 +153,25 @@ topics:
   - name: /diagnostics
     type: diagnostic_msgs/msg/DiagnosticArray
     publisher: [plant, ins, estimator, controller]
-    subscribers: [plant]       # the start handshake
-    rate: 1.0                  # Hz per node, and on every change of readiness
+    subscribers: [plant]       # the start handshake and the restart hold
+    rate: 1.0                  # Hz per node, on every change of readiness, and at shutdown
     qos: diagnostics
-    stamp: header.stamp        # node clock
+    stamp: header.stamp        # node clock (sim time in lockstep)
+    meaning: >-
+      Health of every node, one DiagnosticStatus per node (the ROS convention).  All
+      counters are totals since the node started; values are strings (KeyValue).
+      level: OK normally, WARN while the controller is degraded (stale input).
+      rejected_*: samples the core's input guard (or the plant/INS) refused, by reason;
+      foreign_*: messages on the graph's topics that are not part of the stream and
+      were dropped before the core (foreign publishers, forged stamps).
     fields:
       status[].name: {meaning: "'flv_ros: <node>'"}
-      status[].values: {meaning: "ready, inputs_matched, outputs_matched, timing, rate_hz, and the node's counters (plant: tick, commands, late_commands, overruns, command_clamps, servo_clamps, state; ins: samples, rejected, dropouts; estimator: samples, rejected_pitch, rejected_yaw; controller: commands, dropped, vibration_control, needs_estimator)"}
+      status[].hardware_id: {meaning: "'flv_ros'"}
+      status[].message: {meaning: "'running', 'waiting for peers', or 'degraded: ...' (controller)"}
+      status[].values: {meaning: "key/value pairs, listed per node under values"}
+    values:
+      all: [ready, inputs_matched, outputs_matched, timing, rate_hz, instance (pid-start ns; a restarted node has a new one)]
+      plant: [tick, n_ticks, state (waiting|running|holding|done), commands (used), late_commands (real time: tick advanced without its command), overruns (real time: timer calls later than one period), command_clamps, servo_clamps (actuator limits), rejected_nonfinite, rejected_stale, rejected_future (commands not for the tick due), restarts (restart holds completed)]
+      ins: [ticks, samples, dropouts, rejected_shape, rejected_nonfinite, rejected_stale, rejected_future (truth messages refused), overruns (handler longer than one period)]
+      estimator: [ticks, rejected_missing, rejected_nonfinite, rejected_stale, rejected_future, rejected_shape (input guard), foreign_shape, foreign_nonfinite, foreign_stale, foreign_future, locked_pitch, locked_yaw (modes locked now), lock_acquired, lock_lost (transitions), overruns, max_tick_ms, last_tick]
+      controller: [commands, watchdog_ticks (real time: ticks produced with no INS marker), rejected_missing, rejected_nonfinite, rejected_stale, rejected_future, rejected_shape (input guard), foreign_shape, foreign_nonfinite, foreign_stale, foreign_future, degraded (true while in the fallback), degraded_ticks, fade (weight of the vibration components 0..1), overruns, max_tick_ms, last_tick, vibration_control, needs_estimator]

@@ -28,7 +28,8 @@ def test_contract_names_types_and_code_agree():
 
     names = {t["name"]: t for t in CONTRACT["topics"]}
     code = {m.TOPIC_CLOCK, m.TOPIC_DIAGNOSTICS, m.TOPIC_TRUTH, m.TOPIC_DEFLECTION,
-            m.TOPIC_INS_RATE, m.TOPIC_INS_ANGLE, m.TOPIC_ESTIMATE, m.TOPIC_COMMAND}
+            m.TOPIC_INS_RATE, m.TOPIC_INS_ANGLE, m.TOPIC_ESTIMATE, m.TOPIC_COMMAND,
+            m.TOPIC_INS_TICK}
     assert set(names) == code
     assert names["/flv/ins/rate"]["type"] == "geometry_msgs/msg/Vector3Stamped"
     assert names["/flv/controller/command"]["type"] == "geometry_msgs/msg/Vector3Stamped"

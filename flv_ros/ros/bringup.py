@@ -7,10 +7,18 @@ producers first (plant, ins, estimator, controller), each with SIGINT, then SIGT
 then SIGKILL after a grace period.  FastDDS shared-memory files in ``/dev/shm`` that
 appeared during the run and that no live process still maps are removed afterwards
 (a killed process cannot remove its own).
+
+Node restarts (scenario fault ``node_restart``): in lockstep the plant holds the tick at
+the restart time and logs ``HOLD_MARK``; the graph then kills the node (SIGKILL, as a
+crash) and starts it again with the same command line, and the plant resumes once the
+new instance reports ready.  In real time the graph kills and restarts the node at the
+restart time after the graph came up (wall clock = sim time there) and the plant keeps
+ticking meanwhile.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -23,6 +31,8 @@ from importlib import resources
 from pathlib import Path
 
 from flv_ros.ros.common import DONE_MARK, READY_MARK
+
+HOLD_MARK = "flv_ros: hold for restart"  # the plant's log line (plant_node.HOLD_MARK)
 
 NODES = ("controller", "estimator", "ins", "plant")  # start order
 STOP_ORDER = ("plant", "ins", "estimator", "controller")
@@ -138,7 +148,7 @@ class Graph:
         overrides: Mapping[str, Mapping[str, object]] | None = None,
         log_dir: str | Path | None = None, env: Mapping[str, str] | None = None,
         wait_for_extra: Sequence[str] = (), echo: bool = False,
-        nodes: Sequence[str] = NODES,
+        nodes: Sequence[str] = NODES, restarts: Sequence[tuple[float, str]] = (),
     ):
         self.timing = timing
         self.duration_s = float(duration_s)
@@ -159,6 +169,9 @@ class Graph:
         self.done = threading.Event()
         self.t_up: float | None = None
         self.t_done: float | None = None
+        self.restarts = sorted((float(t), str(n)) for t, n in restarts)
+        self.restarted: list[dict] = []  # {"node", "t_kill", "t_started", "old_pid", "pid"}
+        self._cmds: dict[str, list[str]] = {}
 
     def node_overrides(self, name: str) -> dict[str, object]:
         """The parameters the bring-up sets on node ``name`` (over the params file)."""
@@ -169,6 +182,8 @@ class Graph:
             p["duration_s"] = self.duration_s
             wait = ["ins", "controller", *self.wait_for_extra]
             p["wait_for"] = ",".join(wait)
+            if self.restarts and self.timing == "lockstep":
+                p["hold_for_restarts"] = True
         if name == "controller":
             p["vibration_control"] = self.vibration_control
         p.update(self.overrides.get("*", {}))
@@ -206,18 +221,50 @@ class Graph:
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
         for name in self.nodes:
-            cmd = node_command(name) + self.ros_args(name)
-            proc = subprocess.Popen(
-                cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=self.env,
-                text=True, bufsize=1, start_new_session=True,
-            )
-            log = self.log_dir / f"{name}.log" if self.log_dir is not None else None
-            np_ = NodeProc(name, proc, log)
-            self.procs[name] = np_
-            threading.Thread(target=self._pump, args=(np_,), daemon=True).start()
+            self._cmds[name] = node_command(name) + self.ros_args(name)
+            self._spawn(name, "w")
+        if self.restarts and self.timing != "lockstep":
+            threading.Thread(target=self._timed_restarts, daemon=True).start()
 
-    def _pump(self, np_: NodeProc) -> None:
-        f = open(np_.log_path, "w", encoding="utf-8") if np_.log_path else None  # noqa: SIM115
+    def _spawn(self, name: str, log_mode: str) -> NodeProc:
+        proc = subprocess.Popen(
+            self._cmds[name], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=self.env,
+            text=True, bufsize=1, start_new_session=True,
+        )
+        log = self.log_dir / f"{name}.log" if self.log_dir is not None else None
+        np_ = NodeProc(name, proc, log)
+        self.procs[name] = np_
+        threading.Thread(target=self._pump, args=(np_, log_mode), daemon=True).start()
+        return np_
+
+    def restart(self, name: str) -> None:
+        """Kill node ``name`` (SIGKILL, like a crash) and start it again."""
+        old = self.procs[name]
+        old.stopped_by_us = True
+        rec = {"node": name, "t_kill": time.perf_counter(), "old_pid": old.proc.pid}
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(old.proc.pid, signal.SIGKILL)
+        old.proc.wait(10)
+        if self.done.is_set():
+            return
+        new = self._spawn(name, "a")
+        rec.update(t_started=time.perf_counter(), pid=new.proc.pid)
+        self.restarted.append(rec)
+
+    def _timed_restarts(self) -> None:
+        """Real time: restart each node at its time after the graph came up."""
+        while not self.up.wait(0.05):
+            if self.done.is_set():
+                return
+        for t, name in self.restarts:
+            delay = self.t_up + t - time.perf_counter()
+            if self.done.wait(max(0.0, delay)):
+                return
+            if name in self.procs:
+                self.restart(name)
+
+    def _pump(self, np_: NodeProc, log_mode: str = "w") -> None:
+        f = open(np_.log_path, log_mode, encoding="utf-8") if np_.log_path else None  # noqa: SIM115
         try:
             for line in np_.proc.stdout:
                 np_.lines.append(line)
@@ -233,6 +280,11 @@ class Graph:
                     if DONE_MARK in line:
                         self.t_done = time.perf_counter()
                         self.done.set()
+                    if HOLD_MARK in line:  # "... of NODE at tick K"
+                        node = line.split(HOLD_MARK + " of ", 1)[1].split()[0]
+                        if node in self.procs and node != "plant":
+                            threading.Thread(target=self.restart, args=(node,),
+                                             daemon=True).start()
         finally:
             if f is not None:
                 f.close()

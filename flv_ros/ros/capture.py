@@ -43,7 +43,9 @@ CAPTURED = (
     (m.TOPIC_INS_ANGLE, Vector3Stamped),
     (m.TOPIC_ESTIMATE, Float64MultiArray),
     (m.TOPIC_COMMAND, Vector3Stamped),
+    (m.TOPIC_INS_TICK, Vector3Stamped),
 )
+GUARD_REASONS = ("missing", "nonfinite", "stale", "future", "shape")
 
 
 class Capture(FlvNode):
@@ -91,7 +93,8 @@ class Capture(FlvNode):
             def cb(msg: Vector3Stamped) -> None:
                 arrival.append(clock())
                 s = msg.header.stamp
-                data.append((s.sec * 1_000_000_000 + s.nanosec, msg.vector.y, msg.vector.z))
+                v = msg.vector
+                data.append((s.sec * 1_000_000_000 + s.nanosec, v.y, v.z, v.x))
         return cb
 
     def counts(self) -> dict[str, int]:
@@ -110,29 +113,81 @@ class Capture(FlvNode):
         """(n, 2) pitch/yaw values of a ``y = pitch, z = yaw`` topic."""
         return np.array([(r[1], r[2]) for r in self.data[topic]], dtype=float).reshape(-1, 2)
 
+    def per_tick(self, topic: str, n: int) -> np.ndarray:
+        """(n, 2) pitch/yaw of a topic stamped with its tick (command, deflection); NaN
+        where tick k has no message."""
+        out = np.full((n, 2), np.nan)
+        for r in self.data.get(topic, []):
+            k = m.stamp_ns_to_tick(r[0], self.rate_hz)
+            if 0 <= k < n:
+                out[k] = (r[1], r[2])
+        return out
+
+    def ins_per_tick(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(rate, angle) the INS delivered at each tick, by its markers (NaN: none)."""
+        rate, angle = np.full((n, 2), np.nan), np.full((n, 2), np.nan)
+        if not self.data.get(m.TOPIC_INS_TICK):
+            r, a = self.pairs(m.TOPIC_INS_RATE)[:n], self.pairs(m.TOPIC_INS_ANGLE)[:n]
+            rate[:len(r)], angle[:len(a)] = r, a
+            return rate, angle
+        pos = {m.TOPIC_INS_RATE: 0, m.TOPIC_INS_ANGLE: 0}
+
+        def take(topic: str, stamp_k: int):
+            rows = self.data[topic]
+            i = pos[topic]
+            while i < len(rows) and m.stamp_ns_to_tick(rows[i][0], self.rate_hz) != stamp_k:
+                i += 1
+            if i >= len(rows):
+                return None
+            pos[topic] = i + 1
+            return rows[i][1], rows[i][2]
+
+        for mk in self.data[m.TOPIC_INS_TICK]:
+            k = m.stamp_ns_to_tick(mk[0], self.rate_hz)
+            if mk[3] != 1.0 or not 0 <= k < n:
+                continue
+            s = int(mk[1])
+            r, a = take(m.TOPIC_INS_RATE, s), take(m.TOPIC_INS_ANGLE, s)
+            if r is not None:
+                rate[k] = r
+            if a is not None:
+                angle[k] = a
+        return rate, angle
+
+    def run_counters(self) -> dict:
+        """The run's counters from the nodes' last /diagnostics, named as in SimResult."""
+        out: dict = {}
+        plant = self.health.get("plant", {})
+        for key in ("command_clamps", "servo_clamps"):
+            if key in plant:
+                out[key] = int(plant[key])
+        for node in ("controller", "estimator"):
+            h = self.health.get(node, {})
+            if h:
+                out[f"{node}_rejected"] = {r: int(h[f"rejected_{r}"]) for r in GUARD_REASONS
+                                           if int(h.get(f"rejected_{r}", 0))}
+        if "degraded_ticks" in self.health.get("controller", {}):
+            out["controller_degraded_ticks"] = int(self.health["controller"]["degraded_ticks"])
+        return out
+
     def result(self, scenario: Scenario, mode: str) -> SimResult:
         """The capture of a complete lockstep run as a :class:`SimResult`."""
         truth = np.array(self.data[m.TOPIC_TRUTH]).reshape(-1, m.TRUTH_OFFSET + 2 * m.NF_TRUTH)
         n = truth.shape[0]
         a = truth[:, m.TRUTH_OFFSET:].reshape(n, 2, m.NF_TRUTH)
-        rate, angle, cmd = (self.pairs(t)[:n] for t in (m.TOPIC_INS_RATE, m.TOPIC_INS_ANGLE,
-                                                         m.TOPIC_COMMAND))
-        n = min(n, rate.shape[0], angle.shape[0], cmd.shape[0])
-        a, truth = a[:n], truth[:n]
+        rate, angle = self.ins_per_tick(n)
+        cmd = self.per_tick(m.TOPIC_COMMAND, n)
         sigma, g_dot = a[:, :, 12:15], a[:, :, 6:9]
         res = SimResult(
             mode=mode, rate_hz=self.rate_hz, t=truth[:, 0], flight_time=truth[:, 2],
             rigid=a[:, :, 0:3], g=a[:, :, 3:6], g_dot=g_dot, delta=a[:, :, 15],
-            command=cmd[:n], theta_cmd=np.array([scenario.attitude_command(t)
-                                                 for t in truth[:, 0]]).reshape(-1, 2),
-            ins_rate=rate[:n], ins_angle=angle[:n],
+            command=cmd, theta_cmd=np.array([scenario.attitude_command(t)
+                                             for t in truth[:, 0]]).reshape(-1, 2),
+            ins_rate=rate, ins_angle=angle,
             q_b=np.array([bending_rate(_Sg(sigma[k], g_dot[k])) for k in range(n)]).reshape(-1, 2),
             truth_omega=a[:, :, 9:12], stable=True,
         )
-        plant = self.health.get("plant", {})
-        for key in ("command_clamps", "servo_clamps"):
-            if key in plant:
-                res.counters[key] = int(plant[key])
+        res.counters.update(self.run_counters())
         if self.data.get(m.TOPIC_ESTIMATE):
             est = np.array(self.data[m.TOPIC_ESTIMATE])[:n, m.ESTIMATE_OFFSET:]
             est = est.reshape(-1, 2, m.NF_ESTIMATE)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import signal
 import sys
 import traceback
@@ -246,6 +247,255 @@ class TickSync:
         return lambda msg: self.put(index, msg)
 
 
+# ------------------------------------------------------------------ per-tick input join
+FUTURE_TICKS = 2  # a marker further ahead than this (beyond the tick due) is "future"
+MAX_PENDING = 50  # markers waiting for a sample that never comes: the oldest is given up
+
+
+def _stamp_tick(msg: Any, rate_hz: float) -> int:
+    s = msg.header.stamp
+    return int(round((s.sec * 1_000_000_000 + s.nanosec) * rate_hz / 1e9))
+
+
+class TickInputs:
+    """The inputs of one tick of the estimator or the controller, joined deterministically.
+
+    The INS publishes, per tick k, its sample on ``/flv/ins/rate`` and ``/flv/ins/angle``
+    (unless it delivers none: a dropout) and then the marker ``/flv/ins/tick`` (stamp
+    t_k; which sample tick went out, if any).  The marker clocks the consumer: tick k is
+    emitted once marker k is held and, if it announces a sample of tick s, the rate
+    (and angle) message stamped s; with ``estimate="join"`` also ``/flv/estimator/modes``
+    of tick k.  Nothing depends on arrival order across topics or on the wall clock, so
+    a lockstep run is deterministic, and a dropout still produces tick k (sample None).
+
+    Messages that cannot belong to the INS's stream are dropped and counted in
+    :attr:`foreign` by reason (``shape``, ``nonfinite``, ``stale``, ``future``): marker
+    ticks must advance by at most ``FUTURE_TICKS`` + 1 beyond the one due; sample stamps
+    must not be older than the last sample used nor more than one second of ticks ahead
+    of the tick due; a queued message found ahead of the announced one is dropped when
+    its tick is processed.  A marker whose sample has not arrived while ``MAX_PENDING``
+    later markers wait is given up (its tick is produced with no sample, counted in
+    :attr:`lost`), so a forged marker cannot stall the stream.  A real sample with NaN
+    (the ``ins_nonfinite`` fault) is announced by its marker and reaches the core's input
+    guard, which rejects it exactly as offline.
+
+    ``estimate="latest"`` (real time): the newest well-formed estimate received is used,
+    the controller never waits for the estimator.  ``now`` (real time) gives steady
+    seconds, so that after a gap the tick due advances with the wall clock.
+    """
+
+    def __init__(
+        self, rate_hz: float, callback: Callable[[int, Any, Any, Any], None], *,
+        angle: bool, estimate: str = "none", estimate_size: int = 0,
+        now: Callable[[], float] | None = None, max_queue: int = 10000,
+    ):
+        self.rate_hz = float(rate_hz)
+        self._cb = callback
+        self._use_angle = angle
+        self._estimate = estimate  # none | join | latest
+        self._est_size = estimate_size
+        self._now = now
+        self._max = max_queue
+        self._markers: deque = deque()
+        self._rates: deque = deque()
+        self._angles: deque = deque()
+        self._ests: deque = deque()
+        self.latest_estimate: Any = None
+        self._latest_k = -1
+        self.last_marker = -1  # newest accepted marker tick
+        self.t_marker = 0.0
+        self.last_sample = -1  # newest sample tick used
+        self.last_tick = -1  # newest tick emitted
+        self.foreign: dict[str, int] = {r: 0 for r in ("shape", "nonfinite", "stale", "future")}
+        self.overflow = 0
+        self.lost = 0
+        self._horizon = int(self.rate_hz)  # one second of ticks
+
+    def _reject(self, reason: str) -> None:
+        self.foreign[reason] += 1
+
+    def _due(self) -> int:
+        """The newest tick that may legitimately be announced now."""
+        due = self.last_marker + 1 + FUTURE_TICKS
+        if self._now is not None and self.last_marker >= 0:
+            due += int((self._now() - self.t_marker) * self.rate_hz)
+        return due
+
+    # ------------------------------------------------------------ inputs
+    def on_marker(self, msg: Any) -> None:
+        from flv_ros.ros.messages import marker_of
+
+        mk = marker_of(msg, self.rate_hz)
+        if mk is None:
+            self._reject("shape")
+            return
+        k = mk[0]
+        if k <= self.last_marker:
+            self._reject("stale")
+            return
+        if self.last_marker >= 0 and k > self._due():
+            self._reject("future")
+            return
+        self.last_marker = k
+        if self._now is not None:
+            self.t_marker = self._now()
+        self._markers.append(mk)
+        self._pump()
+
+    def _sample_ok(self, msg: Any) -> bool:
+        v = msg.vector
+        k = _stamp_tick(msg, self.rate_hz)
+        if k < self.last_sample:
+            self._reject("nonfinite" if not _finite3(v) else "stale")
+            return False
+        if self.last_marker >= 0 and k > self._due() + self._horizon:
+            self._reject("nonfinite" if not _finite3(v) else "future")
+            return False
+        return True
+
+    def on_rate(self, msg: Any) -> None:
+        if self._sample_ok(msg):
+            self._put(self._rates, msg)
+            self._pump()
+
+    def on_angle(self, msg: Any) -> None:
+        if self._sample_ok(msg):
+            self._put(self._angles, msg)
+            self._pump()
+
+    def on_estimate(self, msg: Any) -> None:
+        from flv_ros.ros.messages import array_problem
+
+        why = array_problem(msg, self._est_size)
+        if why:
+            self._reject(why)
+            return
+        k = int(msg.data[1])
+        newest = self._latest_k if self._estimate == "latest" else self.last_tick
+        if k <= newest:
+            self._reject("stale")
+            return
+        if self.last_marker >= 0 and k > self._due():
+            self._reject("future")
+            return
+        if self._estimate == "latest":
+            self.latest_estimate, self._latest_k = msg, k
+            return
+        self._put(self._ests, msg)
+        self._pump()
+
+    def _put(self, q: deque, msg: Any) -> None:
+        q.append(msg)
+        if len(q) > self._max:
+            q.popleft()
+            self.overflow += 1
+
+    # ------------------------------------------------------------ the join
+    def _take_sample(self, q: deque, s: int) -> Any:
+        """The first message of ``q`` stamped ``s``; those queued before it are dropped."""
+        for i, msg in enumerate(q):
+            if _stamp_tick(msg, self.rate_hz) == s:
+                for _ in range(i):
+                    bad = q.popleft()
+                    k = _stamp_tick(bad, self.rate_hz)
+                    self._reject("nonfinite" if not _finite3(bad.vector) else
+                                 ("stale" if k < s else "future"))
+                return msg
+        return None
+
+    def _pump(self) -> None:
+        while self._markers:
+            k, s = self._markers[0]
+            rate = angle = est = None
+            if s is not None:
+                rate = self._take_sample(self._rates, s)
+                if self._use_angle and rate is not None:
+                    angle = self._take_sample(self._angles, s)
+                if rate is None or (self._use_angle and angle is None):
+                    if len(self._markers) <= MAX_PENDING:
+                        return
+                    self.lost += 1  # never coming: produce the tick without a sample
+                    self._markers[0] = (k, None)
+                    continue
+            if self._estimate == "join":
+                while self._ests and int(self._ests[0].data[1]) < k:
+                    self._ests.popleft()
+                    self._reject("stale")
+                if not self._ests:
+                    if len(self._markers) <= MAX_PENDING:
+                        return
+                    self.lost += 1
+                    self._estimate_missing(k)
+                    continue
+                if int(self._ests[0].data[1]) > k:  # cannot be ours (ours comes in order)
+                    self._ests.popleft()
+                    self._reject("future")
+                    continue
+                est = self._ests.popleft()
+            elif self._estimate == "latest":
+                est = self.latest_estimate
+            self._markers.popleft()
+            if s is not None:
+                self._rates.popleft()
+                if self._use_angle:
+                    self._angles.popleft()
+                self.last_sample = s
+            if k <= self.last_tick:  # already produced (real-time watchdog): late input
+                continue
+            self.last_tick = k
+            self._cb(k, rate, angle, est)
+
+    def _estimate_missing(self, k: int) -> None:
+        k0, s = self._markers.popleft()
+        rate = self._take_sample(self._rates, s) if s is not None else None
+        angle = self._take_sample(self._angles, s) if s is not None and self._use_angle else None
+        if rate is None or (self._use_angle and angle is None):
+            rate = angle = None
+        else:
+            self._rates.popleft()
+            if self._use_angle:
+                self._angles.popleft()
+            self.last_sample = s
+        if k0 > self.last_tick:
+            self.last_tick = k0
+            self._cb(k0, rate, angle if self._use_angle else None, None)
+
+    def emit_missing(self, k: int) -> None:
+        """Produce tick ``k`` with no sample (real-time watchdog: the INS went silent)."""
+        if k <= self.last_tick:
+            return
+        self.last_tick = k
+        est = self.latest_estimate if self._estimate == "latest" else None
+        self._cb(k, None, None, est)
+
+
+def _finite3(v: Any) -> bool:
+    return math.isfinite(v.x) and math.isfinite(v.y) and math.isfinite(v.z)
+
+
+class Overruns:
+    """Counts handler calls that took longer than one period of the fixed rate."""
+
+    def __init__(self, rate_hz: float):
+        import time
+
+        self._clock = time.perf_counter
+        self.period = 1.0 / float(rate_hz)
+        self.count = 0
+        self.max_s = 0.0
+        self._t0 = 0.0
+
+    def start(self) -> None:
+        self._t0 = self._clock()
+
+    def stop(self) -> None:
+        dt = self._clock() - self._t0
+        if dt > self.period:
+            self.count += 1
+        if dt > self.max_s:
+            self.max_s = dt
+
+
 # ------------------------------------------------------------------ the base node
 class FlvNode(Node):
     """Base of the flv_ros nodes (see the module docstring).
@@ -267,6 +517,8 @@ class FlvNode(Node):
         self._health_pub = None
         self._was_ready = False
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # identifies this process's incarnation (the plant waits for a new one on restart)
+        self.instance = f"{os.getpid()}-{self._steady.now().nanoseconds}"
 
     def configure(self) -> None:
         """Declare parameters, load the core objects, create endpoints (subclasses)."""
@@ -322,10 +574,20 @@ class FlvNode(Node):
         """Key/values published on /diagnostics (subclasses extend)."""
         return dict(self.counters)
 
+    def health_level(self) -> tuple[int, str]:
+        """(DiagnosticStatus level, message) of the node's health (subclasses refine)."""
+        return DiagnosticStatus.OK, "running"
+
+    def matched(self) -> dict[str, int]:
+        """Readers matched by each of the node's loop publishers (``matched:<topic>``)."""
+        return {f"matched:{p.topic_name}": p.get_subscription_count() for p in self._outputs}
+
     def _health_tick(self) -> None:
         now = self._steady.now().nanoseconds * 1e-9
         ready = self.ready()
-        if ready != self._was_ready or now - self._last_health >= HEALTH_PERIOD_S:
+        sig = (ready, tuple(self.matched().values()))
+        if sig != getattr(self, "_sig", None) or now - self._last_health >= HEALTH_PERIOD_S:
+            self._sig = sig
             self._was_ready = ready
             self._last_health = now
             self.publish_health(ready)
@@ -337,17 +599,29 @@ class FlvNode(Node):
         values = {
             "ready": ready, "inputs_matched": self.inputs_matched(),
             "outputs_matched": self.outputs_matched(), "timing": self.params.get("timing"),
-            "rate_hz": self.params.get("rate_hz"),
+            "rate_hz": self.params.get("rate_hz"), "instance": self.instance,
         }
+        values.update(self.matched())
         values.update(self.health_values())
+        level, text = self.health_level()
         status = DiagnosticStatus(
-            level=DiagnosticStatus.OK, name=f"flv_ros: {self.get_name()}",
-            message="running" if ready else "waiting for peers", hardware_id="flv_ros",
+            level=level, name=f"flv_ros: {self.get_name()}",
+            message=text if ready else "waiting for peers", hardware_id="flv_ros",
             values=[KeyValue(key=str(k), value=_kv(v)) for k, v in values.items()],
         )
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.get_clock().now().to_msg()
         self._health_pub.publish(arr)
+
+    def publish_final_health(self) -> None:
+        """Last health message at shutdown, waited for until every reader acknowledged it."""
+        if self._health_pub is None:
+            return
+        self.publish_health()
+        from rclpy.duration import Duration
+
+        with contextlib.suppress(Exception):
+            self._health_pub.wait_for_all_acked(Duration(seconds=1.0))
 
 
 def _kv(value: Any) -> str:
@@ -417,6 +691,9 @@ def run_node(node_class: Callable[[], FlvNode], args: Sequence[str] | None = Non
         traceback.print_exc()
         rc = 1
     finally:
+        if node is not None and rclpy.ok():
+            with contextlib.suppress(Exception):
+                node.publish_final_health()
         if executor is not None and node is not None:
             with contextlib.suppress(Exception):
                 executor.remove_node(node)

@@ -1,11 +1,26 @@
 """``controller`` node: autopilot + vibration control (:class:`flv_ros.core.controller.Controller`).
 
-Joins, per tick, ``/flv/ins/rate`` and ``/flv/ins/angle`` (and, when the selected
-vibration-control mode needs the estimator, ``/flv/estimator/modes``),
-rebuilds the core's :class:`~flv_ros.core.ins.InsSample` and per-plane
-:class:`~flv_ros.core.estimator.EstimatorOutput`, and publishes the deflection command
-on ``/flv/controller/command`` (y = pitch, z = yaw, rad) stamped with the INS sample's
-stamp.  Event driven in both timing modes: one command per INS sample.
+One command per tick k, computed exactly as :func:`flv_ros.core.closed_loop.simulate`
+does: ``controller.command(sample_or_None, estimates, k=k)``, published on
+``/flv/controller/command`` (y = pitch, z = yaw, rad) stamped t_k.  The core guards the
+input (non-finite, stale, future, missing samples are rejected and the last accepted one
+held); after ``STALE_TIMEOUT_S`` (20 ms) without an accepted sample the command is the
+rigid autopilot alone with the vibration components faded out over 0.2 s, and they fade
+back in when samples return.
+
+Clocking (see :class:`flv_ros.ros.common.TickInputs`): tick k is produced when the INS
+marker ``/flv/ins/tick`` of tick k is held together with the ``/flv/ins/rate`` and
+``/flv/ins/angle`` messages it announces (none in a dropout) and, when the
+vibration-control mode needs the estimator, in lockstep the ``/flv/estimator/modes``
+message of tick k.  In real time the controller never waits for the estimator (it uses
+the newest estimate it holds, normally that of tick k - 1) and it keeps its own tick:
+it follows the plant's ``/clock`` (published every tick in both modes): when no INS
+marker has arrived for ``WATCHDOG_GRACE_S`` (20 ms, steady clock) while the plant is at
+tick c, every tick up to c - ``WATCHDOG_GRACE_TICKS`` not yet produced is produced with
+no sample (counted in ``watchdog_ticks``).  A dead or silent INS thus drives the
+controller into its fallback within about 40 ms (grace + 10 missing ticks) of its last
+sample, and the plant keeps receiving commands; a merely late but flowing INS (CPU
+load) does not trigger it.
 """
 
 from __future__ import annotations
@@ -13,12 +28,19 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from flv_ros.core.controller import VIBRATION_MODES, Controller
+from flv_ros.core.input_guard import REASONS
+from flv_ros.core.ins import InsSample
 from flv_ros.ros import messages as m
-from flv_ros.ros.common import FlvNode, ParamSpec, TickSync, run_node
+from flv_ros.ros.common import FlvNode, Overruns, ParamSpec, TickInputs, clock_qos, run_node
+
+WATCHDOG_GRACE_TICKS = 5  # real time: a marker this many ticks overdue = a missing tick
+WATCHDOG_GRACE_S = 0.02  # ... once no marker at all arrived for this long
 
 
 def controller_params() -> tuple[ParamSpec, ...]:
@@ -41,38 +63,78 @@ class ControllerNode(FlvNode):
         self.needs_estimator = self.controller.needs_estimator
         qos = self.qos()
         self.pub = self.create_publisher(Vector3Stamped, m.TOPIC_COMMAND, qos)
-        def stamp_tick(msg: Vector3Stamped) -> int:
-            return m.stamp_ns_to_tick(m.stamp_ns(msg), self.rate_hz)
-
-        inputs = [(Vector3Stamped, m.TOPIC_INS_RATE), (Vector3Stamped, m.TOPIC_INS_ANGLE)]
-        keys = [stamp_tick, stamp_tick]
+        policy = "none"
         if self.needs_estimator:
-            inputs.append((Float64MultiArray, m.TOPIC_ESTIMATE))
-            keys.append(m.array_tick)
-        self.sync = TickSync(keys, self._on_tick)
-        subs = [self.create_subscription(kind, topic, self.sync.subscriber(i), qos)
-                for i, (kind, topic) in enumerate(inputs)]
+            policy = "join" if self.lockstep else "latest"
+        now = None if self.lockstep else self._now
+        self.inputs = TickInputs(self.rate_hz, self._on_tick, angle=True, estimate=policy,
+                                 estimate_size=m.ESTIMATE_OFFSET + 2 * m.NF_ESTIMATE, now=now)
+        subs = [
+            self.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, self.inputs.on_rate, qos),
+            self.create_subscription(Vector3Stamped, m.TOPIC_INS_ANGLE, self.inputs.on_angle,
+                                     qos),
+            self.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, self.inputs.on_marker,
+                                     qos),
+        ]
+        if self.needs_estimator:
+            subs.append(self.create_subscription(Float64MultiArray, m.TOPIC_ESTIMATE,
+                                                 self.inputs.on_estimate, qos))
         self.track_inputs(subs)
         self.track_outputs([self.pub])
-        self.counters = {"commands": 0, "dropped": 0}
+        self.overruns = Overruns(self.rate_hz)
+        self.counters = {"commands": 0, "watchdog_ticks": 0}
+        if not self.lockstep:
+            self.create_subscription(Clock, m.TOPIC_CLOCK, self._watchdog, clock_qos())
         self.start_health()
         self.get_logger().info(
             f"controller up: {self.params['timing']}, {self.rate_hz:g} Hz, vibration control "
             f"{self.params['vibration_control']}")
 
-    def _on_tick(self, msgs: list) -> None:
-        rate, angle = msgs[0], msgs[1]
-        sample = m.ins_sample_from(rate, angle, self.rate_hz)
-        estimates = None
-        if self.needs_estimator:
-            estimates = m.estimator_outputs_from(msgs[2])
-        u = self.controller.command(sample, estimates)
-        self.pub.publish(m.command_message(rate.header.stamp, u))
+    def _now(self) -> float:
+        return self._steady.now().nanoseconds * 1e-9
+
+    def _on_tick(self, k: int, rate, angle, est) -> None:
+        self.overruns.start()
+        sample = None
+        if rate is not None:
+            s = m.stamp_ns_to_tick(m.stamp_ns(rate), self.rate_hz)
+            sample = InsSample(k=s, t=m.tick_time(s, self.rate_hz), rate=m.planes_of(rate),
+                               angle=m.planes_of(angle))
+        estimates = m.estimator_outputs_from(est) if est is not None else None
+        u = self.controller.command(sample, estimates, k=k)
+        self.pub.publish(m.command_message(m.time_msg(m.tick_to_stamp_ns(k, self.rate_hz)), u))
         self.counters["commands"] += 1
+        self.overruns.stop()
+
+    def _watchdog(self, msg: Clock) -> None:
+        """Real time: produce the ticks whose INS marker is overdue, with no sample."""
+        if self.inputs.last_tick < 0 or self._now() - self.inputs.t_marker < WATCHDOG_GRACE_S:
+            return
+        c = msg.clock
+        due = m.stamp_ns_to_tick(c.sec * 1_000_000_000 + c.nanosec, self.rate_hz) \
+            - WATCHDOG_GRACE_TICKS
+        while self.inputs.last_tick < due:
+            self.counters["watchdog_ticks"] += 1
+            self.inputs.emit_missing(self.inputs.last_tick + 1)
+
+    def health_level(self) -> tuple[int, str]:
+        if self.controller.degraded:
+            return DiagnosticStatus.WARN, "degraded: stale input, rigid autopilot only"
+        return DiagnosticStatus.OK, "running"
 
     def health_values(self) -> dict:
-        self.counters["dropped"] = self.sync.dropped
+        c = self.controller
         v = dict(self.counters)
+        for r in ("missing", *REASONS):
+            v[f"rejected_{r}"] = int(c.guard.rejected.get(r, 0))
+        for r, n in self.inputs.foreign.items():
+            v[f"foreign_{r}"] = n
+        v["degraded"] = c.degraded
+        v["degraded_ticks"] = c.stale_ticks
+        v["fade"] = round(c.fade, 6)
+        v["overruns"] = self.overruns.count
+        v["max_tick_ms"] = round(self.overruns.max_s * 1e3, 3)
+        v["last_tick"] = self.inputs.last_tick
         v["vibration_control"] = self.params["vibration_control"]
         v["needs_estimator"] = self.needs_estimator
         return v

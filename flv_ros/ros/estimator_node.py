@@ -1,11 +1,18 @@
-"""``estimator`` node: the sub-band frequency estimator (DESIGN §3) on the graph.
+"""``estimator`` node: the estimation stage (:class:`flv_ros.core.estimation.EstimationStage`).
 
-One :class:`flv_ros.core.estimator.SubbandEstimator` per plane, built exactly as the
-offline loop builds them (:func:`flv_ros.core.closed_loop.make_estimators`).  Each
-``/flv/ins/rate`` sample is fed to both (pitch = y, yaw = z); both planes' outputs
-(omega_hat, amplitude, band SNR, lock, rejected count) go out in one
-``/flv/estimator/modes`` message carrying the INS sample's time and tick.  Event driven
-in both timing modes: one output per INS sample.
+The sub-band frequency estimators of both planes behind the core's input guard, built
+and called exactly as :func:`flv_ros.core.closed_loop.simulate` does: once per tick k,
+``stage.update(sample_or_None, k=k)``.  The tick is clocked by the INS marker
+``/flv/ins/tick``; the sample is the ``/flv/ins/rate`` message the marker announces, or
+None in a dropout (see :class:`flv_ros.ros.common.TickInputs`).  A non-finite, stale
+(stuck sensor) or missing sample is rejected by the guard, adaptation freezes and the
+estimates are held until samples return, as offline.  Both planes' outputs (omega_hat,
+amplitude, band SNR, lock, rejected count) go out in one ``/flv/estimator/modes``
+message stamped with tick k.
+
+Health (``/diagnostics``): ``rejected_<reason>`` of the guard (missing, nonfinite,
+stale, future, shape), ``foreign_<reason>`` (messages that are not the INS's), locked
+modes per plane, lock acquisitions and losses, fixed-rate ``overruns``.
 """
 
 from __future__ import annotations
@@ -13,12 +20,18 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
+import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from std_msgs.msg import Float64MultiArray
 
-from flv_ros.core.closed_loop import make_estimators
+from flv_ros.core.estimation import EstimationStage
+from flv_ros.core.input_guard import REASONS
+from flv_ros.core.ins import InsSample
 from flv_ros.ros import messages as m
-from flv_ros.ros.common import FlvNode, run_node
+from flv_ros.ros.common import FlvNode, Overruns, TickInputs, run_node
+
+ZERO2 = np.zeros(2)
+ZERO2.flags.writeable = False
 
 
 class EstimatorNode(FlvNode):
@@ -30,26 +43,52 @@ class EstimatorNode(FlvNode):
     def configure(self) -> None:
         self.setup()
         vehicle, _scenario = self.load_core_inputs()
-        self.estimators = make_estimators(vehicle, self.rate_hz)
+        self.stage = EstimationStage(vehicle, self.rate_hz)
         qos = self.qos()
         self.pub = self.create_publisher(Float64MultiArray, m.TOPIC_ESTIMATE, qos)
-        self.sub = self.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, self._on_rate, qos)
-        self.track_inputs([self.sub])
-        self.counters = {"samples": 0}
+        now = None if self.lockstep else (lambda: self._steady.now().nanoseconds * 1e-9)
+        self.inputs = TickInputs(self.rate_hz, self._on_tick, angle=False, now=now)
+        subs = [
+            self.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, self.inputs.on_rate, qos),
+            self.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, self.inputs.on_marker,
+                                     qos),
+        ]
+        self.track_inputs(subs)
+        self.track_outputs([self.pub])
+        self.overruns = Overruns(self.rate_hz)
+        self._locked = np.zeros((2, 3), dtype=bool)
+        self.counters = {"ticks": 0, "lock_acquired": 0, "lock_lost": 0}
         self.start_health()
         self.get_logger().info(f"estimator up: {self.params['timing']}, {self.rate_hz:g} Hz")
 
-    def _on_rate(self, msg: Vector3Stamped) -> None:
-        k = m.stamp_ns_to_tick(m.stamp_ns(msg), self.rate_hz)
-        q = (msg.vector.y, msg.vector.z)
-        outs = [self.estimators[i].update(q[i]) for i in (0, 1)]
+    def _on_tick(self, k: int, rate, _angle, _est) -> None:
+        self.overruns.start()
+        sample = None
+        if rate is not None:
+            s = m.stamp_ns_to_tick(m.stamp_ns(rate), self.rate_hz)
+            sample = InsSample(k=s, t=m.tick_time(s, self.rate_hz),
+                               rate=m.planes_of(rate), angle=ZERO2)
+        outs = self.stage.update(sample, k=k)
         self.pub.publish(m.estimate_message(m.tick_time(k, self.rate_hz), k, outs))
-        self.counters["samples"] += 1
+        lock = np.array([outs[0].lock, outs[1].lock], dtype=bool)
+        self.counters["lock_acquired"] += int(np.count_nonzero(lock & ~self._locked))
+        self.counters["lock_lost"] += int(np.count_nonzero(~lock & self._locked))
+        self._locked = lock
+        self.counters["ticks"] += 1
+        self.overruns.stop()
 
     def health_values(self) -> dict:
         v = dict(self.counters)
+        rej = self.stage.counters
+        for r in ("missing", *REASONS):
+            v[f"rejected_{r}"] = int(rej.get(r, 0))
+        for r, n in self.inputs.foreign.items():
+            v[f"foreign_{r}"] = n
         for i, p in enumerate(m.PLANES):
-            v[f"rejected_{p}"] = self.estimators[i].rejected
+            v[f"locked_{p}"] = int(np.count_nonzero(self._locked[i]))
+        v["overruns"] = self.overruns.count
+        v["max_tick_ms"] = round(self.overruns.max_s * 1e3, 3)
+        v["last_tick"] = self.inputs.last_tick
         return v
 
 

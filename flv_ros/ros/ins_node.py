@@ -1,10 +1,18 @@
 """``ins`` node: the INS model (:class:`flv_ros.core.ins.Ins`, Eq. 3) on the graph.
 
-Subscribes to ``/flv/plant/truth``, measures each tick's truth with the core and
-publishes ``/flv/ins/rate`` (y = q_T, z = r_T, rad/s) and ``/flv/ins/angle``
+Subscribes to ``/flv/plant/truth``, measures each tick's truth with the core (the
+scenario's INS faults included: dropout, non-finite burst, stuck sensor, noise burst)
+and publishes ``/flv/ins/rate`` (y = q_T, z = r_T, rad/s) and ``/flv/ins/angle``
 (y = theta_T, z = psi_T, rad), stamped with the time of the sample (with a sensor
-latency of L ticks, the sample of tick k - L).  Event driven in both timing modes: one
-sample per truth tick.
+latency of L ticks, the sample of tick k - L; a stuck sensor repeats the previous
+sample, stamp included), then the tick marker ``/flv/ins/tick`` (stamp t_k; whether a
+sample went out and which).  In a dropout only the marker goes out: the estimator and
+the controller still produce tick k (see :class:`flv_ros.ros.common.TickInputs`).
+Event driven in both timing modes: one marker per truth tick.
+
+Truth messages that cannot be the plant's next tick are rejected and counted by reason
+(``rejected_shape``, ``rejected_nonfinite``, ``rejected_stale``, ``rejected_future``)
+and never reach the core (its noise sequence stays the offline one).
 """
 
 from __future__ import annotations
@@ -17,7 +25,9 @@ from std_msgs.msg import Float64MultiArray
 
 from flv_ros.core.ins import Ins
 from flv_ros.ros import messages as m
-from flv_ros.ros.common import FlvNode, run_node
+from flv_ros.ros.common import FUTURE_TICKS, FlvNode, Overruns, run_node
+
+TRUTH_SIZE = m.TRUTH_OFFSET + 2 * m.NF_TRUTH
 
 
 class InsNode(FlvNode):
@@ -29,31 +39,56 @@ class InsNode(FlvNode):
     def configure(self) -> None:
         self.setup()
         _vehicle, scenario = self.load_core_inputs()
-        self.ins = Ins(scenario.sensor, seed=scenario.seed)
+        self.ins = Ins(scenario.sensor, seed=scenario.seed, faults=scenario.faults)
         qos = self.qos()
         self.rate_pub = self.create_publisher(Vector3Stamped, m.TOPIC_INS_RATE, qos)
         self.angle_pub = self.create_publisher(Vector3Stamped, m.TOPIC_INS_ANGLE, qos)
+        self.tick_pub = self.create_publisher(Vector3Stamped, m.TOPIC_INS_TICK, qos)
         self.sub = self.create_subscription(Float64MultiArray, m.TOPIC_TRUTH, self._on_truth, qos)
         self.track_inputs([self.sub])
-        self.track_outputs([self.rate_pub, self.angle_pub])
-        self.counters = {"samples": 0, "rejected": 0}
+        self.track_outputs([self.rate_pub, self.angle_pub, self.tick_pub])
+        self.last_k = -1
+        self.overruns = Overruns(self.rate_hz)
+        self.counters = {"ticks": 0, "samples": 0, "dropouts": 0, "rejected_shape": 0,
+                         "rejected_nonfinite": 0, "rejected_stale": 0, "rejected_future": 0,
+                         "overruns": 0}
         self.start_health()
         self.get_logger().info(f"ins up: {self.params['timing']}, {self.rate_hz:g} Hz")
 
+    def _check(self, msg: Float64MultiArray) -> str:
+        why = m.array_problem(msg, TRUTH_SIZE)
+        if why:
+            return why
+        k = int(msg.data[1])
+        if k <= self.last_k:
+            return "stale"
+        if self.last_k >= 0 and k > self.last_k + 1 + FUTURE_TICKS:
+            return "future"
+        return ""
+
     def _on_truth(self, msg: Float64MultiArray) -> None:
-        try:
-            truth = m.truth_from_message(msg)
-        except ValueError:
-            self.counters["rejected"] += 1
+        why = self._check(msg)
+        if why:
+            self.counters[f"rejected_{why}"] += 1
             return
+        self.overruns.start()
+        truth = m.truth_from_message(msg)
+        self.last_k = truth.k
         sample = self.ins.measure(truth)
-        if sample is None:  # a sensor dropout (scenario fault): nothing goes out this tick
-            self.counters["dropouts"] = self.counters.get("dropouts", 0) + 1
-            return
-        rate, angle = m.ins_messages(sample, self.rate_hz)
-        self.rate_pub.publish(rate)
-        self.angle_pub.publish(angle)
-        self.counters["samples"] += 1
+        if sample is None:  # a sensor dropout (scenario fault): only the marker goes out
+            self.counters["dropouts"] += 1
+            self.tick_pub.publish(m.tick_marker(truth.k, self.rate_hz, None,
+                                                self.counters["samples"]))
+        else:
+            rate, angle = m.ins_messages(sample, self.rate_hz)
+            self.rate_pub.publish(rate)
+            self.angle_pub.publish(angle)
+            self.counters["samples"] += 1
+            self.tick_pub.publish(m.tick_marker(truth.k, self.rate_hz, sample.k,
+                                                self.counters["samples"]))
+        self.counters["ticks"] += 1
+        self.overruns.stop()
+        self.counters["overruns"] = self.overruns.count
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -21,6 +21,8 @@ and tick keeps the multi-process loop fast (each message costs tens of microseco
 
 from __future__ import annotations
 
+import array
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -44,6 +46,7 @@ TOPIC_INS_RATE = "/flv/ins/rate"
 TOPIC_INS_ANGLE = "/flv/ins/angle"
 TOPIC_ESTIMATE = "/flv/estimator/modes"
 TOPIC_COMMAND = "/flv/controller/command"
+TOPIC_INS_TICK = "/flv/ins/tick"
 
 
 # ------------------------------------------------------------------ time and stamps
@@ -135,22 +138,46 @@ def _layout(offset: int, n_fields: int) -> MultiArrayLayout:
 _TRUTH_LAYOUT = _layout(TRUTH_OFFSET, NF_TRUTH)
 
 
+def _f64(values: np.ndarray) -> array.array:
+    """float64 values as ``array.array('d')``: rclpy takes it without a per-element check."""
+    out = array.array("d")
+    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return out
+
+
 def truth_message(truth: PlantTruth) -> Float64MultiArray:
     """The ``/flv/plant/truth`` message of one tick (layout: :data:`TRUTH_FIELDS`)."""
-    data = [float(truth.t), float(truth.k), float(truth.flight_time)]
-    for i in (0, 1):
-        data += truth.rigid[i].tolist()
-        data += truth.g[i].tolist()
-        data += truth.g_dot[i].tolist()
-        data += truth.omega[i].tolist()
-        data += truth.sigma[i].tolist()
-        data += [float(truth.delta[i]), float(truth.delta_rate[i]), float(truth.wind[i])]
-    return Float64MultiArray(layout=_TRUTH_LAYOUT, data=data)
+    rows = np.empty((2, NF_TRUTH))
+    rows[:, 0:3] = truth.rigid
+    rows[:, 3:6] = truth.g
+    rows[:, 6:9] = truth.g_dot
+    rows[:, 9:12] = truth.omega
+    rows[:, 12:15] = truth.sigma
+    rows[:, 15] = truth.delta
+    rows[:, 16] = truth.delta_rate
+    rows[:, 17] = truth.wind
+    head = np.array((float(truth.t), float(truth.k), float(truth.flight_time)))
+    return Float64MultiArray(layout=_TRUTH_LAYOUT, data=_f64(np.concatenate((head, rows.ravel()))))
 
 
 def array_tick(msg: Float64MultiArray) -> int:
     """Tick ``k`` of a sample array message (data[1])."""
     return int(msg.data[1])
+
+
+def array_problem(msg: Float64MultiArray, size: int) -> str:
+    """Why a sample array is unusable: ``shape`` (wrong length), ``nonfinite`` (NaN/Inf
+    in the header or the values), or ``""`` when it is well formed."""
+    d = msg.data
+    if len(d) != size:
+        return "shape"
+    if not np.all(np.isfinite(np.frombuffer(d, dtype=np.float64) if isinstance(d, array.array)
+                              else np.asarray(d, dtype=float))):
+        return "nonfinite"
+    t, k = d[0], d[1]
+    if k != math.floor(k) or k < 0 or t < 0:
+        return "shape"
+    return ""
 
 
 def truth_from_message(msg: Float64MultiArray) -> PlantTruth:
@@ -200,15 +227,16 @@ _ESTIMATE_LAYOUT = _layout(ESTIMATE_OFFSET, NF_ESTIMATE)
 
 
 def estimate_message(sample_t: float, k: int, outs: Sequence[EstimatorOutput]) -> Float64MultiArray:
-    """The ``/flv/estimator/modes`` message of both planes' outputs after sample ``k``."""
-    data = [float(sample_t), float(k)]
-    for out in outs:
-        data += out.omega_hat.tolist()
-        data += out.amplitude.tolist()
-        data += out.snr_db.tolist()
-        data += [1.0 if b else 0.0 for b in out.lock]
-        data.append(float(out.rejected))
-    return Float64MultiArray(layout=_ESTIMATE_LAYOUT, data=data)
+    """The ``/flv/estimator/modes`` message of both planes' outputs at tick ``k``."""
+    a = np.empty((2, NF_ESTIMATE))
+    for i, out in enumerate(outs):
+        a[i, 0:3] = out.omega_hat
+        a[i, 3:6] = out.amplitude
+        a[i, 6:9] = out.snr_db
+        a[i, 9:12] = out.lock
+        a[i, 12] = out.rejected
+    head = np.array((float(sample_t), float(k)))
+    return Float64MultiArray(layout=_ESTIMATE_LAYOUT, data=_f64(np.concatenate((head, a.ravel()))))
 
 
 def estimator_outputs_from(msg: Float64MultiArray) -> list[EstimatorOutput]:
@@ -235,3 +263,32 @@ def command_message(stamp: Time, command: Sequence[float]) -> Vector3Stamped:
 
 def command_of(msg: Vector3Stamped) -> np.ndarray:
     return planes_of(msg)
+
+
+# ------------------------------------------------------------------ INS tick marker
+# /flv/ins/tick: geometry_msgs/Vector3Stamped, one per tick the INS handled, published
+# after that tick's rate and angle messages.  header.stamp = t_k of the tick (the truth
+# tick the INS measured); vector.x = 1.0 when a sample went out on /flv/ins/rate and
+# /flv/ins/angle for this tick, 0.0 when none did (dropout); vector.y = tick of that
+# sample's stamp (k - latency; the previous sample's tick when the sensor is stuck;
+# -1 when none); vector.z = samples published so far by this INS instance.
+def tick_marker(k: int, rate_hz: float, sample_k: int | None, published: int) -> Vector3Stamped:
+    msg = Vector3Stamped()
+    msg.header.stamp = time_msg(tick_to_stamp_ns(k, rate_hz))
+    msg.header.frame_id = FRAME_ID
+    msg.vector = Vector3(x=0.0 if sample_k is None else 1.0,
+                         y=-1.0 if sample_k is None else float(sample_k), z=float(published))
+    return msg
+
+
+def marker_of(msg: Vector3Stamped, rate_hz: float) -> tuple[int, int | None] | None:
+    """(tick, sample tick or None) of a marker; None if the marker is malformed."""
+    v = msg.vector
+    if not (math.isfinite(v.x) and math.isfinite(v.y)) or v.x not in (0.0, 1.0):
+        return None
+    k = stamp_ns_to_tick(stamp_ns(msg), rate_hz)
+    if v.x == 0.0:
+        return k, None
+    if v.y != math.floor(v.y) or v.y < 0 or v.y > k:
+        return None
+    return k, int(v.y)

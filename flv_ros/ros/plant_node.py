@@ -16,8 +16,21 @@ Timing (parameter ``timing``):
 
 In both modes tick 0 goes out only once the graph is up: the plant's own endpoints are
 matched and the ins, controller (and, if the controller needs it, estimator) nodes
-report ready on ``/diagnostics``.  After ``duration_s`` the plant stops; with
-``exit_when_done`` the process exits 0 (how ``flv-ros launch`` knows the run is over).
+report ready on ``/diagnostics``.
+
+Faults: the plant faults of the scenario (actuator limit, mode shift, frequency jump)
+act inside the core :class:`Plant`; commands are clamped to the (reduced) actuator
+limits and the clamps counted (``command_clamps``, ``servo_clamps``).  A command is used
+only if it is finite and stamped with the tick it must answer (lockstep: exactly the
+current tick; real time: newer than the last one used and not ahead of the current
+tick); otherwise it is rejected and counted (``rejected_nonfinite``, ``rejected_stale``,
+``rejected_future``).  With ``hold_for_restarts`` (set by ``flv-ros launch`` in lockstep
+when the scenario has ``node_restart`` faults) the plant holds before the first tick at
+or after each restart time, logs ``HOLD_MARK`` so the launcher kills and restarts the
+node, and resumes once a new instance of that node reports ready.
+
+After ``duration_s`` the plant stops; with ``exit_when_done`` the process exits 0 (how
+``flv-ros launch`` knows the run is over).
 """
 
 from __future__ import annotations
@@ -25,6 +38,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.duration import Duration
@@ -55,10 +69,17 @@ PLANT_PARAMS = (
     ParamSpec("wait_for", "ins,controller",
               "nodes that must report ready on /diagnostics before tick 0 (comma "
               "separated; the estimator is added when the controller needs it)"),
+    ParamSpec("hold_for_restarts", False,
+              "lockstep: hold the tick at each node_restart fault of the scenario until a "
+              "new instance of the node reports ready (set by flv-ros launch)"),
 )
+HOLD_MARK = "flv_ros: hold for restart"  # + " of NODE at tick K"
+RESUME_MARK = "flv_ros: resumed"
 
 
 MAX_CATCH_UP = 10  # ticks one late timer call may advance (real time)
+RESTART_SETTLE_S = 0.5  # lockstep: wait after a restarted node is back, before resuming
+DRAIN_S = 1.0  # real time: longest wait for the last ticks' commands after the last tick
 
 
 class PlantNode(FlvNode):
@@ -87,7 +108,15 @@ class PlantNode(FlvNode):
         self.diag_sub = self.create_subscription(
             DiagnosticArray, m.TOPIC_DIAGNOSTICS, self._on_diagnostics, diagnostics_qos())
         self.counters = {"tick": 0, "commands": 0, "late_commands": 0, "overruns": 0,
-                         "command_clamps": 0, "servo_clamps": 0}
+                         "command_clamps": 0, "servo_clamps": 0, "rejected_nonfinite": 0,
+                         "rejected_stale": 0, "rejected_future": 0, "restarts": 0}
+        self.restarts: list[tuple[int, str]] = []
+        if self.lockstep and self.params["hold_for_restarts"]:
+            self.restarts = sorted(
+                (int(round(f.start_s * self.rate_hz)), f.node) for f in scenario.faults
+                if f.kind == "node_restart" and f.node != "plant"
+                and round(f.start_s * self.rate_hz) < self.n_ticks)
+        self._hold: tuple[int, str, str] | None = None  # (tick, node, old instance)
         self.state = "waiting"
         self._ready_since: float | None = None
         self._t_start = self._steady.now().nanoseconds * 1e-9
@@ -137,7 +166,13 @@ class PlantNode(FlvNode):
 
     def _start(self) -> None:
         self._start_timer.cancel()
+        self._start_matched = {(peer, key): v for peer, vals in self.peers.items()
+                               for key, v in vals.items() if key.startswith("matched:")}
+        self._start_own = self.truth_pub.get_subscription_count()
         self.state = "running"
+        self._t_last_cmd = self._steady.now().nanoseconds * 1e-9
+        if self.lockstep:
+            self.create_timer(1.0, self._stall_check, clock=self._steady)
         self.get_logger().info(f"{READY_MARK} ({self.params['timing']})")
         if self.n_ticks == 0:
             self._finish()
@@ -160,19 +195,103 @@ class PlantNode(FlvNode):
         self.counters["servo_clamps"] = self.plant.servo_clamps
         if truth.k >= self.n_ticks:
             self._finish()
+        elif self.restarts and truth.k >= self.restarts[0][0]:
+            self._start_hold(truth)
         else:
             self._publish(truth)
 
+    # ------------------------------------------------------------ node restart (lockstep)
+    def _start_hold(self, truth) -> None:
+        k, node = self.restarts.pop(0)
+        old = self.peers.get(node, {}).get("instance", "")
+        self._hold = (k, node, old)
+        # every loop writer must match at least as many readers again as when the run
+        # started (the killed node's readers may linger until DDS drops its participant)
+        self._hold_matched = dict(self._start_matched)
+        self._hold_own = self._start_own
+        self._held_truth = truth
+        self.state = "holding"
+        self._ready_since = None
+        self._hold_t0 = self._steady.now().nanoseconds * 1e-9
+        self.get_logger().info(f"{HOLD_MARK} of {node} at tick {truth.k}")
+        self.publish_health()
+        self._hold_timer = self.create_timer(0.02, self._check_hold, clock=self._steady)
+
+    def _check_hold(self) -> None:
+        _k, node, old = self._hold
+        peer = self.peers.get(node, {})
+        now = self._steady.now().nanoseconds * 1e-9
+        back = (peer.get("instance", old) != old and peer.get("ready") == "true"
+                and self.ready() and not self.missing_peers()
+                and self.truth_pub.get_subscription_count() >= self._hold_own
+                and all(int(self.peers.get(p, {}).get(key, "0")) >= int(v)
+                        for (p, key), v in self._hold_matched.items()))
+        if not back:
+            self._ready_since = None
+            if now - self._hold_t0 > self.params["start_timeout_s"]:
+                short = {f"{p}.{key}": (self.peers.get(p, {}).get(key), v)
+                         for (p, key), v in self._hold_matched.items()
+                         if int(self.peers.get(p, {}).get(key, "0")) < int(v)}
+                self.get_logger().error(
+                    f"{node} did not come back after {self.params['start_timeout_s']:g} s "
+                    f"(instance {peer.get('instance')} ready {peer.get('ready')}; missing "
+                    f"{self.missing_peers()}; readers short (now, before): {short})")
+                self.exit_code = 3
+                self.finished = True
+                self._hold_timer.cancel()
+            return
+        if self._ready_since is None:
+            self._ready_since = now
+        if now - self._ready_since < max(self.params["settle_s"], RESTART_SETTLE_S):
+            return
+        self._hold_timer.cancel()
+        self.destroy_timer(self._hold_timer)
+        self._hold = None
+        self.state = "running"
+        self.counters["restarts"] += 1
+        self._t_last_cmd = now
+        self.get_logger().info(f"{RESUME_MARK} at tick {self._held_truth.k} ({node} is back)")
+        self._publish(self._held_truth)
+
+    def _stall_check(self) -> None:
+        """Lockstep: a tick whose command never comes fails the run instead of hanging."""
+        now = self._steady.now().nanoseconds * 1e-9
+        if self.state == "running" and now - self._t_last_cmd > self.params["start_timeout_s"]:
+            self.get_logger().error(
+                f"lockstep stalled: no command for tick {self.plant.k} in "
+                f"{self.params['start_timeout_s']:g} s")
+            self.exit_code = 3
+            self.finished = True
+
+    def _command_problem(self, u, k_cmd: int) -> str:
+        if not (np.isfinite(u[0]) and np.isfinite(u[1])):
+            return "nonfinite"
+        if self.lockstep:
+            if k_cmd != self.plant.k:
+                return "stale" if k_cmd < self.plant.k else "future"
+            return ""
+        if k_cmd <= self._command_k:
+            return "stale"
+        if k_cmd > self.plant.k:
+            return "future"
+        return ""
+
     def _on_command(self, msg: Vector3Stamped) -> None:
-        if self.state != "running":
+        if self.state not in ("running", "draining"):
+            return
+        u = m.command_of(msg)
+        k_cmd = m.stamp_ns_to_tick(m.stamp_ns(msg), self.rate_hz)
+        why = self._command_problem(u, k_cmd)
+        if why:
+            self.counters[f"rejected_{why}"] += 1
             return
         self.counters["commands"] += 1
-        u = m.command_of(msg)
         if self.lockstep:
+            self._t_last_cmd = self._steady.now().nanoseconds * 1e-9
             self._advance(u)  # the command answering the current tick: advance
         else:
             self._command = u
-            self._command_k = m.stamp_ns_to_tick(m.stamp_ns(msg), self.rate_hz)
+            self._command_k = k_cmd
 
     def _on_timer(self) -> None:
         """Advance to the tick the wall clock is due at (catching up after a late call,
@@ -189,6 +308,13 @@ class PlantNode(FlvNode):
             self._advance(self._command if self._command is not None else (0.0, 0.0))
 
     def _finish(self) -> None:
+        if not self.lockstep and self.state == "running" and self._command_k < self.n_ticks - 1:
+            # real time: the last ticks' commands are still on their way; take them (they
+            # count in ``commands``) for at most DRAIN_S, then finish
+            self.state = "draining"
+            self._drain_t0 = self._steady.now().nanoseconds * 1e-9
+            self._drain_timer = self.create_timer(0.005, self._drain, clock=self._steady)
+            return
         self.state = "done"
         self.publish_health()
         for pub in (self.truth_pub, self.deflection_pub):  # let the last samples reach
@@ -197,6 +323,13 @@ class PlantNode(FlvNode):
         self.get_logger().info(f"{DONE_MARK}: {self.plant.k} ticks, counters {self.counters}")
         if self.params["exit_when_done"]:
             self.finished = True
+
+    def _drain(self) -> None:
+        now = self._steady.now().nanoseconds * 1e-9
+        if self._command_k >= self.n_ticks - 1 or now - self._drain_t0 > DRAIN_S:
+            self._drain_timer.cancel()
+            self.state = "done"
+            self._finish()
 
     def health_values(self) -> dict:
         v = dict(self.counters)

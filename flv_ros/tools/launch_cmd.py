@@ -7,7 +7,14 @@ or until SIGINT/SIGTERM, stops the nodes producers first, leaves no process and 
 FastDDS shared-memory file behind, and exits non-zero naming any node that failed.
 
 With ``--out DIR`` the node logs go to ``DIR/logs/`` and, in lockstep, the captured
-run is scored like ``flv-ros sim`` into ``DIR/summary.json``.
+run is scored like ``flv-ros sim`` into ``DIR/summary.json``.  With ``--bag DIR`` the
+recorder (:mod:`flv_ros.bags.launch_hook`) records every topic of the contract into a
+bag at DIR; the plant waits for it before tick 0 and it is stopped after the graph.
+
+Faults: the scenario's ``faults:`` act inside the nodes (INS, plant) exactly as offline;
+a ``node_restart`` fault is carried out here: the named node is killed (SIGKILL) at the
+fault's time and started again (lockstep: the plant holds the tick until the new
+instance reports ready; real time: at that wall time after the graph came up).
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start-timeout", type=float, default=60.0, metavar="S",
                         help="longest wait for the graph to come up, s")
     parser.add_argument("--quiet", action="store_true", help="do not echo node output")
+    parser.add_argument("--bag", metavar="DIR", help="record the run into a bag at DIR")
 
 
 def _check(args: argparse.Namespace) -> None:
@@ -65,7 +73,7 @@ def launch(
     params: str | None = None, out: str | Path | None = None, vehicle: str | None = None,
     scenario: str | None = None, rate: float | None = None, start_timeout: float = 60.0,
     echo: bool = True, capture: bool = False, stop_event: threading.Event | None = None,
-    on_up: Any = None, env: dict[str, str] | None = None,
+    on_up: Any = None, env: dict[str, str] | None = None, bag: str | Path | None = None,
 ) -> dict[str, Any]:
     """Run the graph once; returns ``{"status", "failed", "wall_s", "ticks_per_s", ...}``.
 
@@ -88,6 +96,12 @@ def launch(
     out_dir = Path(out) if out else None
     log_dir = out_dir / "logs" if out_dir else None
     overrides = {"*": common, "plant": {"start_timeout_s": float(start_timeout)}}
+    restarts = node_restarts(scenario, vehicle)
+    bag_path = None
+    if bag:
+        from flv_ros.bags.preflight import check_output_path
+
+        bag_path = check_output_path(bag, source="--bag")  # refused before anything starts
     cap = th = stop_spin = None
     if capture:
         from flv_ros.ros.capture import Capture, spin_in_thread
@@ -95,14 +109,20 @@ def launch(
         rclpy.init(args=["flv-ros-launch"])
         cap = Capture(rate_hz=rate or _scenario_rate(scenario, vehicle))
         th, stop_spin, _ex = spin_in_thread(cap)
+    extra = (["capture"] if capture else []) + (["recorder"] if bag_path else [])
     graph = Graph(timing=timing, duration_s=duration or 0.0,
                   vibration_control=vibration_control, params_file=params,
                   overrides=overrides, log_dir=log_dir, echo=echo,
-                  wait_for_extra=["capture"] if capture else (), env=env)
+                  wait_for_extra=extra, env=env, restarts=restarts)
     stop = stop_event or threading.Event()
     result: dict[str, Any] = {"status": 0, "failed": [], "interrupted": False}
     t0 = time.perf_counter()
+    rec = None
     try:
+        if bag_path is not None:
+            rec = _start_recorder(bag_path, graph, timing=timing, duration=duration,
+                                  vibration_control=vibration_control, vehicle=vehicle,
+                                  scenario=scenario, rate=rate, params=params)
         graph.start()
         try:
             graph.wait_up(start_timeout + 30.0)
@@ -116,6 +136,12 @@ def launch(
             result["failed"] = graph.failed() or ["plant"]
     finally:
         codes = graph.stop()
+        if rec is not None:
+            result["recorder_rc"] = _stop_recorder(rec)
+            if result["recorder_rc"] != 0 and result["status"] == 0:
+                result["status"] = 1
+                result["failed"] = ["recorder"]
+                result["error"] = f"recorder exited with {result['recorder_rc']}"
         if cap is not None:
             time.sleep(0.1)
             stop_spin.set()
@@ -132,6 +158,59 @@ def launch(
     result["graph"] = graph
     result["capture"] = cap
     return result
+
+
+def node_restarts(scenario: str | None, vehicle: str | None) -> list[tuple[float, str]]:
+    """(time s, node) of the scenario's ``node_restart`` faults (the plant is refused)."""
+    from flv_ros.core.scenario import load_scenario
+    from flv_ros.core.vehicle import load_vehicle
+
+    sc = load_scenario(scenario, vehicle=load_vehicle(vehicle))
+    out = []
+    for i, f in enumerate(sc.faults):
+        if f.kind != "node_restart":
+            continue
+        if f.node not in ("ins", "estimator", "controller"):
+            raise InputError(f"node_restart of {f.node!r} is not supported by flv-ros launch "
+                             "(restarting the plant restarts the run; the recorder is "
+                             "restarted by its own tooling)", source=f"faults[{i}].node")
+        out.append((f.start_s, f.node))
+    return out
+
+
+def _start_recorder(bag: Path, graph: Any, **kw: Any) -> Any:
+    import subprocess
+
+    from flv_ros.bags.launch_hook import recorder_command, recorder_params
+
+    params = recorder_params(
+        bag_dir=bag, timing=kw["timing"], vibration_control=kw["vibration_control"],
+        duration_s=kw["duration"], vehicle=kw["vehicle"], scenario=kw["scenario"],
+        rate_hz=kw["rate"], params_file=graph.params_file)
+    log = graph.log_dir / "recorder.log" if graph.log_dir else None
+    if log is not None:
+        log.parent.mkdir(parents=True, exist_ok=True)
+    out = open(log, "w") if log else subprocess.DEVNULL  # noqa: SIM115 - closed in _stop
+    proc = subprocess.Popen(recorder_command(bag, params), env=graph.env, stdout=out,
+                            stderr=subprocess.STDOUT, start_new_session=True)
+    proc.log_file = out  # type: ignore[attr-defined]
+    return proc
+
+
+def _stop_recorder(proc: Any) -> int:
+    import signal
+    import subprocess
+
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        rc = proc.wait(60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        rc = proc.wait(5)
+    if hasattr(proc.log_file, "close"):
+        proc.log_file.close()
+    return rc
 
 
 def _scenario_rate(scenario: str | None, vehicle: str | None) -> float:
@@ -176,7 +255,7 @@ def run(args: argparse.Namespace) -> int:
             timing=args.mode, duration=args.duration, vibration_control=args.vibration_control,
             params=args.params, out=args.out, vehicle=args.vehicle, scenario=args.scenario,
             rate=args.rate, start_timeout=args.start_timeout, echo=not args.quiet,
-            capture=capture, stop_event=stop,
+            capture=capture, stop_event=stop, bag=args.bag,
         )
         if capture and result["status"] == 0 and not result["interrupted"]:
             s = write_summary(result, out=Path(args.out), vibration_control=args.vibration_control,

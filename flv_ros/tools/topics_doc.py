@@ -50,6 +50,8 @@ def render(contract: dict[str, Any]) -> str:
     for t in contract["topics"]:
         lines += ["", f"### `{t['name']}`", "", f"`{t['type']}`, stamp: "
                   f"`{t.get('stamp', 'n/a')}`.", ""]
+        if "meaning" in t:
+            lines += [t["meaning"], ""]
         if "layout" in t:
             lay = t["layout"]
             dims = " x ".join(f"{d['label']}({d['size']})" for d in lay["dims"])
@@ -68,6 +70,10 @@ def render(contract: dict[str, Any]) -> str:
             lines += ["| field | units | meaning |", "|---|---|---|"]
             for name, f in t["fields"].items():
                 lines.append(f"| `{name}` | {f.get('units', '')} | {f['meaning']} |")
+        if "values" in t:
+            lines += ["", "| node | values |", "|---|---|"]
+            for node, keys in t["values"].items():
+                lines.append(f"| {node} | " + ", ".join(f"`{k}`" for k in keys) + " |")
     return "\n".join(lines) + "\n"
 
 
