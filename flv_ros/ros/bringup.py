@@ -140,6 +140,11 @@ class Graph:
         Extra environment of the node processes.
     wait_for_extra : sequence of str
         Extra ``/diagnostics`` names the plant waits for (e.g. ``capture``).
+    restarts : sequence of (time s, node)
+        ``node_restart`` faults to carry out (see the module docstring).
+    wrappers : mapping
+        ``{node: [argv prefix]}``: start that node under a wrapper command, e.g.
+        ``["ip", "netns", "exec", "ns_b"]`` (another network namespace) or an ``ssh``.
     """
 
     def __init__(
@@ -149,6 +154,7 @@ class Graph:
         log_dir: str | Path | None = None, env: Mapping[str, str] | None = None,
         wait_for_extra: Sequence[str] = (), echo: bool = False,
         nodes: Sequence[str] = NODES, restarts: Sequence[tuple[float, str]] = (),
+        wrappers: Mapping[str, Sequence[str]] | None = None,
     ):
         self.timing = timing
         self.duration_s = float(duration_s)
@@ -172,6 +178,7 @@ class Graph:
         self.restarts = sorted((float(t), str(n)) for t, n in restarts)
         self.restarted: list[dict] = []  # {"node", "t_kill", "t_started", "old_pid", "pid"}
         self._cmds: dict[str, list[str]] = {}
+        self.wrappers = {k: list(v) for k, v in (wrappers or {}).items()}
 
     def node_overrides(self, name: str) -> dict[str, object]:
         """The parameters the bring-up sets on node ``name`` (over the params file)."""
@@ -221,7 +228,8 @@ class Graph:
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
         for name in self.nodes:
-            self._cmds[name] = node_command(name) + self.ros_args(name)
+            self._cmds[name] = (self.wrappers.get(name, []) + node_command(name)
+                                + self.ros_args(name))
             self._spawn(name, "w")
         if self.restarts and self.timing != "lockstep":
             threading.Thread(target=self._timed_restarts, daemon=True).start()

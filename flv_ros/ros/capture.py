@@ -119,9 +119,18 @@ class Capture(FlvNode):
         out = np.full((n, 2), np.nan)
         for r in self.data.get(topic, []):
             k = m.stamp_ns_to_tick(r[0], self.rate_hz)
-            if 0 <= k < n:
-                out[k] = (r[1], r[2])
+            if 0 <= k < n and np.isnan(out[k, 0]):  # the first one per tick (foreign
+                out[k] = (r[1], r[2])                 # input comes later, if at all)
         return out
+
+    def sequence(self, topic: str, size: int) -> np.ndarray:
+        """Rows of an array topic that form the tick sequence 0, 1, 2, ... (well-formed,
+        finite, each the next tick): foreign messages on the topic are left out."""
+        rows = []
+        for r in self.data.get(topic, []):
+            if r.size == size and np.all(np.isfinite(r)) and r[1] == len(rows):
+                rows.append(r)
+        return np.array(rows).reshape(-1, size)
 
     def ins_per_tick(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """(rate, angle) the INS delivered at each tick, by its markers (NaN: none)."""
@@ -172,7 +181,7 @@ class Capture(FlvNode):
 
     def result(self, scenario: Scenario, mode: str) -> SimResult:
         """The capture of a complete lockstep run as a :class:`SimResult`."""
-        truth = np.array(self.data[m.TOPIC_TRUTH]).reshape(-1, m.TRUTH_OFFSET + 2 * m.NF_TRUTH)
+        truth = self.sequence(m.TOPIC_TRUTH, m.TRUTH_OFFSET + 2 * m.NF_TRUTH)
         n = truth.shape[0]
         a = truth[:, m.TRUTH_OFFSET:].reshape(n, 2, m.NF_TRUTH)
         rate, angle = self.ins_per_tick(n)
@@ -189,7 +198,8 @@ class Capture(FlvNode):
         )
         res.counters.update(self.run_counters())
         if self.data.get(m.TOPIC_ESTIMATE):
-            est = np.array(self.data[m.TOPIC_ESTIMATE])[:n, m.ESTIMATE_OFFSET:]
+            est = self.sequence(m.TOPIC_ESTIMATE, m.ESTIMATE_OFFSET + 2 * m.NF_ESTIMATE)
+            est = est[:n, m.ESTIMATE_OFFSET:]
             est = est.reshape(-1, 2, m.NF_ESTIMATE)
             if est.shape[0] == n:
                 res.omega_hat = est[:, :, 0:3]

@@ -49,6 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="longest wait for the graph to come up, s")
     parser.add_argument("--quiet", action="store_true", help="do not echo node output")
     parser.add_argument("--bag", metavar="DIR", help="record the run into a bag at DIR")
+    parser.add_argument("--node-wrapper", action="append", default=[], metavar="NODE=CMD",
+                        help="start NODE under the command CMD (split on spaces), e.g. "
+                             "'estimator=ip netns exec ns_b'; repeatable")
 
 
 def _check(args: argparse.Namespace) -> None:
@@ -74,6 +77,7 @@ def launch(
     scenario: str | None = None, rate: float | None = None, start_timeout: float = 60.0,
     echo: bool = True, capture: bool = False, stop_event: threading.Event | None = None,
     on_up: Any = None, env: dict[str, str] | None = None, bag: str | Path | None = None,
+    wrappers: dict[str, list[str]] | None = None,
 ) -> dict[str, Any]:
     """Run the graph once; returns ``{"status", "failed", "wall_s", "ticks_per_s", ...}``.
 
@@ -113,7 +117,7 @@ def launch(
     graph = Graph(timing=timing, duration_s=duration or 0.0,
                   vibration_control=vibration_control, params_file=params,
                   overrides=overrides, log_dir=log_dir, echo=echo,
-                  wait_for_extra=extra, env=env, restarts=restarts)
+                  wait_for_extra=extra, env=env, restarts=restarts, wrappers=wrappers)
     stop = stop_event or threading.Event()
     result: dict[str, Any] = {"status": 0, "failed": [], "interrupted": False}
     t0 = time.perf_counter()
@@ -158,6 +162,17 @@ def launch(
     result["graph"] = graph
     result["capture"] = cap
     return result
+
+
+def _wrappers(items: list[str]) -> dict[str, list[str]]:
+    out = {}
+    for item in items:
+        node, sep, cmd = item.partition("=")
+        if not sep or node not in ("plant", "ins", "estimator", "controller") or not cmd.split():
+            raise InputError(f"expected NODE=CMD with NODE one of plant, ins, estimator, "
+                             f"controller, got {item!r}", source="--node-wrapper")
+        out[node] = cmd.split()
+    return out
 
 
 def node_restarts(scenario: str | None, vehicle: str | None) -> list[tuple[float, str]]:
@@ -255,7 +270,8 @@ def run(args: argparse.Namespace) -> int:
             timing=args.mode, duration=args.duration, vibration_control=args.vibration_control,
             params=args.params, out=args.out, vehicle=args.vehicle, scenario=args.scenario,
             rate=args.rate, start_timeout=args.start_timeout, echo=not args.quiet,
-            capture=capture, stop_event=stop, bag=args.bag,
+            capture=capture, stop_event=stop, bag=getattr(args, "bag", None),
+            wrappers=_wrappers(getattr(args, "node_wrapper", [])),
         )
         if capture and result["status"] == 0 and not result["interrupted"]:
             s = write_summary(result, out=Path(args.out), vibration_control=args.vibration_control,
