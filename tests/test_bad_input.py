@@ -1,10 +1,8 @@
 """Bad vehicle and scenario files: one line naming file and key, exit 2, nothing written."""
 
-import subprocess
-import sys
-
 import pytest
 
+from flv_ros.tools.cli import main as cli_main
 from tests.helpers_core import scenario_dict, vehicle_dict, write_yaml
 
 
@@ -31,26 +29,24 @@ CASES = [
 
 
 @pytest.mark.parametrize(("kind", "mutate", "key", "text"), CASES)
-def test_bad_file_gives_one_line_exit_2_and_writes_nothing(tmp_path, kind, mutate, key, text):
+def test_bad_file_gives_one_line_exit_2_and_writes_nothing(
+    tmp_path, capsys, kind, mutate, key, text
+):
     path = write_yaml(tmp_path / f"bad_{kind}.yaml", broken(kind, mutate))
     out = tmp_path / "out"
-    res = subprocess.run(
-        [sys.executable, "-m", "flv_ros.tools.cli", "sim", f"--{kind}", str(path),
-         "--out", str(out), "--quiet"],
-        capture_output=True, text=True,
-    )
-    assert res.returncode == 2
-    lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1, res.stderr
+    rc = cli_main(["sim", f"--{kind}", str(path), "--out", str(out), "--quiet"])
+    assert rc == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
     assert str(path) in lines[0] and key in lines[0] and text in lines[0]
     assert not out.exists()
 
 
-def test_unparsable_and_missing_files(tmp_path):
+def test_unparsable_and_missing_files(tmp_path, capsys):
     bad = tmp_path / "v.yaml"
     bad.write_text("rigid: [unclosed\n")
     for path, text in ((bad, "not valid YAML"), (tmp_path / "nope.yaml", "file not found")):
-        res = subprocess.run([sys.executable, "-m", "flv_ros.tools.cli", "sim", "--vehicle",
-                              str(path), "--out", str(tmp_path / "o")], capture_output=True,
-                             text=True)
-        assert res.returncode == 2 and text in res.stderr and str(path) in res.stderr
+        rc = cli_main(["sim", "--vehicle", str(path), "--out", str(tmp_path / "o")])
+        err = capsys.readouterr().err
+        assert rc == 2 and text in err and str(path) in err
+    assert not (tmp_path / "o").exists()
