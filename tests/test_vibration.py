@@ -238,3 +238,29 @@ def test_frozen_time_max_q_q_T_suppression_20db():
 def test_frozen_time_every_point_20db(t):
     q, d = _frozen_suppression(t)
     assert np.all(q <= -20.0) and np.all(d <= -20.0), (q, d)
+
+
+def test_fll_pulls_the_held_frequency_onto_the_tone():
+    """Open loop: first lock at an estimate 6 % low, then no lock; the frequency-locked loop
+    on the demodulator (narrow discriminator) moves omega_used onto the tone."""
+    from flv_ros.core.vibration import ProposedPlane
+
+    v = load_vehicle()
+    state = v.at(60.0)
+    gains = design_gains(state.pitch, state.servo, crossover_rad_s=2.5, phase_margin_deg=40.0)
+    plane = ProposedPlane(FS)
+    plane.update_model(state.pitch, state.servo, gains)
+    w_true = 1.06 * float(state.pitch.omega[0])
+
+    class Est:
+        omega_hat = np.array(state.pitch.omega, dtype=float)
+        lock = np.array([True, False, False])
+        snr_db = np.array([10.0, 0.0, 0.0])
+
+    rng = np.random.default_rng(2)
+    n = int(20 * FS)
+    for k in range(n):
+        q = 1e-3 * np.sin(w_true * k * DT) + 2e-5 * rng.standard_normal()
+        plane.step(float(q), Est())
+        Est.lock = np.array([False, False, False])
+    assert plane.omega_used[0] == pytest.approx(w_true, rel=5e-3)

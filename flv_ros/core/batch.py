@@ -481,6 +481,8 @@ def simulate_batch(
     pp._alpha = np.zeros((R, 2, 3))
     pp._hold = np.zeros((R, 2, 3))
     pp._ratio = np.full((R, 2, 3), np.nan)
+    pp._fw = np.zeros((3, R, 2, 3), dtype=complex)
+    pp._fr = np.zeros((R, 2, 3), dtype=complex)
     pp._cache = None
 
     step_mat = None

@@ -71,6 +71,27 @@ unlocked the estimate is held as the ratio r_j = omega_hat_j / omega_nom_j(t_loc
 model's frequency schedule and propagated, omega_j = r_j omega_nom_j(t), so the held value
 follows the burn (the schedule moves up to 0.8 %/s late in the flight) instead of going
 stale.
+
+Frequency used (why a frequency-locked loop).  Measured in closed loop (default scenario,
+frozen t = 0-72 s): the estimator's locked mode-1 estimate at band SNR 9-13 dB is biased
+5-9 % low, and the ratio taken from it at first lock is off by 6-14 %.  It is not a
+water-bed side peak of the controlled spectrum: the closed-loop q_T PSD in band 1 peaks
++2 to +4 % from the true omega while the estimate sits on the other side, pulled by the
+tilted floor of the wide band at low SNR.  Once the mode is suppressed its SNR stays below
+20 dB, so an "acquire at high SNR only" rule never re-acquires.  The controller therefore
+measures the residual frequency itself on its own demodulator: v = x e^{-j phi} is passed
+through two narrow one-pole stages (bandwidth b_f = 0.08 omega), the lag-1 product
+w[k] conj(w[k-1]) is averaged over ``fll_avg_s`` and its angle / dt is the offset
+omega_true - omega of the dominant residual within +-b_f; the held ratio integrates it::
+
+    r <- r + (dt / fll_tau_s) (arg <w[k] w*[k-1]>) / (dt omega_nom)      (after first lock)
+
+The fixed point is the centroid of the closed-loop residual inside the narrow window,
+i.e. the damped closed-loop mode.  (With the wide b = 0.5 omega baseband itself as the
+discriminator the loop ran to the ratio limit: the wide window's centroid is dominated by
+the floor.)  Estimator samples still set the ratio at first lock, and afterwards move it
+(the 2 s filter) only when locked with band SNR >= 20 dB, the estimator's 0.5 % regime.
+
 Everything is a deterministic function of the INS samples and the EstimatorOutput fields.
 """
 
@@ -113,6 +134,14 @@ class ProposedDesign:
         Time constant of the frequency-ratio filter (s).
     snr_gate_db : float
         Band SNR below which a locked estimate does not update the ratio.
+    fll_bandwidth_ratio : float
+        Bandwidth (relative to omega) of the two narrow one-pole stages of the frequency
+        discriminator on the demodulated rate (0: no FLL).
+    fll_avg_s, fll_tau_s : float
+        Averaging time of the discriminator's lag-1 product and time constant of the
+        frequency-locked loop on the held ratio (module docstring, "Frequency used").
+    ratio_limit : float
+        The held ratio omega/omega_nom is kept in [1 - limit, 1 + limit].
     resolve_tol : float
         The joint gains of a plane are re-solved only when one of its frequencies moved by
         more than this (relative) since the last solve, its active set changed, or the model
@@ -127,9 +156,13 @@ class ProposedDesign:
     hold_s: float = math.inf
     zeta_gain: float = 0.0
     ratio_tau_s: float = 2.0
-    snr_gate_db: float = 9.0
+    snr_gate_db: float = 20.0
     match_slope: bool = False
     resolve_tol: float = 2e-3
+    fll_bandwidth_ratio: float = 0.08
+    fll_avg_s: float = 1.0
+    fll_tau_s: float = 3.0
+    ratio_limit: float = 0.35
 
 
 DEFAULT_DESIGN = ProposedDesign()
@@ -227,6 +260,8 @@ class ProposedPlane:
         self._alpha = np.zeros(N_MODES)
         self._hold = np.zeros(N_MODES)
         self._ratio = np.full(N_MODES, np.nan)  # omega_hat / nominal (nan: never locked)
+        self._fw = np.zeros((3, N_MODES), dtype=complex)  # FLL: 2 narrow stages, previous
+        self._fr = np.zeros(N_MODES, dtype=complex)  # FLL: averaged lag-1 product
         self._cache: tuple | None = None
         self.last_components = [0.0] * N_MODES
         self.omega_used = np.full(N_MODES, np.nan)
@@ -274,7 +309,14 @@ def proposed_tick(st: Any, x: np.ndarray | float, w_hat: np.ndarray, lock: np.nd
     first = lock & np.isnan(ratio)
     good = lock & (snr >= d.snr_gate_db) & ~first
     k = dt / d.ratio_tau_s if d.ratio_tau_s > 0 else 1.0
-    ratio = np.where(first, meas, np.where(good, ratio + k * (meas - ratio), ratio))
+    fll_on = d.fll_bandwidth_ratio > 0.0
+    if fll_on:
+        kf = dt / d.fll_tau_s
+        step = np.where(st._alpha > 0.0, kf * (np.angle(st._fr) / dt) / nominal, 0.0)
+        held = np.clip(ratio + step, 1.0 - d.ratio_limit, 1.0 + d.ratio_limit)
+    else:
+        held = ratio
+    ratio = np.where(first, meas, np.where(good, ratio + k * (meas - ratio), held))
     acquired = ~np.isnan(ratio)
     hold = np.where(lock, d.hold_s, np.where(st._hold > 0.0, st._hold - dt, st._hold))
     alpha = np.where(lock | (acquired & (st._hold > 0.0)),
@@ -291,6 +333,16 @@ def proposed_tick(st: Any, x: np.ndarray | float, w_hat: np.ndarray, lock: np.nd
     st._phi = phi
     rot = np.cos(phi) + 1j * np.sin(phi)
     v = np.asarray(x)[..., None] * rot.conj()
+    if fll_on:
+        # narrow discriminator around omega: the baseband rotates at omega_true - omega
+        fw = st._fw
+        af = 1.0 - np.exp(-d.fll_bandwidth_ratio * omega * dt)
+        fw[0] = fw[0] + af * (v - fw[0])
+        w2 = fw[1] + af * (fw[0] - fw[1])
+        ka = dt / d.fll_avg_s
+        st._fr = np.where(acquired, st._fr + ka * (w2 * fw[2].conj() - st._fr), 0.0)
+        fw[1] = w2
+        fw[2] = w2
     ys = st._y
     for i in range(ys.shape[0]):
         ys[i] = ys[i] + a * (v - ys[i])
