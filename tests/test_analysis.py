@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from flv_ros.core.analysis import analyze, l1_norm, margins, structured_l1
+from flv_ros.core.analysis import (
+    FREQ_ERROR_BOUND_CL,
+    analyze,
+    l1_norm,
+    margins,
+    structured_l1,
+)
 from flv_ros.core.linear_loop import StateSpace, frozen_loop
 from flv_ros.core.vehicle import load_vehicle
 
@@ -139,3 +145,20 @@ def test_structured_l1_records(records):
 def test_structured_l1_margin_positive_at_0db_bound(records):
     """D-scaled small gain with L = 3 %: rho(N) 26-31.5, eps* >= 3.2 % at every point."""
     assert all(r["l1_structured_margin"] > 0 for r in records if r["mode"] == "proposed")
+
+
+def test_closed_loop_bound_eigen_corners_stable(records):
+    """Exact frozen loops with omega_hat_j = omega_j (1 +- L_cl,j), L_cl the measured
+    closed-loop bound of the controller's frequency (7 / 4.5 / 2.5 %): stable everywhere."""
+    for r in records:
+        if r["mode"] == "proposed":
+            assert r["l1_bound_cl"] == list(FREQ_ERROR_BOUND_CL)
+            assert r["eps_check_cl_spectral_radius"] < 1.0
+
+
+@pytest.mark.xfail(reason="with the honest closed-loop bound L_cl = (7, 4.5, 2.5) % the "
+                   "structured L1 condition is not met: rho(diag(L_cl) N) = 1.2-1.4 (the "
+                   "first-order small-gain bound is conservative; eigenvalue corners hold)",
+                   strict=True)
+def test_structured_l1_margin_positive_at_closed_loop_bound(records):
+    assert all(r["l1_structured_margin_cl"] > 0 for r in records if r["mode"] == "proposed")

@@ -50,12 +50,20 @@ largest tolerable estimation error is eps* = 1/rho(N), the structured margin
 columns of N are equal, N = n 1^T, and rho(N) = sum_i n_i: the scaling replaces
 3 max_i n_i by sum_i n_i.)
 
-The bound L.  eps is the relative error of a *locked* estimate (the component of an
-unlocked mode is held, then faded out).  The estimator's tests (issue 3) assert a steady
-error <= 3 % at 0 dB band SNR and <= 0.5 % at 20 dB; the lock is kept down to the 4 dB
-lock-off threshold, so the bound that covers every locked sample is the 0 dB one:
-L = 3 % (:data:`FREQ_ERROR_BOUND`).  ``analyze`` also reports the margin at the 20 dB
-bound (:data:`FREQ_ERROR_BOUND_20DB`), valid only while the band SNR is >= 20 dB.
+The bound L.  eps is the relative error of the frequency the *controller* demodulates at
+(omega_used), not of the estimator's samples.  The estimator's tests (issue 3) assert
+<= 3 % at 0 dB band SNR and <= 0.5 % at 20 dB open loop (:data:`FREQ_ERROR_BOUND`,
+:data:`FREQ_ERROR_BOUND_20DB`, the ``--bound`` of ``analyze``), but in closed loop its
+mode-1 estimate is biased 5-9 % (docs/vibration.md), so 3 % did not bound what the old
+controller used.  The controller now holds the frequency with a frequency-locked loop on
+its own demodulator (:mod:`flv_ros.core.vibration`); what it guarantees is not a proof but
+a measured bound: the largest steady (after 10 s) |eps_used| per mode over the frozen-time
+table and the default scenario was 6.5 / 4.1 / 2.1 %, rounded up to
+L_cl = (7, 4.5, 2.5) % (:data:`FREQ_ERROR_BOUND_CL`; the acquisition transient after a first
+lock, up to ~20 %, is outside it).  With per-mode bounds the structured condition is
+rho(diag(L_cl) N) < 1 (= sum_j L_j n_j here), reported as ``l1_structured_margin_cl``; the
+exact frozen loops at the corners omega_hat_j = omega_j (1 +- L_j) are checked by
+eigenvalues (``eps_check_cl_spectral_radius``).
 """
 
 from __future__ import annotations
@@ -79,6 +87,9 @@ from flv_ros.core.vibration import DEFAULT_DESIGN, ProposedDesign
 
 FREQ_ERROR_BOUND = 0.03  # L: the estimator's verified relative error bound at 0 dB (issue 3)
 FREQ_ERROR_BOUND_20DB = 0.005  # the verified steady bound at 20 dB band SNR (issue 3)
+# closed-loop steady bound of the controller's frequency per mode (measured, module docstring)
+FREQ_ERROR_BOUND_CL = (0.07, 0.045, 0.025)
+CL_CORNERS = ((1, 1, 1), (-1, -1, -1), (1, -1, 1), (-1, 1, -1))
 L1_TAIL_REL = 1e-6
 
 
@@ -231,10 +242,11 @@ def structured_l1(sums: np.ndarray) -> tuple[float, np.ndarray]:
     return float(lam[i].real), 1.0 / x
 
 
-def eigen_check_eps(vehicle: Vehicle, t: float, eps: float, *, plane: str = "pitch",
+def eigen_check_eps(vehicle: Vehicle, t: float, eps, *, plane: str = "pitch",
                     rate_hz: float = 500.0, design: ProposedDesign = DEFAULT_DESIGN) -> float:
-    """Spectral radius of the flexible proposed loop with every omega_hat = omega (1+eps)."""
-    w = vehicle.at(t).plane(plane).omega * (1.0 + eps)
+    """Spectral radius of the flexible proposed loop with omega_hat_j = omega_j (1 + eps_j)
+    (``eps`` a number or one per mode)."""
+    w = vehicle.at(t).plane(plane).omega * (1.0 + np.asarray(eps, dtype=float))
     fl = frozen_loop(vehicle, t, "proposed", plane=plane, rate_hz=rate_hz, omega_hat=w,
                      design=design)
     return spectral_radius(fl.closed().A)
@@ -265,12 +277,19 @@ def analyze(
             if mode == "proposed" and with_l1:
                 norm, sums, steps, tail = l1_norm(l1_loop(fl, design))
                 rho, _ = structured_l1(sums)
+                lcl = np.asarray(FREQ_ERROR_BOUND_CL)
+                rho_cl = float(max(abs(np.linalg.eigvals(lcl[:, None] * np.asarray(sums)))))
                 rec.update({
                     "l1_norm": norm, "l1_bound_L": bound, "l1_margin": 1.0 - norm * bound,
                     "l1_entrywise": sums.tolist(), "l1_structured": rho,
                     "l1_structured_margin": 1.0 - rho * bound,
                     "l1_eps_star": 1.0 / rho,
                     "l1_structured_margin_20db": 1.0 - rho * FREQ_ERROR_BOUND_20DB,
+                    "l1_bound_cl": list(FREQ_ERROR_BOUND_CL),
+                    "l1_structured_margin_cl": 1.0 - rho_cl,
+                    "eps_check_cl_spectral_radius": max(
+                        eigen_check_eps(vehicle, float(t), lcl * np.array(sg), plane=plane,
+                                        rate_hz=rate_hz, design=design) for sg in CL_CORNERS),
                     "l1_steps": steps, "l1_tail_bound": tail,
                     "eps_check_spectral_radius": max(
                         eigen_check_eps(vehicle, float(t), e, plane=plane, rate_hz=rate_hz,

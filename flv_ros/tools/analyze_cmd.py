@@ -11,7 +11,7 @@ import math
 import sys
 import warnings
 
-from flv_ros.core.analysis import FREQ_ERROR_BOUND, analyze
+from flv_ros.core.analysis import FREQ_ERROR_BOUND, FREQ_ERROR_BOUND_CL, analyze
 from flv_ros.core.errors import InputError
 from flv_ros.core.linear_loop import LINEAR_MODES
 from flv_ros.core.vehicle import PLANES, load_vehicle
@@ -54,10 +54,11 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"{'t[s]':>6} {'mode':15} {'GM[dB]':>7} {'PM[deg]':>8} {'cost':>6} {'DM[ms]':>7} "
           f"{'wc':>6} {'rho_flex':>9} {'L1':>8} {'L1 margin':>9} {'rho(N)':>7} {'eps*':>6} "
-          f"{'margin':>7}")
+          f"{'margin':>7} {'m(L_cl)':>8}")
     for r in records:
         l1 = (f"{r['l1_norm']:8.2f} {r['l1_margin']:9.3f} {r['l1_structured']:7.2f} "
-              f"{100 * r['l1_eps_star']:5.2f}% {r['l1_structured_margin']:7.3f}"
+              f"{100 * r['l1_eps_star']:5.2f}% {r['l1_structured_margin']:7.3f} "
+              f"{r['l1_structured_margin_cl']:8.3f}"
               if "l1_norm" in r else "")
         print(f"{r['t']:6.1f} {r['mode']:15} {r['gain_margin_db']:7.2f} "
               f"{r['phase_margin_deg']:8.2f} {r['pm_cost_deg']:6.2f} "
@@ -65,5 +66,6 @@ def run(args: argparse.Namespace) -> int:
               f"{r['flexible_spectral_radius']:9.6f} {l1}")
     print(f"L1 check: loop v -> z = dT/d(eps) q_T, |eps| <= L = {args.bound:g} "
           "(see flv_ros.core.analysis); rho(N): D-scaled per-mode norm, eps* = 1/rho(N), "
-          "margin = 1 - rho(N) L")
+          "margin = 1 - rho(N) L; m(L_cl) = 1 - rho(diag(L_cl) N) with the measured "
+          f"closed-loop bound L_cl = {', '.join(f'{100 * x:g} %' for x in FREQ_ERROR_BOUND_CL)}")
     return 0
