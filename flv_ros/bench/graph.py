@@ -10,7 +10,8 @@
    /proc (utime + stime over the window, % of one core); commands that missed their tick.
 2. Lockstep across processes: ticks per second of the graph (mode ``proposed`` when
    registered) next to a bare-message loop of the same shape (four processes, the same
-   message types, counts and QoS per tick, no numerics) measured in the same run, as a
+   message types, counts and QoS per tick, the INS tick marker included, no numerics)
+   measured in the same run, as a
    ratio (target >= 0.7) and as a multiple of real time (target >= 2).
 """
 
@@ -69,12 +70,15 @@ def real_time(duration: float) -> dict:
     rates = {s: t for s, t in zip(mon.stamps_ns(m.TOPIC_INS_RATE), mon.arrival[m.TOPIC_INS_RATE],
                                   strict=True)}
     cmds = dict(zip(mon.stamps_ns(m.TOPIC_COMMAND), mon.arrival[m.TOPIC_COMMAND], strict=True))
-    common = sorted(set(rates) & set(cmds))
+    # the monitor is not in the plant's start handshake, so each of its subscriptions
+    # starts at its own tick: count from the first tick both topics were seen at
+    first = max(min(rates, default=0), min(cmds, default=0))
+    last = min(max(rates, default=-1), max(cmds, default=-1))
+    common = sorted(s for s in set(rates) & set(cmds) if first <= s <= last)
     lat = np.array([cmds[s] - rates[s] for s in common]) * 1e3
-    ticks = np.array(sorted(rates), dtype=np.int64)
-    k = np.round(ticks * RATE / 1e9).astype(int)
-    expected = int(k.max() - k.min() + 1) if k.size else 0
-    drops = (expected - len(set(k))) + (len(rates) - len(common))
+    expected = m.stamp_ns_to_tick(last, RATE) - m.stamp_ns_to_tick(first, RATE) + 1 \
+        if rates and cmds else 0
+    drops = expected - len(common)
     mon.destroy_node()
     rclpy.try_shutdown()
     plant = window.get("health", {}).get("plant", {})
@@ -139,32 +143,36 @@ def bare_node(name: str, n_ticks: int) -> int:
     elif name == "ins":
         p_rate = node.create_publisher(Vector3Stamped, m.TOPIC_INS_RATE, q)
         p_angle = node.create_publisher(Vector3Stamped, m.TOPIC_INS_ANGLE, q)
+        p_tick = node.create_publisher(Vector3Stamped, m.TOPIC_INS_TICK, q)
 
         def on_truth(msg) -> None:
             k = int(msg.data[1])
             p_rate.publish(v3(k))
             p_angle.publish(v3(k))
+            p_tick.publish(v3(k))
 
         sub = node.create_subscription(Float64MultiArray, m.TOPIC_TRUTH, on_truth, q)
     elif name == "estimator":
         p_est = node.create_publisher(Float64MultiArray, m.TOPIC_ESTIMATE, q)
 
-        def on_rate(msg) -> None:
+        def on_tick(msg) -> None:
             est.data[1] = float(m.stamp_ns_to_tick(m.stamp_ns(msg), RATE))
             p_est.publish(est)
 
-        sub = node.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, on_rate, q)
+        sub = [node.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, lambda _m: None, q),
+               node.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, on_tick, q)]
     else:
         p_cmd = node.create_publisher(Vector3Stamped, m.TOPIC_COMMAND, q)
 
         def key(msg) -> int:
             return m.stamp_ns_to_tick(m.stamp_ns(msg), RATE)
 
-        sync = TickSync([key, key, m.array_tick],
+        sync = TickSync([key, key, key, m.array_tick],
                         lambda items: p_cmd.publish(items[0]))
         sub = [node.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, sync.subscriber(0), q),
                node.create_subscription(Vector3Stamped, m.TOPIC_INS_ANGLE, sync.subscriber(1), q),
-               node.create_subscription(Float64MultiArray, m.TOPIC_ESTIMATE, sync.subscriber(2),
+               node.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, sync.subscriber(2), q),
+               node.create_subscription(Float64MultiArray, m.TOPIC_ESTIMATE, sync.subscriber(3),
                                         q)]
     if name != "plant":  # the others mimic use_sim_time's /clock subscription
         node.create_subscription(Clock, m.TOPIC_CLOCK, lambda _m: None, 1)
@@ -176,9 +184,9 @@ def bare_node(name: str, n_ticks: int) -> int:
             ex.spin_once(timeout_sec=0.05)
             counts = [node.count_subscribers(t) for t in (m.TOPIC_TRUTH, m.TOPIC_INS_RATE,
                                                            m.TOPIC_INS_ANGLE, m.TOPIC_ESTIMATE,
-                                                           m.TOPIC_COMMAND)]
+                                                           m.TOPIC_COMMAND, m.TOPIC_INS_TICK)]
             if (p_truth.get_subscription_count() >= 1 and sub.get_publisher_count() >= 1
-                    and counts[1] >= 2 and min(counts) >= 1):
+                    and counts[1] >= 2 and counts[5] >= 2 and min(counts) >= 1):
                 break
         time.sleep(1.0)
         t0 = time.perf_counter()

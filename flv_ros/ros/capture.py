@@ -151,9 +151,13 @@ class Capture(FlvNode):
             pos[topic] = i + 1
             return rows[i][1], rows[i][2]
 
+        seen = np.zeros(n, dtype=bool)
         for mk in self.data[m.TOPIC_INS_TICK]:
             k = m.stamp_ns_to_tick(mk[0], self.rate_hz)
-            if mk[3] != 1.0 or not 0 <= k < n:
+            if not 0 <= k < n or seen[k] or mk[3] not in (0.0, 1.0):
+                continue  # a tick's first marker is the INS's (foreign ones come later)
+            seen[k] = True
+            if mk[3] != 1.0:
                 continue
             s = int(mk[1])
             r, a = take(m.TOPIC_INS_RATE, s), take(m.TOPIC_INS_ANGLE, s)

@@ -474,7 +474,12 @@ def _finite3(v: Any) -> bool:
 
 
 class Overruns:
-    """Counts handler calls that took longer than one period of the fixed rate."""
+    """Counts handler calls that took longer than one period of the fixed rate (and the
+    mean handler time, ``mean_us``)."""
+
+    def values(self) -> dict[str, Any]:
+        return {"overruns": self.count, "max_tick_ms": round(self.max_s * 1e3, 3),
+                "mean_tick_us": round(1e6 * self.busy_s / max(self.calls, 1), 1)}
 
     def __init__(self, rate_hz: float):
         import time
@@ -483,6 +488,8 @@ class Overruns:
         self.period = 1.0 / float(rate_hz)
         self.count = 0
         self.max_s = 0.0
+        self.busy_s = 0.0
+        self.calls = 0
         self._t0 = 0.0
 
     def start(self) -> None:
@@ -490,6 +497,8 @@ class Overruns:
 
     def stop(self) -> None:
         dt = self._clock() - self._t0
+        self.busy_s += dt
+        self.calls += 1
         if dt > self.period:
             self.count += 1
         if dt > self.max_s:

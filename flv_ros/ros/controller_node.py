@@ -132,8 +132,7 @@ class ControllerNode(FlvNode):
         v["degraded"] = c.degraded
         v["degraded_ticks"] = c.stale_ticks
         v["fade"] = round(c.fade, 6)
-        v["overruns"] = self.overruns.count
-        v["max_tick_ms"] = round(self.overruns.max_s * 1e3, 3)
+        v.update(self.overruns.values())
         v["last_tick"] = self.inputs.last_tick
         v["vibration_control"] = self.params["vibration_control"]
         v["needs_estimator"] = self.needs_estimator

@@ -86,8 +86,7 @@ class EstimatorNode(FlvNode):
             v[f"foreign_{r}"] = n
         for i, p in enumerate(m.PLANES):
             v[f"locked_{p}"] = int(np.count_nonzero(self._locked[i]))
-        v["overruns"] = self.overruns.count
-        v["max_tick_ms"] = round(self.overruns.max_s * 1e3, 3)
+        v.update(self.overruns.values())
         v["last_tick"] = self.inputs.last_tick
         return v
 

@@ -88,7 +88,7 @@ class InsNode(FlvNode):
                                                 self.counters["samples"]))
         self.counters["ticks"] += 1
         self.overruns.stop()
-        self.counters["overruns"] = self.overruns.count
+        self.counters.update(self.overruns.values())
 
 
 def main(args: Sequence[str] | None = None) -> int:
