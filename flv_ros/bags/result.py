@@ -39,11 +39,58 @@ def _m():
 
 
 def array_rows(td: TopicData, width: int) -> np.ndarray:
-    """(n, width) values of a ``Float64MultiArray`` topic (fields ``data[i]``)."""
-    cols = [td.fields.get(f"data[{i}]") for i in range(width)]
-    if any(c is None for c in cols):
+    """(n, width) values of a ``Float64MultiArray`` topic (fields ``data[i]``), keeping only
+    the rows that form the tick sequence 0, 1, 2, ... (``data[1]`` = tick): well-formed,
+    finite, each the next tick.  Foreign messages on the topic (wrong length, NaN, stamps
+    out of sequence) are left out, as the graph's consumers leave them out."""
+    n = len(td)
+    cols = [td.fields.get(f"data[{i}]", np.full(n, np.nan)) for i in range(width)]
+    if n and not any(f"data[{i}]" in td.fields for i in range(width)):
         raise InputError(f"{td.name}: messages do not have {width} values", source="bag")
-    return np.column_stack(cols)
+    values = np.column_stack(cols) if n else np.zeros((0, width))
+    extra = [k for k in td.fields if k.startswith("data[") and int(k[5:-1]) >= width]
+    too_long = np.zeros(n, dtype=bool)
+    for k in extra:
+        too_long |= np.isfinite(td.fields[k])
+    keep = []
+    for i in range(n):
+        row = values[i]
+        if not too_long[i] and np.all(np.isfinite(row)) and row[1] == len(keep):
+            keep.append(i)
+    return values[keep]
+
+
+def ins_per_tick(markers: TopicData, rate: TopicData, angle: TopicData, n: int,
+                 rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """(rate, angle) the INS delivered at ticks 0..n-1, paired by its tick markers.
+
+    A tick's first marker is the INS's (``vector.x`` 1: delivered, 0: dropout); it
+    announces the sample's stamp tick ``vector.y``, matched with the next queued message
+    of that stamp on each topic (the graph consumers' rule); NaN where none was delivered.
+    """
+    out = [np.full((n, 2), np.nan), np.full((n, 2), np.nan)]
+    mk_k = np.rint(markers.stamp_ns * rate_hz / 1e9).astype(np.int64)
+    topics = []
+    for td in (rate, angle):
+        k = np.rint(td.stamp_ns * rate_hz / 1e9).astype(np.int64)
+        topics.append((k, np.column_stack([td.fields["vector.y"], td.fields["vector.z"]])))
+    pos = [0, 0]
+    seen = np.zeros(n, dtype=bool)
+    flags, sample_k = markers.fields["vector.x"], markers.fields["vector.y"]
+    for i, k in enumerate(mk_k):
+        if not 0 <= k < n or seen[k] or flags[i] not in (0.0, 1.0):
+            continue
+        seen[k] = True
+        if flags[i] != 1.0:
+            continue
+        for j, (ks, vals) in enumerate(topics):
+            p = pos[j]
+            while p < ks.size and ks[p] != int(sample_k[i]):
+                p += 1
+            if p < ks.size:
+                out[j][k] = vals[p]
+                pos[j] = p + 1
+    return out[0], out[1]
 
 
 def _by_tick(ticks: np.ndarray, values: np.ndarray, n: int, topic: str) -> np.ndarray:
@@ -106,8 +153,13 @@ def rebuild(bag: BagData, *, scenario: Scenario | None = None, mode: str | None 
         v = np.column_stack([td.fields["vector.y"], td.fields["vector.z"]])
         return _by_tick(k, v, n, topic)
 
-    ins_rate, ins_angle, command = (pairs(t) for t in (m.TOPIC_INS_RATE, m.TOPIC_INS_ANGLE,
-                                                        m.TOPIC_COMMAND))
+    command = pairs(m.TOPIC_COMMAND)
+    markers = bag.topics.get(m.TOPIC_INS_TICK)
+    if markers is not None and len(markers):
+        ins_rate, ins_angle = ins_per_tick(markers, bag.require(m.TOPIC_INS_RATE),
+                                           bag.require(m.TOPIC_INS_ANGLE), n, rate)
+    else:  # bags from before the INS tick marker
+        ins_rate, ins_angle = pairs(m.TOPIC_INS_RATE), pairs(m.TOPIC_INS_ANGLE)
     a = truth[:, m.TRUTH_OFFSET:].reshape(n, 2, m.NF_TRUTH)
     sigma, g_dot = a[:, :, 12:15], a[:, :, 6:9]
     t = np.arange(n) / rate  # as the offline loop builds its time axis
