@@ -24,8 +24,13 @@ DESIGN §7 band-pass content after the settle time), is a paired difference.  A 
 1. bounded: its rigid rates stay below the divergence limit of the offline loop
    (10 rad/s) for the whole run (the criterion of ``simulate``, reported as
    ``bounded_fraction``);
-2. no growing bending: for every mode the q_T bending content of the last 5 s is at most
-   ``GROWTH_DB`` (+6 dB) above that of the 5 s after the settle time;
+2. no growing bending: for every mode the q_T bending content of the last
+   ``GROWTH_WINDOW_S`` (10 s) is at most ``GROWTH_DB`` (+6 dB) above that of the 10 s
+   after the settle time.  (Windows of 5 s, the first version, flag stable modes: a mode
+   damped to zeta ~ 0.05 under random buffet has zeta omega T ~ 4 in 5 s at 17 rad/s, and
+   its 5 s content fluctuates by more than 6 dB in a few % of runs although it stays
+   3-10x below ``none``'s; measured on the 1000-run campaign.  The 5 s figure is still
+   reported, ``growing_fraction_5s``.)
 3. no sustained servo-limit cycling: in the last ``LATE_S`` (10 s) neither deflection nor
    deflection rate (pitch or yaw) comes within 1 % of its servo limit.
 
@@ -50,13 +55,13 @@ import numpy as np
 
 from flv_ros.core.batch import MODES, BatchVehicle, simulate_batch
 from flv_ros.core.estimator import bands_from_table
-from flv_ros.core.metrics import bending_content
 from flv_ros.core.scenario import Scenario, load_scenario
 from flv_ros.core.vehicle import PLANES, Vehicle, load_vehicle
 
 LATE_S = 10.0  # s: the window at the end of a run checked for servo-limit cycling
 LIMIT_FRAC = 0.99  # a deflection or rate within 1 % of the servo limit counts as a hit
-GROWTH_DB = 6.0  # bending content growth (last 5 s over the first 5 s) that fails a run
+GROWTH_DB = 6.0  # bending content growth (last window over the first) that fails a run
+GROWTH_WINDOW_S = 10.0  # s: the two windows compared for growth (module docstring)
 AERO_KEYS = ("Cz_alpha", "Cx0", "Cz_q", "Cm_q", "Cy_beta", "Cy_r", "Cn_r")
 MC_TAG = 0x4D43
 
@@ -148,6 +153,8 @@ def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
     w5 = int(round(5.0 * fs))
     content = np.full((R, M, 2, 3), np.nan)  # [run, mode, (q_T, delta), bending mode]
     growth = np.full((R, M, 3), np.nan)
+    growth5 = np.full((R, M, 3), np.nan)
+    wg = int(round(GROWTH_WINDOW_S * fs))
     late = slice(max(start, n - int(round(LATE_S * fs))), n)
     srv = vehicle.servo
     d_late = res.delta[:, :, late, :]
@@ -160,18 +167,42 @@ def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
             if not res.stable[r, m]:
                 continue
             q = res.ins_rate[r, m, :, 0]
-            content[r, m, 0] = bending_content(q, om, fs=fs, start_index=start)
-            content[r, m, 1] = bending_content(res.delta[r, m, :, 0], om, fs=fs,
-                                               start_index=start)
-            early = bending_content(q[:start + w5], om[:start + w5], fs=fs, start_index=start)
-            late = bending_content(q, om, fs=fs, start_index=n - w5)
-            growth[r, m] = 20.0 * np.log10(np.asarray(late) / np.asarray(early))
+            yq = band_passed(q, om, fs=fs, start_index=start)  # (3, n), as bending_content
+            content[r, m, 0] = _rms(yq[:, start:])
+            yd = band_passed(res.delta[r, m, :, 0], om, fs=fs, start_index=start)
+            content[r, m, 1] = _rms(yd[:, start:])
+            for g, w in ((growth, wg), (growth5, w5)):
+                early = _rms(yq[:, start:min(n, start + w)])
+                last = _rms(yq[:, max(start, n - w):])
+                g[r, m] = 20.0 * np.log10(last / early)
     growing = np.any(growth > GROWTH_DB, axis=2)
     strict = res.stable & ~growing & ~limit_late
     return {"runs": list(runs), "stable": strict, "bounded": res.stable,
             "limit_late": limit_late, "clamps": res.servo_clamps,
-            "content": content, "growth_db": growth,
+            "content": content, "growth_db": growth, "growth_5s_db": growth5,
             "omega_factor": np.array([dr["omega"] for dr in draws])}
+
+
+def band_passed(x: np.ndarray, omega_true: np.ndarray, *, fs: float, start_index: int
+                ) -> np.ndarray:
+    """(3, n): x band-passed around each mode's mean true frequency from ``start_index``,
+    the filter of :func:`flv_ros.core.metrics.band_rms` (so the RMS of ``[start:]`` is
+    ``bending_content``); one filtering serves the content and both growth windows."""
+    from scipy import signal
+
+    from flv_ros.core.metrics import BAND_HALF_WIDTH
+
+    out = np.empty((3, x.size))
+    for j, w in enumerate(np.mean(omega_true[start_index:], axis=0)):
+        lo = w * (1.0 - BAND_HALF_WIDTH) / (2.0 * np.pi)
+        hi = min(w * (1.0 + BAND_HALF_WIDTH) / (2.0 * np.pi), 0.99 * 0.5 * fs)
+        sos = signal.butter(2, [lo, hi], btype="bandpass", fs=fs, output="sos")
+        out[j] = signal.sosfiltfilt(sos, np.asarray(x, dtype=float))
+    return out
+
+
+def _rms(y: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.mean(y * y, axis=-1))
 
 
 def _worker(args) -> dict:
@@ -201,7 +232,7 @@ def run_campaign(c: Campaign, *, workers: int = 1, vehicle_path: str | None = No
                     progress(done, c.n_runs)
     cat = {k: np.concatenate([p[k] for p in parts]) for k in
            ("stable", "bounded", "limit_late", "clamps", "content", "growth_db",
-            "omega_factor")}
+            "growth_5s_db", "omega_factor")}
     cat["runs"] = [r for p in parts for r in p["runs"]]
     return cat
 
@@ -230,8 +261,10 @@ def summarize_campaign(c: Campaign, res: dict) -> dict:
                "servo_limit_late_fraction": float(np.mean(res["limit_late"][:, m])),
                "unstable_runs": [int(res["runs"][i]) for i in np.flatnonzero(~st)][:50],
                "no_servo_limit_fraction": float(np.mean(res["clamps"][:, m] == 0)),
-               "growing_fraction": [float(np.mean(res["growth_db"][:, m, j] > 6.0))
-                                    for j in range(3)]}
+               "growing_fraction": [float(np.mean(res["growth_db"][:, m, j] > GROWTH_DB))
+                                    for j in range(3)],
+               "growing_fraction_5s": [float(np.mean(res["growth_5s_db"][:, m, j] > GROWTH_DB))
+                                       for j in range(3)]}
         if i0 is not None and name != "none":
             with np.errstate(divide="ignore", invalid="ignore"):
                 s = 20.0 * np.log10(content[:, m] / content[:, i0])
