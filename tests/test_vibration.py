@@ -187,14 +187,14 @@ def test_proposed_suppression_default_scenario(default_runs):
     assert all(r.stable for r in runs.values())
     q = 20 * np.log10(_content(runs["proposed"], sc, "q") / _content(runs["none"], sc, "q"))
     d = 20 * np.log10(_content(runs["proposed"], sc, "d") / _content(runs["none"], sc, "d"))
-    # measured: q [-27.7, -26.8, -20.0] dB, delta [-24.4, -23.3, -21.4] dB
+    # measured (FLL): q [-28.9, -26.9, -19.97] dB, delta [-22.8, -23.3, -21.6] dB
     assert np.all(d <= -20.0)
     assert np.all(q[:2] <= -20.0)
     assert q[2] <= -19.5  # mode 3 of q_T sits a few hundredths of a dB above -20 (docs)
 
 
-@pytest.mark.xfail(reason="mode 3 of q_T reaches -20.0 dB rounded but not <= -20 on the default "
-                   "scenario (the controller's mode-1 omega_hat is biased ~8 %, see docs)",
+@pytest.mark.xfail(reason="mode 3 of q_T is -19.97 dB on the default scenario; zeta_t,3 = 0.03 "
+                   "gives -21.1 dB but breaks delta mode 3 (-18.6 dB), see docs",
                    strict=True)
 def test_proposed_twenty_db_every_mode_q_T(default_runs):
     sc, runs = default_runs
@@ -222,8 +222,8 @@ def _frozen_suppression(t: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_frozen_time_max_q_q_T_suppression_20db():
-    """Frozen at t = 60 s (max-q): >= 20 dB on every mode of q_T (measured 27/33/27)
-    and delta (24/30/28)."""
+    """Frozen at t = 60 s (max-q): >= 20 dB on every mode of q_T (measured 28.7/33.4/27.1)
+    and delta (23.2/29.8/28.6)."""
     q, d = _frozen_suppression(60.0)
     assert np.all(q <= -20.0), q
     assert np.all(d <= -20.0), d
@@ -231,8 +231,9 @@ def test_frozen_time_max_q_q_T_suppression_20db():
 
 @pytest.mark.slow
 @pytest.mark.xfail(reason="frozen-time >= 20 dB per mode is not met away from max-q: "
-                   "t = 0 s mode 2 -6.6 dB (delta +2.4), t = 0-40 s delta mode 1 -9..-15 dB, "
-                   "t = 90-150 s mode 3 -2.7..-6.2 dB against a noise floor of -17..-21 dB "
+                   "t = 0 s mode 2 -6.8 dB (delta +2.7), t = 0-40 s delta mode 1 -8..-14 dB, "
+                   "t = 72 s delta -19.4/-19.9 and q_T mode 3 -19.9, t = 90-150 s mode 3 "
+                   "-2.7..-6.2 dB against a noise floor of -17..-21 dB "
                    "(none already stable there: RMS ~ 1/sqrt(zeta))", strict=True)
 @pytest.mark.parametrize("t", [0.0, 20.0, 40.0, 72.0, 90.0, 110.0, 130.0, 150.0])
 def test_frozen_time_every_point_20db(t):
