@@ -51,7 +51,13 @@ from flv_ros.bags import runinfo, types
 from flv_ros.bags.preflight import check_output_path
 from flv_ros.bags.writer import COMPRESSIONS, STORAGES, BagWriter
 from flv_ros.core.errors import InputError
-from flv_ros.ros.common import COMMON_PARAMS, ParamSpec, declare_parameters, diagnostics_qos
+from flv_ros.ros.common import (
+    COMMON_PARAMS,
+    ParamSpec,
+    declare_parameters,
+    diagnostics_qos,
+    make_executor,
+)
 
 NODE_NAME = "recorder"
 DIAG_NAME = f"flv_ros: {NODE_NAME}"
@@ -323,19 +329,6 @@ def _record_peers(node: RecorderNode) -> None:
                                               diagnostics_qos())
 
 
-def _make_executor(kind: str):
-    if kind == "events":
-        try:
-            from rclpy.experimental.events_executor import EventsExecutor
-
-            return EventsExecutor()
-        except ImportError:
-            pass
-    from rclpy.executors import SingleThreadedExecutor
-
-    return SingleThreadedExecutor()
-
-
 def main(args: Sequence[str] | None = None) -> int:
     """Console entry point: ``recorder [--ros-args ...]``; returns the exit status."""
     from rclpy.signals import SignalHandlerOptions
@@ -355,7 +348,7 @@ def main(args: Sequence[str] | None = None) -> int:
         node = RecorderNode()
         node.configure()
         _record_peers(node)
-        executor = _make_executor(node.params["executor"])
+        executor = make_executor(node.params["executor"])
         executor.add_node(node)
         while not stop["signal"] and node.failed is None and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
