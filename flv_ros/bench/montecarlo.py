@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-n", type=int, default=1000)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--duration", type=float, default=30.0)
-    ap.add_argument("--chunk", type=int, default=125)
+    ap.add_argument("--chunk", type=int, default=250)
     ap.add_argument("--scalar-s", type=float, default=5.0,
                     help="seconds of scalar simulate() for the baseline")
     a = ap.parse_args(argv)

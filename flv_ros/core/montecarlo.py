@@ -87,7 +87,7 @@ class Campaign:
     modes: tuple[str, ...] = MODES
     dispersion: Dispersion = field(default_factory=Dispersion)
     band_margin: float = 0.30
-    chunk: int = 125
+    chunk: int = 250  # runs per batch: per-tick Python overhead is shared by more runs
 
 
 def draw(seed: int, r: int, d: Dispersion) -> dict:

@@ -31,7 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start", type=float, default=60.0, help="flight time at start, s")
     parser.add_argument("--modes", default=",".join(MODES),
                         help="comma-separated control modes (none is always included)")
-    parser.add_argument("--chunk", type=int, default=125, help="runs per batch")
+    parser.add_argument("--chunk", type=int, default=250,
+                        help="runs per batch (default 250: fewer, wider numpy steps)")
     parser.add_argument("--vehicle", help="vehicle YAML (default: the packaged vehicle)")
 
 
