@@ -68,29 +68,17 @@ def ins_per_tick(markers: TopicData, rate: TopicData, angle: TopicData, n: int,
     announces the sample's stamp tick ``vector.y``, matched with the next queued message
     of that stamp on each topic (the graph consumers' rule); NaN where none was delivered.
     """
-    out = [np.full((n, 2), np.nan), np.full((n, 2), np.nan)]
-    mk_k = np.rint(markers.stamp_ns * rate_hz / 1e9).astype(np.int64)
-    topics = []
-    for td in (rate, angle):
-        k = np.rint(td.stamp_ns * rate_hz / 1e9).astype(np.int64)
-        topics.append((k, np.column_stack([td.fields["vector.y"], td.fields["vector.z"]])))
-    pos = [0, 0]
-    seen = np.zeros(n, dtype=bool)
-    flags, sample_k = markers.fields["vector.x"], markers.fields["vector.y"]
-    for i, k in enumerate(mk_k):
-        if not 0 <= k < n or seen[k] or flags[i] not in (0.0, 1.0):
-            continue
-        seen[k] = True
-        if flags[i] != 1.0:
-            continue
-        for j, (ks, vals) in enumerate(topics):
-            p = pos[j]
-            while p < ks.size and ks[p] != int(sample_k[i]):
-                p += 1
-            if p < ks.size:
-                out[j][k] = vals[p]
-                pos[j] = p + 1
-    return out[0], out[1]
+    m = _m()
+
+    def ticks(td: TopicData) -> np.ndarray:
+        return np.rint(td.stamp_ns * rate_hz / 1e9).astype(np.int64)
+
+    def values(td: TopicData) -> np.ndarray:
+        return np.column_stack([td.fields["vector.y"], td.fields["vector.z"]])
+
+    return m.pair_ins_by_markers(ticks(markers), markers.fields["vector.x"],
+                                 markers.fields["vector.y"], ticks(rate), values(rate),
+                                 ticks(angle), values(angle), n)
 
 
 def _by_tick(ticks: np.ndarray, values: np.ndarray, n: int, topic: str) -> np.ndarray:

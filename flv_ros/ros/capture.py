@@ -139,33 +139,14 @@ class Capture(FlvNode):
             r, a = self.pairs(m.TOPIC_INS_RATE)[:n], self.pairs(m.TOPIC_INS_ANGLE)[:n]
             rate[:len(r)], angle[:len(a)] = r, a
             return rate, angle
-        pos = {m.TOPIC_INS_RATE: 0, m.TOPIC_INS_ANGLE: 0}
-
-        def take(topic: str, stamp_k: int):
-            rows = self.data[topic]
-            i = pos[topic]
-            while i < len(rows) and m.stamp_ns_to_tick(rows[i][0], self.rate_hz) != stamp_k:
-                i += 1
-            if i >= len(rows):
-                return None
-            pos[topic] = i + 1
-            return rows[i][1], rows[i][2]
-
-        seen = np.zeros(n, dtype=bool)
-        for mk in self.data[m.TOPIC_INS_TICK]:
-            k = m.stamp_ns_to_tick(mk[0], self.rate_hz)
-            if not 0 <= k < n or seen[k] or mk[3] not in (0.0, 1.0):
-                continue  # a tick's first marker is the INS's (foreign ones come later)
-            seen[k] = True
-            if mk[3] != 1.0:
-                continue
-            s = int(mk[1])
-            r, a = take(m.TOPIC_INS_RATE, s), take(m.TOPIC_INS_ANGLE, s)
-            if r is not None:
-                rate[k] = r
-            if a is not None:
-                angle[k] = a
-        return rate, angle
+        mk = self.data[m.TOPIC_INS_TICK]
+        r, a = self.data[m.TOPIC_INS_RATE], self.data[m.TOPIC_INS_ANGLE]
+        return m.pair_ins_by_markers(
+            [m.stamp_ns_to_tick(x[0], self.rate_hz) for x in mk], [x[3] for x in mk],
+            [x[1] for x in mk],
+            [m.stamp_ns_to_tick(x[0], self.rate_hz) for x in r], self.pairs(m.TOPIC_INS_RATE),
+            [m.stamp_ns_to_tick(x[0], self.rate_hz) for x in a], self.pairs(m.TOPIC_INS_ANGLE),
+            n)
 
     def run_counters(self) -> dict:
         """The run's counters from the nodes' last /diagnostics, named as in SimResult."""

@@ -292,3 +292,42 @@ def marker_of(msg: Vector3Stamped, rate_hz: float) -> tuple[int, int | None] | N
     if v.y != math.floor(v.y) or v.y < 0 or v.y > k:
         return None
     return k, int(v.y)
+
+
+def pair_ins_by_markers(
+    marker_k: Sequence[int], marker_x: Sequence[float], marker_y: Sequence[float],
+    rate_k: Sequence[int], rate_values: np.ndarray,
+    angle_k: Sequence[int], angle_values: np.ndarray, n: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(rate, angle) the INS delivered at ticks 0..n-1, paired by its tick markers.
+
+    Plain arrays in arrival order: the markers' ticks (from their stamps), ``vector.x``
+    and ``vector.y``; for the rate and the angle topic the stamp ticks and the (m, 2)
+    pitch/yaw values.  A tick's first marker is the INS's (``x`` 1: delivered, 0:
+    dropout; other values and later markers of the same tick are foreign and ignored);
+    it announces the sample's stamp tick ``y``, matched with the next queued message of
+    that stamp on each topic (messages skipped over are dropped, the graph consumers'
+    rule).  NaN where no sample was delivered.  Used by the live capture and by the bag
+    scoring, so both pair the samples the same way.
+    """
+    out = (np.full((n, 2), np.nan), np.full((n, 2), np.nan))
+    topics = ((np.asarray(rate_k, dtype=np.int64), np.asarray(rate_values, dtype=float)),
+              (np.asarray(angle_k, dtype=np.int64), np.asarray(angle_values, dtype=float)))
+    pos = [0, 0]
+    seen = np.zeros(n, dtype=bool)
+    for k, x, y in zip(marker_k, marker_x, marker_y, strict=True):
+        k = int(k)
+        if not 0 <= k < n or seen[k] or x not in (0.0, 1.0):
+            continue
+        seen[k] = True
+        if x != 1.0:
+            continue
+        s = int(y)
+        for j, (ks, vals) in enumerate(topics):
+            p = pos[j]
+            while p < ks.size and ks[p] != s:
+                p += 1
+            if p < ks.size:
+                out[j][k] = vals[p]
+                pos[j] = p + 1
+    return out
