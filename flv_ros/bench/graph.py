@@ -104,6 +104,7 @@ def bare_node(name: str, n_ticks: int) -> int:
     import rclpy
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.node import Node
+    from rclpy.task import Future
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64MultiArray
 
@@ -136,6 +137,7 @@ def bare_node(name: str, n_ticks: int) -> int:
             if state["k"] >= n_ticks:
                 state["t1"] = time.perf_counter()
                 state["done"] = True
+                state["future"].set_result(True)
             else:
                 tick(state["k"])
 
@@ -189,15 +191,18 @@ def bare_node(name: str, n_ticks: int) -> int:
                     and counts[1] >= 2 and counts[5] >= 2 and min(counts) >= 1):
                 break
         time.sleep(1.0)
+        done = Future()
+        state["future"] = done
         t0 = time.perf_counter()
         tick(0)
-        while not state["done"]:
-            ex.spin_once(timeout_sec=0.05)
+        while not state["done"]:  # as run_node spins the graph's nodes
+            ex.spin_until_future_complete(done, timeout_sec=0.05)
         print(f"bare ticks/s {n_ticks / (state['t1'] - t0):.1f}", flush=True)
     else:
         try:
+            never = Future()
             while rclpy.ok():
-                ex.spin_once(timeout_sec=0.05)
+                ex.spin_until_future_complete(never, timeout_sec=0.05)
         except Exception:
             pass
     node.destroy_node()

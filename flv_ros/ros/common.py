@@ -46,6 +46,7 @@ from flv_ros.ros.messages import TOPIC_DIAGNOSTICS
 TIMING_MODES = ("real-time", "lockstep")
 EXECUTORS = ("events", "single")
 HEALTH_PERIOD_S = 1.0
+SPIN_CHECK_S = 0.05  # run_node: longest time between checks of the signal flag, s
 READY_MARK = "flv_ros: graph up"  # logged by the plant when tick 0 goes out
 DONE_MARK = "flv_ros: run complete"
 
@@ -518,6 +519,9 @@ class FlvNode(Node):
     def __init__(self, name: str, **kwargs: Any):
         super().__init__(name, **kwargs)
         self.params: dict[str, Any] = {}
+        from rclpy.task import Future
+
+        self.done_future = Future()  # completed when ``finished`` is set: ends the spin
         self.finished = False
         self.exit_code = 0
         self._inputs: list = []
@@ -528,6 +532,17 @@ class FlvNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         # identifies this process's incarnation (the plant waits for a new one on restart)
         self.instance = f"{os.getpid()}-{self._steady.now().nanoseconds}"
+
+    @property
+    def finished(self) -> bool:
+        """The node is done: :func:`run_node` stops spinning and exits."""
+        return self._finished
+
+    @finished.setter
+    def finished(self, value: bool) -> None:
+        self._finished = bool(value)
+        if self._finished and not self.done_future.done():
+            self.done_future.set_result(True)
 
     def configure(self) -> None:
         """Declare parameters, load the core objects, create endpoints (subclasses)."""
@@ -689,8 +704,11 @@ def run_node(node_class: Callable[[], FlvNode], args: Sequence[str] | None = Non
         node.configure()
         executor = make_executor(node.params.get("executor", "events"))
         executor.add_node(node)
+        # spin inside the executor (C++) until the node finishes, returning to Python
+        # at most every SPIN_CHECK_S for the signal flag (a spin_once per event costs
+        # about 5 % more CPU per lockstep tick across the four nodes)
         while not stop["signal"] and not node.finished and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_until_future_complete(node.done_future, timeout_sec=SPIN_CHECK_S)
         rc = node.exit_code if node.finished else (128 + stop["signal"] if stop["signal"] else 0)
     except InputError as exc:
         name = node.get_name() if node is not None else "node"
