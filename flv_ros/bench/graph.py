@@ -89,13 +89,41 @@ def real_time(duration: float) -> dict:
             "overruns": plant.get("overruns"), "ticks": plant.get("tick")}
 
 
-def lockstep_graph(duration: float, mode: str) -> float:
+def lockstep_graph(duration: float, mode: str) -> tuple[float, dict[str, float]]:
+    """(ticks/s, CPU per node per tick in us) of a lockstep run: the CPU is read from
+    /proc from the moment the graph is up until each node process exits."""
+    import threading
+
     from flv_ros.tools.launch_cmd import launch
 
-    res = launch(timing="lockstep", duration=duration, vibration_control=mode, echo=False)
+    cpu: dict[str, dict[str, float]] = {}
+
+    def on_up(graph, _cap) -> None:
+        pids = {n: p.proc.pid for n, p in graph.procs.items()}
+        cpu["start"] = {n: _cpu_s(p) for n, p in pids.items()}
+        cpu["end"] = dict(cpu["start"])
+
+        def poll() -> None:
+            while True:
+                alive = False
+                for n, p in pids.items():
+                    c = _cpu_s(p)
+                    if c == c:  # not NaN: the process is still there
+                        cpu["end"][n], alive = c, True
+                if not alive:
+                    return
+                time.sleep(0.02)
+
+        threading.Thread(target=poll, daemon=True).start()
+
+    res = launch(timing="lockstep", duration=duration, vibration_control=mode, echo=False,
+                 on_up=on_up)
     if res["status"] != 0:
         raise RuntimeError(res.get("error"))
-    return duration * RATE / res["run_wall_s"]
+    time.sleep(0.1)
+    n = duration * RATE
+    per_tick = {k: 1e6 * (cpu["end"][k] - v) / n for k, v in cpu.get("start", {}).items()}
+    return duration * RATE / res["run_wall_s"], per_tick
 
 
 # ------------------------------------------------------------------ the bare loop
@@ -381,10 +409,12 @@ def main(argv: list[str] | None = None) -> int:
         f"{n} {c:.1f}" for n, c in rt["cpu_percent"].items()))
     n = int(args.lockstep_duration * RATE)
     bare = bare_loop(n)
-    graph = lockstep_graph(args.lockstep_duration, mode)
+    graph, cpu_tick = lockstep_graph(args.lockstep_duration, mode)
     print(f"lockstep across processes ({mode}): {graph:.0f} ticks/s; bare loop of the same "
           f"shape {bare:.0f} ticks/s; ratio {graph / bare:.2f} (target >= 0.70); "
           f"{graph / RATE:.2f}x real time (target >= 2)")
+    print("  lockstep CPU per tick (us, incl. shutdown): " + ", ".join(
+        f"{n} {c:.0f}" for n, c in cpu_tick.items()) + f"; total {sum(cpu_tick.values()):.0f}")
     return 0 if rt["status"] == 0 else 1
 
 
