@@ -50,7 +50,7 @@ from flv_ros.core.estimator import Band, SubbandEstimator
 from flv_ros.core.notch import ADAPTIVE_NOTCH, FIXED_NOTCH
 from flv_ros.core.plant import NOISE_BLOCK, NW, NX
 from flv_ros.core.scenario import Scenario
-from flv_ros.core.vehicle import PLANES, Vehicle
+from flv_ros.core.vehicle import PLANES, Vehicle, rigid_coefficients
 from flv_ros.core.vibration import (
     DEFAULT_DESIGN,
     ModelArrays,
@@ -106,24 +106,7 @@ class BatchVehicle:
     def plane_arrays(self, t: float, plane: str) -> dict[str, np.ndarray]:
         """Per-run (A (R,2,2), B (R,2), E_wind (R,2), omega, zeta, sigma, kf (R,3))."""
         c = {k: self._interp(v, t) for k, v in self.rigid.items()}
-        rho, U0, S, D, T, m = c["rho"], c["U0"], c["S"], c["D"], c["T"], c["m"]
-        if plane == "pitch":
-            inertia = c["Iy"]
-            z_aero = rho * U0 * S * (c["Cz_alpha"] - c["Cx0"]) / (2.0 * m)
-            z_a = z_aero - T / (m * U0)
-            z_q = rho * S * D * c["Cz_q"] / (4.0 * m) + 1.0
-            m_a = rho * U0**2 * S * c["x_ac"] * c["Cz_alpha"] / (2.0 * inertia)
-            m_q = rho * U0 * S * D**2 * c["Cm_q"] / (4.0 * inertia)
-            b_a = -2.0 * c["C_T"] / (m * U0)
-        else:
-            inertia = c["Iz"]
-            z_aero = rho * U0 * S * (c["Cy_beta"] - c["Cx0"]) / (2.0 * m)
-            z_a = z_aero - T / (m * U0)
-            z_q = rho * S * D * c["Cy_r"] / (4.0 * m) - 1.0
-            m_a = -rho * U0**2 * S * c["x_ac"] * c["Cy_beta"] / (2.0 * inertia)
-            m_q = rho * U0 * S * D**2 * c["Cn_r"] / (4.0 * inertia)
-            b_a = 2.0 * c["C_T"] / (m * U0)
-        b_q = -2.0 * c["C_T"] * c["d_x"] / inertia
+        z_a, z_q, m_a, m_q, b_a, b_q, z_aero = rigid_coefficients(c, plane)
         md = self.modes[plane]
         mi = {k: np.stack([self._interp(v[:, :, j], t) for j in range(3)], axis=1)
               for k, v in md.items()}
