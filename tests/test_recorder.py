@@ -118,10 +118,6 @@ def test_full_disk_is_refused(tmp_path):
     assert not bag.exists()
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "known defect: when the file-size limit cuts a chunk's buffered flush, the mcap summary "
-    "can keep an index past the truncation point (second reader: UnicodeDecodeError) or the "
-    "message counts disagree by one chunk; depends on where the limit falls"))
 def test_write_failure_midrun_stops_loudly_and_keeps_a_readable_bag(tmp_path):
     import resource
 

@@ -62,6 +62,9 @@ class FlushingMcapWriter(McapWriter):
         super().__init__(path, compression)
         self.bio.flush()
         self.good_offset = self.bio.tell()  # end of the last complete chunk (+ indexes)
+        self._good_chunks = 0  # chunk indexes whose chunk is entirely on disk
+        self._history: list[tuple[int, dict[int, int]]] = []  # (start offset, counts)
+        self._unflushed: list[dict[int, int]] = []  # per-channel counts not yet on disk
 
     def add_connection(self, connection, offered_qos_profiles: str) -> None:
         metadata = BytesIO()
@@ -81,20 +84,51 @@ class FlushingMcapWriter(McapWriter):
             self.close_chunk()
 
     def close_chunk(self) -> None:
-        super().close_chunk()
+        # the chunk's index is appended before the buffered bytes reach the disk: a flush
+        # that fails must not leave an index pointing past the last good offset
+        counts = {cid: len(m) for cid, m in self.chunk.msgs.items()}
+        start = self.good_offset
+        super().close_chunk()  # raising here leaves the chunk pending (counted there)
+        self._unflushed.append(counts)
         self.bio.flush()
+        self._history.append((start, counts))
         self.good_offset = self.bio.tell()
+        self._good_chunks = len(self.chunks)
+        self._unflushed.clear()
 
     @property
     def pending(self) -> bool:
         """True if the open chunk holds messages."""
         return bool(self.chunk.msgs)
 
+    def drop_last_chunk(self) -> dict[int, int]:
+        """Give up the last complete chunk too (when even the summary no longer fits):
+        truncate to its start and forget its index.  Returns its per-channel counts."""
+        if not self._history:
+            raise OSError("no complete chunk left to drop")
+        start, counts = self._history.pop()
+        self.good_offset = start
+        self._good_chunks -= 1
+        del self.chunks[self._good_chunks:]
+        for cid, n in counts.items():
+            self.channel_stats[cid] -= n
+        with contextlib.suppress(OSError):
+            self.bio.close()
+        os.truncate(self.path, start)
+        self.bio = self.path.open("r+b")
+        self.bio.seek(start)
+        return counts
+
     def rewind_to_good(self) -> dict[int, int]:
         """After a failed write: drop the pending chunk, truncate the file to the last
         complete chunk and reopen it for the summary.  Returns the per-channel counts of
         the messages dropped."""
         dropped = {cid: len(m) for cid, m in self.chunk.msgs.items()}
+        for counts in self._unflushed:  # chunks closed but never flushed completely
+            for cid, n in counts.items():
+                dropped[cid] = dropped.get(cid, 0) + n
+        self._unflushed.clear()
+        del self.chunks[self._good_chunks:]
         for cid, n in dropped.items():
             self.channel_stats[cid] -= n
         with contextlib.suppress(OSError):
@@ -317,19 +351,21 @@ class BagWriter:
             if item is not _STOP and item[0] != "topic":
                 self.dropped_after_error += 1
         if isinstance(st, FlushingMcapWriter):
-            try:
-                dropped = st.rewind_to_good()
-                for cid, n in dropped.items():
-                    w.counts[cid] -= n
-                    self.counts[self._topics[cid - 1]] -= n
-                    self.dropped_after_error += n
-                for k, v in self.custom_data.items():
-                    w.set_custom_data(k, v)
-                w.set_custom_data("flv_ros.write_error", f"{type(exc).__name__}: {exc}")
-                w.close()
-            except BaseException:  # noqa: BLE001 - leave the file at its last complete chunk
-                with contextlib.suppress(OSError):
-                    os.truncate(st.path, st.good_offset)
+            for attempt in range(4):  # the summary must fit too: give up chunks until it does
+                try:
+                    dropped = st.rewind_to_good() if attempt == 0 else st.drop_last_chunk()
+                    for cid, n in dropped.items():
+                        w.counts[cid] -= n
+                        self.counts[self._topics[cid - 1]] -= n
+                        self.dropped_after_error += n
+                    for k, v in self.custom_data.items():
+                        w.set_custom_data(k, v)
+                    w.set_custom_data("flv_ros.write_error", f"{type(exc).__name__}: {exc}")
+                    w.close()
+                    break
+                except BaseException:  # noqa: BLE001 - retry with one chunk less
+                    with contextlib.suppress(OSError):
+                        os.truncate(st.path, st.good_offset)
         elif st is not None:
             with contextlib.suppress(BaseException):
                 w.close()
