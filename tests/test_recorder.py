@@ -7,6 +7,7 @@ import contextlib
 import json
 import signal
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -159,6 +160,7 @@ def test_graph_is_told_of_a_write_failure(tmp_path):
         "rclpy.init(); n = rclpy.create_node('listener'); seen = []\n"
         "n.create_subscription(DiagnosticArray, '/diagnostics', lambda m: seen.extend("
         "s for s in m.status if s.name == 'flv_ros: recorder' and s.level == b'\\x02'), 100)\n"
+        "print('READY', flush=True)\n"
         "t = time.monotonic()\n"
         "while not seen and time.monotonic() - t < 40: rclpy.spin_once(n, timeout_sec=0.1)\n"
         "print(seen[0].message if seen else 'NONE', flush=True)\n"
@@ -174,6 +176,8 @@ def test_graph_is_told_of_a_write_failure(tmp_path):
         bag, env=env, params={"chunk_kb": 16, "record_all": True}, log=log,
         preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000)))
     assert T.wait_for_log(log, "recording", 30)
+    assert listener.stdout.readline().strip() == "READY"  # its subscription exists
+    time.sleep(1.0)  # and discovery has matched it with the recorder (loaded CI machines)
     with contextlib.suppress(RuntimeError):
         T.run_synthetic(env=env, duration=2.0, extra=2)
     assert rec.wait(30) == 1
