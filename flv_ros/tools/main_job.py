@@ -4,8 +4,9 @@ Four node processes (plant, ins, estimator, controller) in lockstep, with the be
 vibration-control mode registered (``proposed`` when it exists, else ``none``); the
 launching process captures the sample topics and scores them with the same code as
 ``flv-ros sim`` (:func:`flv_ros.tools.summary.summarize`).  Results go to
-``runs/<timestamp>/`` (``summary.json``, ``timeseries.npz``, ``logs/``) and a short summary
-is printed.  ``--offline`` runs ``flv-ros sim`` instead (no ROS needed).
+``runs/<timestamp>/`` (``summary.json``, ``timeseries.npz``, ``logs/``, and the rosbag2
+bag of the run in ``bag/`` recorded by the recorder node) and a short summary is
+printed.  ``--offline`` runs ``flv-ros sim`` instead (no ROS needed).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=None, help="simulated seconds")
     parser.add_argument("--out", default=None, help="run folder (default runs/<timestamp>)")
     parser.add_argument("--offline", action="store_true", help="offline closed loop, no ROS")
+    parser.add_argument("--no-bag", action="store_true", help="do not record the run to a bag")
     args = parser.parse_args(argv)
     mode = args.mode or best_mode()
     out = Path(args.out or Path("runs") / time.strftime("%Y%m%d-%H%M%S"))
@@ -47,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     ns = argparse.Namespace(
         params=None, mode="lockstep", duration=args.duration, vibration_control=mode,
         out=str(out), vehicle=None, scenario=None, rate=None, start_timeout=60.0, quiet=True,
-        bag=None)
+        bag=None if args.no_bag else str(out / "bag"))
     t0 = time.perf_counter()
     rc = launch_cmd.run(ns)
     if rc != 0:
