@@ -75,6 +75,7 @@ def test_batch_equals_simulate_every_mode(setup, monkeypatch):
     for i, m in enumerate(br.modes):
         r = closed_loop.simulate(v, sc, mode=m, duration=DUR)
         assert _rel(r.ins_rate, br.ins_rate[0, i]) < TOL, m
+        assert _rel(r.q_T, br.rate_truth[0, i]) < TOL, m
         assert _rel(r.delta, br.delta[0, i]) < TOL, m
         assert _rel(r.rigid, br.rigid[0, i]) < TOL, m
         if r.lock is not None:
@@ -100,5 +101,6 @@ def test_dispersed_run_equals_scalar_loop(setup, monkeypatch, run):
     for i, m in enumerate(br.modes):
         r = closed_loop.simulate(v, scr, mode=m, duration=DUR)
         assert _rel(r.ins_rate, br.ins_rate[0, i]) < TOL, m
+        assert _rel(r.q_T, br.rate_truth[0, i]) < TOL, m
         assert _rel(r.delta, br.delta[0, i]) < TOL, m
         np.testing.assert_allclose(r.truth_omega[0], br.omega_true[0, 0], rtol=1e-12)

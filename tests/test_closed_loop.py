@@ -43,7 +43,8 @@ def test_summary_matches_independent_band_rms(default_run):
         w = np.mean(r.truth_omega[start:, 0, j])
         sos = signal.butter(2, [0.85 * w / (2 * np.pi), 1.15 * w / (2 * np.pi)], "bandpass",
                             fs=r.rate_hz, output="sos")
-        ref = np.sqrt(np.mean(signal.sosfiltfilt(sos, r.ins_rate[:, 0])[start:] ** 2))
+        q_t = r.rigid[:, 0, 1] - r.q_b[:, 0]  # plant truth, Eq. (3) without sensor errors
+        ref = np.sqrt(np.mean(signal.sosfiltfilt(sos, q_t)[start:] ** 2))
         assert s["bending_rms_q_T"][j] == pytest.approx(ref, rel=1e-12)
     assert s["peak_delta_rad"] == pytest.approx(np.max(np.abs(r.delta[:, 0])))
     assert s["stable"] is True and s["mode"] == "none" and s["rate_hz"] == 500.0

@@ -177,7 +177,7 @@ def default_runs():
 
 def _content(run, sc, signal_name):
     start = int(sc.settle_s * run.rate_hz)
-    x = run.ins_rate[:, 0] if signal_name == "q" else run.delta[:, 0]
+    x = run.q_T[:, 0] if signal_name == "q" else run.delta[:, 0]  # plant truth (DESIGN §7)
     return np.array(bending_content(x, run.truth_omega[:, 0, :], fs=run.rate_hz,
                                     start_index=start))
 

@@ -47,6 +47,7 @@ from scipy.linalg import expm
 from flv_ros.core.autopilot import design_gains
 from flv_ros.core.closed_loop import DIVERGED_RATE
 from flv_ros.core.estimator import Band, SubbandEstimator
+from flv_ros.core.metrics import plant_rate
 from flv_ros.core.notch import ADAPTIVE_NOTCH, FIXED_NOTCH
 from flv_ros.core.plant import NOISE_BLOCK, NW, NX
 from flv_ros.core.scenario import Scenario
@@ -347,7 +348,8 @@ class BatchResult:
 
     modes: tuple[str, ...]
     rate_hz: float
-    ins_rate: np.ndarray  # (R, M, n, 2)
+    rate_truth: np.ndarray  # (R, M, n, 2) plant-truth q_T = q_r - q_b (the scored rate)
+    ins_rate: np.ndarray | None  # (R, M, n, 2) measured INS rate, if recorded
     delta: np.ndarray  # (R, M, n, 2)
     omega_true: np.ndarray  # (R, n_blocks, 2, 3) truth at each refresh (block-constant)
     omega_hat: np.ndarray | None  # (R, M, n, 2, 3) if recorded
@@ -434,7 +436,8 @@ def simulate_batch(
     stable = np.ones((R, M), dtype=bool)
     diverged_at = np.full((R, M), -1)
     clamps = np.zeros((R, M), dtype=np.int64)
-    ins_rate = np.empty((R, M, n, 2))
+    rate_truth = np.empty((R, M, n, 2))
+    ins_rate = np.empty((R, M, n, 2)) if record_full else None
     delta_rec = np.empty((R, M, n, 2))
     n_blocks = (n - 1) // update_every + 1
     omega_true = np.empty((R, n_blocks + 1, 2, 3))
@@ -551,12 +554,15 @@ def simulate_batch(
               + sg[..., 2] * g_dot[..., 2])
         thb = ((sg[..., 0] * gg[..., 0] + sg[..., 1] * gg[..., 1]) + sg[..., 2] * gg[..., 2])
         nz = ins_blk[bi][:, None, :]  # (R, 1, 4)
-        y_rate = x[..., 1] - qb + (bias + rn * nz[..., 0:2])
+        q_t = plant_rate(x[..., 1], qb)
+        y_rate = q_t + (bias + rn * nz[..., 0:2])
         y_angle = x[..., 2] - thb + an * nz[..., 2:4]
         if np.any(quant > 0):
             qq = quant[:, None, None]
             y_rate = np.where(qq > 0, np.round(y_rate / np.where(qq > 0, qq, 1.0)) * qq, y_rate)
-        ins_rate[:, :, k] = y_rate
+        rate_truth[:, :, k] = q_t
+        if ins_rate is not None:
+            ins_rate[:, :, k] = y_rate
         delta_rec[:, :, k] = x[..., 9]
         if rec_rigid is not None:
             rec_rigid[:, :, k] = x[..., 0:3]
@@ -645,7 +651,7 @@ def simulate_batch(
             progress(k / n)
     del refreshed
     return BatchResult(
-        modes=modes, rate_hz=rate, ins_rate=ins_rate, delta=delta_rec,
+        modes=modes, rate_hz=rate, rate_truth=rate_truth, ins_rate=ins_rate, delta=delta_rec,
         omega_true=omega_true, omega_hat=rec_hat, lock=rec_lock, rigid=rec_rigid,
         stable=stable, diverged_at=diverged_at, servo_clamps=clamps,
         update_every=update_every,

@@ -23,6 +23,7 @@ from flv_ros.core.controller import Controller
 from flv_ros.core.errors import UnstableRunError
 from flv_ros.core.estimation import EstimationStage
 from flv_ros.core.ins import Ins
+from flv_ros.core.metrics import plant_rate
 from flv_ros.core.plant import I_DELTA, I_G, I_GDOT, NX, Plant
 from flv_ros.core.scenario import Scenario
 from flv_ros.core.vehicle import Vehicle
@@ -44,7 +45,7 @@ class SimResult:
     delta: np.ndarray  # (n, 2) actual deflection
     command: np.ndarray  # (n, 2) controller output
     theta_cmd: np.ndarray  # (n, 2)
-    ins_rate: np.ndarray  # (n, 2) q_T
+    ins_rate: np.ndarray  # (n, 2) measured q_T (noise, bias, ...; NaN: not delivered)
     ins_angle: np.ndarray  # (n, 2) theta_T
     q_b: np.ndarray  # (n, 2) bending rate
     truth_omega: np.ndarray  # (n, 2, 3)
@@ -57,6 +58,11 @@ class SimResult:
     @property
     def q_r(self) -> np.ndarray:
         return self.rigid[:, :, 1]
+
+    @property
+    def q_T(self) -> np.ndarray:
+        """(n, 2) plant-truth q_T = q_r - q_b, the rate the metrics score (DESIGN §7)."""
+        return plant_rate(self.q_r, self.q_b)
 
 
 def make_estimators(vehicle: Vehicle, rate_hz: float) -> list:

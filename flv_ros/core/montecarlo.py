@@ -18,7 +18,8 @@ frequencies widened by the dispersion (``bands_from_table`` over the window, mar
 
 Every run flies each control mode with the same dispersion and noise (paired), so the
 suppression of mode j, 20 log10(content(mode)/content(none)) of q_T and of delta (pitch,
-DESIGN §7 band-pass content after the settle time), is a paired difference.  A run is
+DESIGN §7 band-pass content after the settle time; q_T from plant truth, q_r - q_b,
+:func:`flv_ros.core.metrics.plant_rate`), is a paired difference.  A run is
 *stable* when all three hold:
 
 1. bounded: its rigid rates stay below the divergence limit of the offline loop
@@ -55,6 +56,7 @@ import numpy as np
 
 from flv_ros.core.batch import MODES, BatchVehicle, simulate_batch
 from flv_ros.core.estimator import bands_from_table
+from flv_ros.core.metrics import band_pass
 from flv_ros.core.scenario import Scenario, load_scenario
 from flv_ros.core.vehicle import PLANES, Vehicle, load_vehicle
 
@@ -148,7 +150,7 @@ def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
                          bands=bands, progress=progress)
     R, M = len(runs), len(c.modes)
     fs = res.rate_hz
-    n = res.ins_rate.shape[2]
+    n = res.rate_truth.shape[2]
     start = int(round(base.settle_s * fs))
     w5 = int(round(5.0 * fs))
     content = np.full((R, M, 2, 3), np.nan)  # [run, mode, (q_T, delta), bending mode]
@@ -166,7 +168,7 @@ def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
         for m in range(M):
             if not res.stable[r, m]:
                 continue
-            q = res.ins_rate[r, m, :, 0]
+            q = res.rate_truth[r, m, :, 0]  # plant-truth q_T (DESIGN §7)
             yq = band_passed(q, om, fs=fs, start_index=start)  # (3, n), as bending_content
             content[r, m, 0] = _rms(yq[:, start:])
             yd = band_passed(res.delta[r, m, :, 0], om, fs=fs, start_index=start)
@@ -188,17 +190,8 @@ def band_passed(x: np.ndarray, omega_true: np.ndarray, *, fs: float, start_index
     """(3, n): x band-passed around each mode's mean true frequency from ``start_index``,
     the filter of :func:`flv_ros.core.metrics.band_rms` (so the RMS of ``[start:]`` is
     ``bending_content``); one filtering serves the content and both growth windows."""
-    from scipy import signal
-
-    from flv_ros.core.metrics import BAND_HALF_WIDTH
-
-    out = np.empty((3, x.size))
-    for j, w in enumerate(np.mean(omega_true[start_index:], axis=0)):
-        lo = w * (1.0 - BAND_HALF_WIDTH) / (2.0 * np.pi)
-        hi = min(w * (1.0 + BAND_HALF_WIDTH) / (2.0 * np.pi), 0.99 * 0.5 * fs)
-        sos = signal.butter(2, [lo, hi], btype="bandpass", fs=fs, output="sos")
-        out[j] = signal.sosfiltfilt(sos, np.asarray(x, dtype=float))
-    return out
+    means = np.mean(omega_true[start_index:], axis=0)
+    return np.stack([band_pass(x, fs=fs, omega=float(w)) for w in means])
 
 
 def _rms(y: np.ndarray) -> np.ndarray:

@@ -1,4 +1,9 @@
-"""``summary.json`` of a run (offline or from a bag): the DESIGN §7 metrics."""
+"""``summary.json`` of a run (offline or from a bag): the DESIGN §7 metrics.
+
+Bending content is computed from plant truth: q_T = q_r - q_b (``SimResult.q_T``,
+:func:`flv_ros.core.metrics.plant_rate`) and the actual deflection delta, so sensor noise
+and INS dropouts do not enter the score.
+"""
 
 from __future__ import annotations
 
@@ -11,16 +16,6 @@ from flv_ros.core.metrics import bending_content
 from flv_ros.core.scenario import Scenario
 
 PLANE_NAMES = ("pitch", "yaw")
-
-
-def scored_rate(result: SimResult, plane: int) -> np.ndarray:
-    """The measured q_T, with samples the INS did not deliver (dropout, NaN) taken from
-    plant truth q_r - q_b so the band-pass metric is defined under sensor faults."""
-    measured = result.ins_rate[:, plane]
-    finite = np.isfinite(measured)
-    if finite.all():
-        return measured
-    return np.where(finite, measured, result.q_r[:, plane] - result.q_b[:, plane])
 
 
 def summarize(result: SimResult, scenario: Scenario) -> dict[str, Any]:
@@ -39,7 +34,7 @@ def summarize(result: SimResult, scenario: Scenario) -> dict[str, Any]:
         prefix = "" if p == 0 else "yaw_"
         om = result.truth_omega[:, p, :]
         out[f"{prefix}bending_rms_q_T"] = bending_content(
-            scored_rate(result, p), om, fs=fs, start_index=start)
+            result.q_T[:, p], om, fs=fs, start_index=start)
         out[f"{prefix}bending_rms_delta"] = bending_content(
             result.delta[:, p], om, fs=fs, start_index=start)
         out[f"{prefix}peak_delta_rad"] = float(np.max(np.abs(result.delta[:, p])))
