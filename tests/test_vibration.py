@@ -183,23 +183,16 @@ def _content(run, sc, signal_name):
 
 
 def test_proposed_suppression_default_scenario(default_runs):
+    """>= 20 dB on every mode of q_T (plant truth) and delta (DESIGN §7).  Measured,
+    zeta_t = (0.035, 0.035, 0.024): q [-27.1, -26.5, -20.4], delta [-23.6, -24.1, -20.7] dB;
+    mode 3 sits 0.4 dB inside: the full-information front of that band allows -21.8 dB on
+    both (docs/vibration.md)."""
     sc, runs = default_runs
     assert all(r.stable for r in runs.values())
     q = 20 * np.log10(_content(runs["proposed"], sc, "q") / _content(runs["none"], sc, "q"))
     d = 20 * np.log10(_content(runs["proposed"], sc, "d") / _content(runs["none"], sc, "d"))
-    # measured (FLL): q [-28.9, -26.9, -19.97] dB, delta [-22.8, -23.3, -21.6] dB
-    assert np.all(d <= -20.0)
-    assert np.all(q[:2] <= -20.0)
-    assert q[2] <= -19.5  # mode 3 of q_T sits a few hundredths of a dB above -20 (docs)
-
-
-@pytest.mark.xfail(reason="mode 3 of q_T is -19.97 dB on the default scenario; zeta_t,3 = 0.03 "
-                   "gives -21.1 dB but breaks delta mode 3 (-18.6 dB), see docs",
-                   strict=True)
-def test_proposed_twenty_db_every_mode_q_T(default_runs):
-    sc, runs = default_runs
-    q = 20 * np.log10(_content(runs["proposed"], sc, "q") / _content(runs["none"], sc, "q"))
-    assert np.all(q <= -20.0)
+    assert np.all(q <= -20.0), q
+    assert np.all(d <= -20.0), d
 
 
 def test_proposed_beats_better_notch_on_q_T(default_runs):
@@ -209,7 +202,7 @@ def test_proposed_beats_better_notch_on_q_T(default_runs):
     assert np.all(q["proposed"] <= best_notch)
 
 
-def _frozen_suppression(t: float) -> tuple[np.ndarray, np.ndarray]:
+def _frozen_runs(t: float) -> tuple[np.ndarray, np.ndarray, dict]:
     from flv_ros.tools.summary import summarize
 
     v = load_vehicle()
@@ -218,26 +211,50 @@ def _frozen_suppression(t: float) -> tuple[np.ndarray, np.ndarray]:
     q = 20 * np.log10(np.array(s["proposed"]["bending_rms_q_T"]) / s["none"]["bending_rms_q_T"])
     d = 20 * np.log10(np.array(s["proposed"]["bending_rms_delta"])
                       / s["none"]["bending_rms_delta"])
-    return q, d
+    return q, d, s["none"]
 
 
-def test_frozen_time_max_q_q_T_suppression_20db():
-    """Frozen at t = 60 s (max-q): >= 20 dB on every mode of q_T (measured 28.7/33.4/27.1)
-    and delta (23.2/29.8/28.6)."""
-    q, d = _frozen_suppression(60.0)
+@pytest.mark.parametrize("t", [60.0, 72.0])
+def test_frozen_time_max_q_suppression_20db(t):
+    """Frozen at t = 60 / 72 s: >= 20 dB on every mode of q_T and delta.  Measured
+    (zeta_t = (0.035, 0.035, 0.024)): t = 60 q 26.9/32.9/27.5, delta 23.9/30.5/27.7;
+    t = 72 q 24.5/22.8/20.3, delta 20.6/20.6/20.8 (front of mode 3 at 72 s: 21.7)."""
+    q, d, _ = _frozen_runs(t)
     assert np.all(q <= -20.0), q
     assert np.all(d <= -20.0), d
 
 
+BEYOND_FRONT = (0.0, 20.0, 40.0, 90.0, 110.0, 130.0, 150.0)
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(reason="frozen-time >= 20 dB per mode is not met away from max-q: "
-                   "t = 0 s mode 2 -6.8 dB (delta +2.7), t = 0-40 s delta mode 1 -8..-14 dB, "
-                   "t = 72 s delta -19.4/-19.9 and q_T mode 3 -19.9, t = 90-150 s mode 3 "
-                   "-2.7..-6.2 dB against a noise floor of -17..-21 dB "
-                   "(none already stable there: RMS ~ 1/sqrt(zeta))", strict=True)
-@pytest.mark.parametrize("t", [0.0, 20.0, 40.0, 72.0, 90.0, 110.0, 130.0, 150.0])
+@pytest.mark.parametrize("t", BEYOND_FRONT)
+def test_frozen_time_target_is_beyond_any_control(t):
+    """At these frozen points no controller, not even one that knows the buffet force,
+    can lower both the q_T and the delta content of some mode by 20 dB against ``none``
+    (:class:`flv_ros.core.metrics.BuffetFront`, with none's simulated contents): the
+    best joint suppression of the limiting mode is above -20 dB.  Measured (limiting mode:
+    dB): 0 s m2 -6.9, 20 s m1 -15.6, 40 s m1 -18.8, 90 s m3 -7.1, 110 s m3 -5.8,
+    130 s m3 -4.9, 150 s m3 -0.5."""
+    from flv_ros.core.metrics import buffet_front
+
+    _, _, none = _frozen_runs(t)
+    v = load_vehicle()
+    st = v.at(t)
+    sc = load_scenario(vehicle=v)
+    best = [buffet_front(st.pitch, st.servo, j, fs=FS, buffet_rms=float(sc.modal_excitation[j]))
+            .best_joint_db(none["bending_rms_q_T"][j], none["bending_rms_delta"][j])
+            for j in range(3)]
+    assert max(best) > -20.0, best
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason="physically out of reach under the defined scenario: at these "
+                   "points the full-information front (test above) stays above -20 dB on "
+                   "some mode, see docs/vibration.md", strict=True)
+@pytest.mark.parametrize("t", BEYOND_FRONT)
 def test_frozen_time_every_point_20db(t):
-    q, d = _frozen_suppression(t)
+    q, d, _ = _frozen_runs(t)
     assert np.all(q <= -20.0) and np.all(d <= -20.0), (q, d)
 
 

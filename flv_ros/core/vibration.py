@@ -148,7 +148,7 @@ class ProposedDesign:
         was updated (the demodulation always uses the exact omega).
     """
 
-    target_zeta: tuple[float, float, float] = (0.05, 0.04, 0.022)
+    target_zeta: tuple[float, float, float] = (0.035, 0.035, 0.024)
     bandwidth_ratio: tuple[float, float, float] = (0.5, 0.5, 0.5)
     lp_order: int = 2
     highpass_rad_s: float = 8.0
