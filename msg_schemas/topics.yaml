@@ -104,12 +104,16 @@ topics:
       /flv/ins/angle (or alone when the INS delivered no sample: a dropout).  It clocks
       the estimator and the controller: tick k is produced once marker k and the sample
       it announces are held (no wall-clock timeout in lockstep), so a dropout still yields
-      an estimate and a command for tick k.  The consumer pairs the marker with the first
-      queued rate/angle message stamped vector.y; anything else is foreign input.
+      an estimate and a command for tick k.  vector.z binds the marker to the exact
+      messages it announces: a consumer takes, for tick k, the first marker that verifies
+      (a dropout marker carrying its tick's digest, or a delivered one together with the
+      first queued rate/angle message stamped vector.y whose values match the digest's
+      half for that topic), so a foreign message stamped with a pending tick is never
+      paired in place of the INS's; anything else is foreign input.
     fields:
       vector.x: {units: "1", meaning: "1.0: a sample went out on /flv/ins/rate and /flv/ins/angle for this tick; 0.0: none (dropout)"}
       vector.y: {units: "1", meaning: "tick of that sample's stamp (k - latency; the previous sample's tick when the sensor is stuck); -1 when none"}
-      vector.z: {units: "1", meaning: "samples published so far by this INS instance"}
+      vector.z: {units: "1", meaning: "digest of the tick (integer < 2**52, exact in float64; flv_ros.ros.messages.marker_digest): delivered: crc(rate) * 2**26 + crc(angle), each the low 26 bits of the CRC-32 of (topic tag, k, vector.y, that message's vector.y and vector.z as float64 bits); dropout: the CRC-32 of (tag, k)"}
 
   - name: /flv/estimator/modes
     type: std_msgs/msg/Float64MultiArray
@@ -163,7 +167,9 @@ topics:
       level: OK normally, WARN while the controller is degraded (stale input).
       rejected_*: samples the core's input guard (or the plant/INS) refused, by reason;
       foreign_*: messages on the graph's topics that are not part of the stream and
-      were dropped before the core (foreign publishers, forged stamps).
+      were dropped before the core (foreign publishers, forged stamps); unverified: an
+      INS tick marker whose digest does not verify, or an INS sample with the stamp of
+      the one used but other values.
     fields:
       status[].name: {meaning: "'flv_ros: <node>'"}
       status[].hardware_id: {meaning: "'flv_ros'"}
@@ -173,5 +179,5 @@ topics:
       all: [ready, inputs_matched, outputs_matched, timing, rate_hz, instance (pid-start ns; a restarted node has a new one)]
       plant: [tick, n_ticks, state (waiting|running|holding|done), commands (used), late_commands (real time: tick advanced without its command), overruns (real time: timer calls later than one period), command_clamps, servo_clamps (actuator limits), rejected_nonfinite, rejected_stale, rejected_future (commands not for the tick due), restarts (restart holds completed)]
       ins: [ticks, samples, dropouts, rejected_shape, rejected_nonfinite, rejected_stale, rejected_future (truth messages refused), overruns (handler longer than one period)]
-      estimator: [ticks, rejected_missing, rejected_nonfinite, rejected_stale, rejected_future, rejected_shape (input guard), foreign_shape, foreign_nonfinite, foreign_stale, foreign_future, locked_pitch, locked_yaw (modes locked now), lock_acquired, lock_lost (transitions), overruns, max_tick_ms, last_tick]
-      controller: [commands, watchdog_ticks (real time: ticks produced with no INS marker), rejected_missing, rejected_nonfinite, rejected_stale, rejected_future, rejected_shape (input guard), foreign_shape, foreign_nonfinite, foreign_stale, foreign_future, degraded (true while in the fallback), degraded_ticks, fade (weight of the vibration components 0..1), overruns, max_tick_ms, last_tick, vibration_control, needs_estimator]
+      estimator: [ticks, rejected_missing, rejected_nonfinite, rejected_stale, rejected_future, rejected_shape (input guard), foreign_shape, foreign_nonfinite, foreign_stale, foreign_future, foreign_unverified, locked_pitch, locked_yaw (modes locked now), lock_acquired, lock_lost (transitions), overruns, max_tick_ms, last_tick]
+      controller: [commands, 'watchdog_ticks (real time: ticks produced with no INS marker)', rejected_missing, rejected_nonfinite, rejected_stale, rejected_future, rejected_shape (input guard), foreign_shape, foreign_nonfinite, foreign_stale, foreign_future, foreign_unverified, degraded (true while in the fallback), degraded_ticks, fade (weight of the vibration components 0..1), overruns, max_tick_ms, last_tick, vibration_control, needs_estimator]

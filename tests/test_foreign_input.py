@@ -7,7 +7,10 @@ run goes on and still equals ``simulate()``; the recorded bag still scores.
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,26 +22,32 @@ RATE = 500.0
 N_EACH = 10  # messages per kind of garbage
 BURST = 500  # past-stamped truth and future-stamped rate messages at 10x the rate
 FAR = 10**6  # a tick far in the future
+START_TICK = 300  # the plant's tick when the intruder starts publishing
+N_PENDING = 40  # rate, angle and two markers stamped with a tick still to come, each
 
 
-def _garbage(node_factory):
-    """Publish every kind of garbage once; returns nothing (counts are module constants)."""
+def _garbage(node, newest_tick) -> int:
+    """Publish every kind of garbage once from ``node`` (counts are module constants)
+    once the plant is at ``START_TICK``; ``newest_tick()`` is the plant's tick as last
+    seen (stamps of the pending-tick ones).  Returns the tick the garbage started at."""
     from geometry_msgs.msg import Vector3Stamped
     from std_msgs.msg import Float64MultiArray
 
     from flv_ros.ros import messages as m
     from flv_ros.ros.common import loop_qos
 
-    node = node_factory
     q = loop_qos(1000)
     pubs = {t: node.create_publisher(kind, t, q) for t, kind in (
         (m.TOPIC_TRUTH, Float64MultiArray), (m.TOPIC_INS_RATE, Vector3Stamped),
-        (m.TOPIC_INS_TICK, Vector3Stamped), (m.TOPIC_ESTIMATE, Float64MultiArray),
-        (m.TOPIC_COMMAND, Vector3Stamped))}
+        (m.TOPIC_INS_ANGLE, Vector3Stamped), (m.TOPIC_INS_TICK, Vector3Stamped),
+        (m.TOPIC_ESTIMATE, Float64MultiArray), (m.TOPIC_COMMAND, Vector3Stamped))}
     t_end = time.monotonic() + 10
     while time.monotonic() < t_end and not all(p.get_subscription_count() for p in pubs.values()):
         time.sleep(0.05)
-    time.sleep(0.5)
+    t_end = time.monotonic() + 60
+    while newest_tick() < START_TICK and time.monotonic() < t_end:
+        time.sleep(0.002)
+    at = newest_tick()
 
     def v3(k, x=0.0, y=0.0, z=0.0):
         msg = m.planes_stamped(m.time_msg(m.tick_to_stamp_ns(k, RATE)), (y, z))
@@ -75,6 +84,13 @@ def _garbage(node_factory):
         pubs[m.TOPIC_COMMAND].publish(v3(FAR + 1, y=nan, z=nan))      # nonfinite
         pubs[m.TOPIC_COMMAND].publish(v3(1, y=0.5, z=0.5))            # stale
         pubs[m.TOPIC_COMMAND].publish(v3(FAR, y=0.5, z=0.5))          # future
+    for i in range(N_PENDING):  # stamped with ticks still to come: they wait beside the
+        k = newest_tick() + 1 + i % 4  # INS's samples and markers, never used
+        pubs[m.TOPIC_INS_RATE].publish(v3(k, y=1.0, z=1.0))
+        pubs[m.TOPIC_INS_ANGLE].publish(v3(k, y=1.0, z=1.0))
+        pubs[m.TOPIC_INS_TICK].publish(v3(k, x=1.0, y=k, z=k))       # not the digest
+        pubs[m.TOPIC_INS_TICK].publish(v3(k, x=0.0, y=-1.0, z=0.0))  # not the digest
+        time.sleep(0.002)
     period = 1.0 / (10 * RATE)  # the burst at 10x the graph rate
     t0 = time.perf_counter()
     for i in range(BURST):
@@ -84,13 +100,127 @@ def _garbage(node_factory):
             pass
     for p in pubs.values():
         p.wait_for_all_acked()
+    return at
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "known gap under CPU load (fails in full-suite runs on 2 cores, passes alone): a foreign "
-    "message stamped with a tick that is still pending can be paired with the INS tick marker "
-    "before the genuine one (the consumers do not filter by publisher GID), so the run can "
-    "differ from simulate(); rejection counts and run completion hold"))
+def intruder_main() -> int:
+    """A foreign process (its own DDS participant, as a real intruder would be): follows
+    the plant's /clock, publishes the garbage and exits once every reader acknowledged."""
+    import rclpy
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+
+    from flv_ros.ros import messages as m
+    from flv_ros.ros.capture import spin_in_thread
+    from flv_ros.ros.common import clock_qos
+
+    rclpy.init()
+    node = Node("intruder")
+    now = {"k": 0}
+
+    def on_clock(msg: Clock) -> None:
+        now["k"] = m.stamp_ns_to_tick(msg.clock.sec * 10**9 + msg.clock.nanosec, RATE)
+
+    node.create_subscription(Clock, m.TOPIC_CLOCK, on_clock, clock_qos())
+    th, stop, executor = spin_in_thread(node)
+    try:
+        at = _garbage(node, lambda: now["k"])
+        print(f"garbage {at} {now['k']}", flush=True)
+    finally:
+        stop.set()
+        th.join(2)
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _ins_stream(n: int, dropouts=(), latency: int = 0):
+    """The INS's messages of ticks 0..n-1 as (topic, msg) in publishing order."""
+    from flv_ros.ros import messages as m
+
+    out = []
+    for k in range(n):
+        if k in dropouts:
+            out.append(("tick", m.tick_marker(k, RATE, None)))
+            continue
+        s = max(k - latency, 0)
+        stamp = m.time_msg(m.tick_to_stamp_ns(s, RATE))
+        rate = m.planes_stamped(stamp, (0.01 * s, -0.02 * s))
+        angle = m.planes_stamped(stamp, (0.1 * s, 0.2 * s))
+        out += [("rate", rate), ("angle", angle),
+                ("tick", m.tick_marker(k, RATE, s, rate, angle))]
+    return out
+
+
+def _feed(inputs, stream):
+    for topic, msg in stream:
+        {"rate": inputs.on_rate, "angle": inputs.on_angle, "tick": inputs.on_marker}[topic](msg)
+
+
+@pytest.mark.parametrize("angle", [True, False], ids=["controller", "estimator"])
+def test_intruder_with_pending_tick_never_paired(angle):
+    """No graph: intruders stamped with ticks still pending (same stamp as the INS's next
+    samples, forged markers of those ticks, delivered and dropout) arrive before the INS's
+    own messages; every tick is still the INS's sample, and every intruder is counted."""
+    from flv_ros.ros import messages as m
+    from flv_ros.ros.common import TickInputs
+
+    got = {}
+    inputs = TickInputs(RATE, lambda k, r, a, _e: got.__setitem__(
+        k, None if r is None else (r.vector.y, r.vector.z, a.vector.y if a else None)),
+        angle=angle)
+    stream = _ins_stream(40, dropouts=(12, 13), latency=1)
+    _feed(inputs, stream[:30])  # ticks 0..9 produced
+    assert inputs.last_tick == 9
+    n_intruders = 0
+    for k in range(10, 16):  # intruders first, for ticks 10..15 (pending)
+        stamp = m.time_msg(m.tick_to_stamp_ns(k - 1, RATE))
+        fake = m.planes_stamped(stamp, (1.0, 1.0))
+        forged = m.tick_marker(k, RATE, k - 1, fake, fake)
+        forged.vector.z = float(k)  # a foreign publisher's own count, not the digest
+        fake_drop = m.tick_marker(k, RATE, None)
+        fake_drop.vector.z += 1.0
+        intr = [("rate", fake), ("angle", fake), ("tick", forged)]
+        if k <= 12:  # within FUTURE_TICKS of the newest marker held: held as candidates
+            intr.append(("tick", fake_drop))
+        _feed(inputs, intr)
+        n_intruders += 3 + (k <= 12) - (not angle)
+    _feed(inputs, stream[30:])
+    want = {k: None if k in (12, 13) else (0.01 * max(k - 1, 0), -0.02 * max(k - 1, 0),
+                                           0.1 * max(k - 1, 0) if angle else None)
+            for k in range(40)}
+    assert got == want
+    assert inputs.lost == 0
+    # the intruders fed to a topic the consumer does not read are not seen at all
+    assert sum(inputs.foreign.values()) == n_intruders, inputs.foreign
+
+
+def test_forged_markers_cannot_stall_or_drop_a_tick():
+    """Forged markers of a pending tick whose samples never come do not make the INS's
+    tick be given up (MAX_PENDING counts only ticks whose marker verifies)."""
+    from flv_ros.ros import messages as m
+    from flv_ros.ros.common import MAX_PENDING, TickInputs
+
+    got = []
+    inputs = TickInputs(RATE, lambda k, r, a, _e: got.append((k, r is not None)), angle=True)
+    stream = _ins_stream(5 + MAX_PENDING)
+    _feed(inputs, stream[:15])  # ticks 0..4
+    k = 5  # its rate arrives late; forged markers keep arriving meanwhile
+    fake = m.planes_stamped(m.time_msg(0), (1.0, 1.0))
+    for i in range(2 * MAX_PENDING):  # each within FUTURE_TICKS of the newest held
+        forged = m.tick_marker(k + 2 + 2 * i, RATE, k, fake, fake)
+        forged.vector.z = 7.0
+        _feed(inputs, [("tick", forged)])
+    rate5, angle5, tick5 = stream[15:18]
+    _feed(inputs, [angle5, tick5])
+    assert inputs.last_tick == 4
+    assert len(inputs._ticks) > MAX_PENDING
+    _feed(inputs, [rate5, *stream[18:]])
+    assert got == [(j, True) for j in range(5 + MAX_PENDING)]
+    assert inputs.lost == 0
+
+
 def test_foreign_input_rejected_counted_run_goes_on(ros_domain, tmp_path):
     from flv_ros.core.closed_loop import simulate
     from flv_ros.core.scenario import load_scenario
@@ -98,34 +228,44 @@ def test_foreign_input_rejected_counted_run_goes_on(ros_domain, tmp_path):
     from flv_ros.tools.launch_cmd import launch
 
     duration, mode = 5.0, "proposed"
-    sent = {}
 
-    def on_up(graph, cap):
-        t_end = time.monotonic() + 30
-        while time.monotonic() < t_end and len(cap.data["/flv/plant/truth"]) < 300:
-            time.sleep(0.02)
-        sent["at_tick"] = len(cap.data["/flv/plant/truth"])
-        _garbage(cap)
-        sent["done_tick"] = len(cap.data["/flv/plant/truth"])
+    # the intruder starts with the graph and strikes once the plant is at START_TICK
+    intruder = subprocess.Popen([sys.executable, __file__], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True,
+                                cwd=Path(__file__).resolve().parents[1])
 
     import importlib.util
 
     bag = tmp_path / "bag" if importlib.util.find_spec("flv_ros.ros.recorder_node") else None
-    res = launch(timing="lockstep", duration=duration, vibration_control=mode, echo=False,
-                 capture=True, on_up=on_up, bag=str(bag) if bag else None)
+    try:
+        res = launch(timing="lockstep", duration=duration, vibration_control=mode, echo=False,
+                     capture=True, bag=str(bag) if bag else None)
+        out, err = intruder.communicate(timeout=60)
+    finally:
+        if intruder.poll() is None:
+            intruder.kill()
+            intruder.wait()
     try:
         assert res["status"] == 0, res.get("error")
+        assert intruder.returncode == 0, err[-3000:]
         n = int(duration * RATE)
-        assert sent["done_tick"] < n - 200, sent  # the garbage went out mid-run
+        at, done = (int(w) for w in out.split()[1:3])
+        assert at >= START_TICK and done < n - 200, out  # the garbage went out mid-run
         h = res["capture"].health
         ins, est, ctl, plant = h["ins"], h["estimator"], h["controller"], h["plant"]
         get = lambda d, k: int(d.get(k, "0"))  # noqa: E731
         assert [get(ins, f"rejected_{r}") for r in ("shape", "nonfinite", "stale", "future")] \
             == [N_EACH, N_EACH, N_EACH + BURST, N_EACH]
-        assert [get(est, f"foreign_{r}") for r in ("shape", "nonfinite", "stale", "future")] \
-            == [N_EACH, N_EACH, 2 * N_EACH, 2 * N_EACH + BURST]
-        assert [get(ctl, f"foreign_{r}") for r in ("shape", "nonfinite", "stale", "future")] \
-            == [2 * N_EACH, 2 * N_EACH, 3 * N_EACH, 3 * N_EACH + BURST]
+        # the pending-tick intruders count as stale, future or unverified depending on
+        # when they arrive (before the INS's messages of their tick, or after)
+        late = ("stale", "future", "unverified")
+        assert [get(est, f"foreign_{r}") for r in ("shape", "nonfinite")] == [N_EACH, N_EACH]
+        assert sum(get(est, f"foreign_{r}") for r in late) \
+            == 4 * N_EACH + BURST + 3 * N_PENDING
+        assert [get(ctl, f"foreign_{r}") for r in ("shape", "nonfinite")] \
+            == [2 * N_EACH, 2 * N_EACH]
+        assert sum(get(ctl, f"foreign_{r}") for r in late) \
+            == 6 * N_EACH + BURST + 4 * N_PENDING
         assert [get(plant, f"rejected_{r}") for r in ("nonfinite", "stale", "future")] \
             == [N_EACH, N_EACH, N_EACH]
         # none of it reached the core: the run is still the offline one
@@ -140,11 +280,7 @@ def test_foreign_input_rejected_counted_run_goes_on(ros_domain, tmp_path):
             from flv_ros.bags.result import load_run
             from flv_ros.tools.summary import summarize
 
-            try:
-                run = load_run(str(bag))
-            except Exception as exc:  # noqa: BLE001 - the known gap, reported as xfail
-                pytest.xfail("graph part passed; the bag does not score yet: "
-                             f"flv_ros.bags.result.rebuild counts foreign ticks ({exc})")
+            run = load_run(str(bag))
             s = summarize(run.result, sc)
             assert s["stable"]
     finally:
@@ -153,3 +289,8 @@ def test_foreign_input_rejected_counted_run_goes_on(ros_domain, tmp_path):
         if res.get("capture") is not None:
             res["capture"].destroy_node()
         rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    sys.exit(intruder_main())

@@ -133,7 +133,8 @@ class Capture(FlvNode):
         return np.array(rows).reshape(-1, size)
 
     def ins_per_tick(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """(rate, angle) the INS delivered at each tick, by its markers (NaN: none)."""
+        """(rate, angle) the INS delivered at each tick, by its markers and their digests
+        (NaN: none), as the graph's consumers pair them."""
         rate, angle = np.full((n, 2), np.nan), np.full((n, 2), np.nan)
         if not self.data.get(m.TOPIC_INS_TICK):
             r, a = self.pairs(m.TOPIC_INS_RATE)[:n], self.pairs(m.TOPIC_INS_ANGLE)[:n]
@@ -146,7 +147,7 @@ class Capture(FlvNode):
             [x[1] for x in mk],
             [m.stamp_ns_to_tick(x[0], self.rate_hz) for x in r], self.pairs(m.TOPIC_INS_RATE),
             [m.stamp_ns_to_tick(x[0], self.rate_hz) for x in a], self.pairs(m.TOPIC_INS_ANGLE),
-            n)
+            n, marker_z=[x[2] for x in mk])
 
     def run_counters(self) -> dict:
         """The run's counters from the nodes' last /diagnostics, named as in SimResult."""

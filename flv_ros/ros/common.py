@@ -20,6 +20,7 @@ Nothing here computes anything about the vehicle: the nodes are thin adapters ov
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import math
 import os
@@ -251,6 +252,8 @@ class TickSync:
 # ------------------------------------------------------------------ per-tick input join
 FUTURE_TICKS = 2  # a marker further ahead than this (beyond the tick due) is "future"
 MAX_PENDING = 50  # markers waiting for a sample that never comes: the oldest is given up
+MAX_CANDIDATES = 8  # markers held for one pending tick (the INS's and foreign ones)
+FOREIGN_REASONS = ("shape", "nonfinite", "stale", "future", "unverified")
 
 
 def _stamp_tick(msg: Any, rate_hz: float) -> int:
@@ -263,19 +266,27 @@ class TickInputs:
 
     The INS publishes, per tick k, its sample on ``/flv/ins/rate`` and ``/flv/ins/angle``
     (unless it delivers none: a dropout) and then the marker ``/flv/ins/tick`` (stamp
-    t_k; which sample tick went out, if any).  The marker clocks the consumer: tick k is
-    emitted once marker k is held and, if it announces a sample of tick s, the rate
-    (and angle) message stamped s; with ``estimate="join"`` also ``/flv/estimator/modes``
-    of tick k.  Nothing depends on arrival order across topics or on the wall clock, so
-    a lockstep run is deterministic, and a dropout still produces tick k (sample None).
+    t_k; which sample tick went out, if any, and the tick's digest, see
+    :func:`flv_ros.ros.messages.marker_digest`).  The marker clocks the consumer: tick k
+    is emitted once a marker k that verifies is held: a dropout marker carrying the
+    digest of its tick, or a delivered one together with the rate (and angle) message
+    stamped s whose values match its digest; with ``estimate="join"`` also
+    ``/flv/estimator/modes`` of tick k.  Nothing depends on arrival order across topics
+    or on the wall clock, so a lockstep run is deterministic, and a dropout still
+    produces tick k (sample None).
 
-    Messages that cannot belong to the INS's stream are dropped and counted in
-    :attr:`foreign` by reason (``shape``, ``nonfinite``, ``stale``, ``future``): marker
-    ticks must advance by at most ``FUTURE_TICKS`` + 1 beyond the one due; sample stamps
+    Foreign input cannot take the INS's place: a foreign marker or sample only becomes
+    part of tick k if it reproduces the INS's digest, so a message stamped with a tick
+    that is still pending waits beside the INS's and is dropped when the tick is
+    produced.  Messages that cannot belong to the INS's stream are dropped and counted
+    in :attr:`foreign` by reason (``shape``, ``nonfinite``, ``stale``, ``future``,
+    ``unverified``: a marker whose digest does not verify, or a sample with the stamp
+    of the one used but other values): marker ticks must be newer than the newest tick
+    taken and at most ``FUTURE_TICKS`` + 1 beyond the newest marker held; sample stamps
     must not be older than the last sample used nor more than one second of ticks ahead
-    of the tick due; a queued message found ahead of the announced one is dropped when
-    its tick is processed.  A marker whose sample has not arrived while ``MAX_PENDING``
-    later markers wait is given up (its tick is produced with no sample, counted in
+    of the tick due; a queued message found ahead of the one used is dropped when its
+    tick is processed.  A tick none of whose markers has verified while ``MAX_PENDING``
+    later ticks have one that does is given up (produced with no sample, counted in
     :attr:`lost`), so a forged marker cannot stall the stream.  A real sample with NaN
     (the ``ins_nonfinite`` fault) is announced by its marker and reaches the core's input
     guard, which rejects it exactly as offline.
@@ -297,17 +308,19 @@ class TickInputs:
         self._est_size = estimate_size
         self._now = now
         self._max = max_queue
-        self._markers: deque = deque()
+        self._pending: dict[int, list[tuple[int | None, int]]] = {}  # tick -> markers
+        self._ticks: list[int] = []  # the pending ticks, ascending
         self._rates: deque = deque()
         self._angles: deque = deque()
         self._ests: deque = deque()
         self.latest_estimate: Any = None
         self._latest_k = -1
-        self.last_marker = -1  # newest accepted marker tick
+        self.last_marker = -1  # newest marker tick held
         self.t_marker = 0.0
         self.last_sample = -1  # newest sample tick used
         self.last_tick = -1  # newest tick emitted
-        self.foreign: dict[str, int] = {r: 0 for r in ("shape", "nonfinite", "stale", "future")}
+        self._resolved = -1  # newest tick whose inputs were taken (or given up)
+        self.foreign: dict[str, int] = {r: 0 for r in FOREIGN_REASONS}
         self.overflow = 0
         self.lost = 0
         self._horizon = int(self.rate_hz)  # one second of ticks
@@ -324,23 +337,34 @@ class TickInputs:
 
     # ------------------------------------------------------------ inputs
     def on_marker(self, msg: Any) -> None:
-        from flv_ros.ros.messages import marker_of
+        from flv_ros.ros.messages import marker_digest, marker_of
 
         mk = marker_of(msg, self.rate_hz)
         if mk is None:
             self._reject("shape")
             return
-        k = mk[0]
-        if k <= self.last_marker:
+        k, s, z = mk
+        if k <= self._resolved:
             self._reject("stale")
             return
         if self.last_marker >= 0 and k > self._due():
             self._reject("future")
             return
-        self.last_marker = k
+        if s is None and z != marker_digest(k, None):
+            self._reject("unverified")
+            return
+        cands = self._pending.get(k)
+        if cands is None:
+            cands = self._pending[k] = []
+            bisect.insort(self._ticks, k)
+        elif len(cands) >= MAX_CANDIDATES:
+            self._reject("unverified")
+            return
+        cands.append((s, z))
+        if k > self.last_marker:
+            self.last_marker = k
         if self._now is not None:
             self.t_marker = self._now()
-        self._markers.append(mk)
         self._pump()
 
     def _sample_ok(self, msg: Any) -> bool:
@@ -392,74 +416,92 @@ class TickInputs:
             self.overflow += 1
 
     # ------------------------------------------------------------ the join
-    def _take_sample(self, q: deque, s: int) -> Any:
-        """The first message of ``q`` stamped ``s``; those queued before it are dropped."""
+    def _find(self, q: deque, k: int, s: int, z: int, matches: Callable) -> int:
+        """Index in ``q`` of the first message stamped ``s`` that matches digest ``z``
+        of marker ``k``; -1 if none is queued."""
+        rate_hz = self.rate_hz
         for i, msg in enumerate(q):
-            if _stamp_tick(msg, self.rate_hz) == s:
-                for _ in range(i):
-                    bad = q.popleft()
-                    k = _stamp_tick(bad, self.rate_hz)
-                    self._reject("nonfinite" if not _finite3(bad.vector) else
-                                 ("stale" if k < s else "future"))
-                return msg
-        return None
+            if _stamp_tick(msg, rate_hz) == s and matches(z, k, s, msg):
+                return i
+        return -1
+
+    def _drop_before(self, q: deque, i: int, s: int) -> None:
+        """Drop the ``i`` messages queued before the one used (stamp ``s``), counted."""
+        for _ in range(i):
+            bad = q.popleft()
+            k = _stamp_tick(bad, self.rate_hz)
+            self._reject("nonfinite" if not _finite3(bad.vector) else
+                         "stale" if k < s else "future" if k > s else "unverified")
+        q.popleft()
+
+    def _resolve(self, k: int) -> tuple[bool, int | None, int, int]:
+        """(verified, sample tick, rate index, angle index) of pending tick ``k``: its
+        first marker that verifies (see the class docstring)."""
+        from flv_ros.ros.messages import angle_matches, rate_matches
+
+        for s, z in self._pending[k]:
+            if s is None:
+                return True, None, -1, -1
+            ir = self._find(self._rates, k, s, z, rate_matches)
+            if ir < 0:
+                continue
+            ia = self._find(self._angles, k, s, z, angle_matches) if self._use_angle else -1
+            if self._use_angle and ia < 0:
+                continue
+            return True, s, ir, ia
+        return False, None, -1, -1
 
     def _pump(self) -> None:
-        while self._markers:
-            k, s = self._markers[0]
-            rate = angle = est = None
-            if s is not None:
-                rate = self._take_sample(self._rates, s)
-                if self._use_angle and rate is not None:
-                    angle = self._take_sample(self._angles, s)
-                if rate is None or (self._use_angle and angle is None):
-                    if len(self._markers) <= MAX_PENDING:
-                        return
-                    self.lost += 1  # never coming: produce the tick without a sample
-                    self._markers[0] = (k, None)
-                    continue
+        while self._ticks:
+            k = self._ticks[0]
+            ok, s, ir, ia = self._resolve(k)
+            if not ok:
+                if not self._stalled():
+                    return
+                self.lost += 1  # never coming: produce the tick without a sample
+                self.foreign["unverified"] += len(self._pending[k]) - 1
+                self._pending[k] = [(None, 0)]
+                continue
+            est = None
             if self._estimate == "join":
                 while self._ests and int(self._ests[0].data[1]) < k:
                     self._ests.popleft()
                     self._reject("stale")
                 if not self._ests:
-                    if len(self._markers) <= MAX_PENDING:
+                    if not self._stalled():
                         return
-                    self.lost += 1
-                    self._estimate_missing(k)
-                    continue
-                if int(self._ests[0].data[1]) > k:  # cannot be ours (ours comes in order)
+                    self.lost += 1  # produce the tick without an estimate
+                elif int(self._ests[0].data[1]) > k:  # cannot be ours (ours come in order)
                     self._ests.popleft()
                     self._reject("future")
                     continue
-                est = self._ests.popleft()
+                else:
+                    est = self._ests.popleft()
             elif self._estimate == "latest":
                 est = self.latest_estimate
-            self._markers.popleft()
+            self._ticks.pop(0)
+            self._resolved = k
+            cands = self._pending.pop(k)
+            self.foreign["unverified"] += len(cands) - 1  # the markers not used
+            rate = angle = None
             if s is not None:
-                self._rates.popleft()
+                rate = self._rates[ir]
+                self._drop_before(self._rates, ir, s)
                 if self._use_angle:
-                    self._angles.popleft()
+                    angle = self._angles[ia]
+                    self._drop_before(self._angles, ia, s)
                 self.last_sample = s
             if k <= self.last_tick:  # already produced (real-time watchdog): late input
                 continue
             self.last_tick = k
             self._cb(k, rate, angle, est)
 
-    def _estimate_missing(self, k: int) -> None:
-        k0, s = self._markers.popleft()
-        rate = self._take_sample(self._rates, s) if s is not None else None
-        angle = self._take_sample(self._angles, s) if s is not None and self._use_angle else None
-        if rate is None or (self._use_angle and angle is None):
-            rate = angle = None
-        else:
-            self._rates.popleft()
-            if self._use_angle:
-                self._angles.popleft()
-            self.last_sample = s
-        if k0 > self.last_tick:
-            self.last_tick = k0
-            self._cb(k0, rate, angle if self._use_angle else None, None)
+    def _stalled(self) -> bool:
+        """The head tick waits in vain: ``MAX_PENDING`` later ticks have a marker that
+        verifies (forged markers alone cannot make the INS's tick be given up)."""
+        if len(self._ticks) <= MAX_PENDING:
+            return False
+        return sum(self._resolve(j)[0] for j in self._ticks[1:]) >= MAX_PENDING
 
     def emit_missing(self, k: int) -> None:
         """Produce tick ``k`` with no sample (real-time watchdog: the INS went silent)."""

@@ -6,7 +6,8 @@ and publishes ``/flv/ins/rate`` (y = q_T, z = r_T, rad/s) and ``/flv/ins/angle``
 (y = theta_T, z = psi_T, rad), stamped with the time of the sample (with a sensor
 latency of L ticks, the sample of tick k - L; a stuck sensor repeats the previous
 sample, stamp included), then the tick marker ``/flv/ins/tick`` (stamp t_k; whether a
-sample went out and which).  In a dropout only the marker goes out: the estimator and
+sample went out, which, and the digest that binds the marker to those two messages).
+In a dropout only the marker goes out: the estimator and
 the controller still produce tick k (see :class:`flv_ros.ros.common.TickInputs`).
 Event driven in both timing modes: one marker per truth tick.
 
@@ -77,15 +78,13 @@ class InsNode(FlvNode):
         sample = self.ins.measure(truth)
         if sample is None:  # a sensor dropout (scenario fault): only the marker goes out
             self.counters["dropouts"] += 1
-            self.tick_pub.publish(m.tick_marker(truth.k, self.rate_hz, None,
-                                                self.counters["samples"]))
+            self.tick_pub.publish(m.tick_marker(truth.k, self.rate_hz, None))
         else:
             rate, angle = m.ins_messages(sample, self.rate_hz)
             self.rate_pub.publish(rate)
             self.angle_pub.publish(angle)
             self.counters["samples"] += 1
-            self.tick_pub.publish(m.tick_marker(truth.k, self.rate_hz, sample.k,
-                                                self.counters["samples"]))
+            self.tick_pub.publish(m.tick_marker(truth.k, self.rate_hz, sample.k, rate, angle))
         self.counters["ticks"] += 1
         self.overruns.stop()
         self.counters.update(self.overruns.values())

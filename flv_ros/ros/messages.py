@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import array
 import math
+import struct
+import zlib
 from collections.abc import Sequence
 
 import numpy as np
@@ -271,63 +273,126 @@ def command_of(msg: Vector3Stamped) -> np.ndarray:
 # tick the INS measured); vector.x = 1.0 when a sample went out on /flv/ins/rate and
 # /flv/ins/angle for this tick, 0.0 when none did (dropout); vector.y = tick of that
 # sample's stamp (k - latency; the previous sample's tick when the sensor is stuck;
-# -1 when none); vector.z = samples published so far by this INS instance.
-def tick_marker(k: int, rate_hz: float, sample_k: int | None, published: int) -> Vector3Stamped:
+# -1 when none); vector.z = the tick's digest (:func:`marker_digest`): an integer that
+# binds the marker to the exact rate and angle messages it announces, so a consumer
+# tells the INS's sample from a foreign message with the same stamp.
+DIGEST_BITS = 26  # per topic; the two halves of vector.z (exact in float64)
+_DIGEST_MASK = (1 << DIGEST_BITS) - 1
+_TAG_RATE, _TAG_ANGLE, _TAG_NONE = 1, 2, 3
+_DIGEST_FMT = struct.Struct("<Bqqdd")
+
+
+def _crc(tag: int, k: int, s: int, a: float, b: float) -> int:
+    return zlib.crc32(_DIGEST_FMT.pack(tag, k, s, a, b)) & _DIGEST_MASK
+
+
+def marker_digest(k: int, sample_k: int | None, rate: Vector3 | None = None,
+                  angle: Vector3 | None = None) -> int:
+    """``vector.z`` of marker ``k``: for a delivered sample stamped ``sample_k``,
+    ``crc(rate) * 2**26 + crc(angle)`` (26-bit CRC-32 of the tick, the sample tick and the
+    pitch/yaw values' bits, one per topic); for a dropout the CRC of the tick alone.
+    Deterministic (the same run gives the same bag), and a message of either topic
+    matches its half only if its stamp and both values are the INS's, bit for bit."""
+    if sample_k is None:
+        return _crc(_TAG_NONE, k, -1, 0.0, 0.0)
+    return ((_crc(_TAG_RATE, k, sample_k, rate.y, rate.z) << DIGEST_BITS)
+            | _crc(_TAG_ANGLE, k, sample_k, angle.y, angle.z))
+
+
+def rate_matches(digest: int, k: int, sample_k: int, msg: Vector3Stamped) -> bool:
+    """Whether ``msg`` is the ``/flv/ins/rate`` message marker ``k`` (digest) announces."""
+    v = msg.vector
+    return digest >> DIGEST_BITS == _crc(_TAG_RATE, k, sample_k, v.y, v.z)
+
+
+def angle_matches(digest: int, k: int, sample_k: int, msg: Vector3Stamped) -> bool:
+    """Whether ``msg`` is the ``/flv/ins/angle`` message marker ``k`` (digest) announces."""
+    v = msg.vector
+    return digest & _DIGEST_MASK == _crc(_TAG_ANGLE, k, sample_k, v.y, v.z)
+
+
+def tick_marker(k: int, rate_hz: float, sample_k: int | None,
+                rate: Vector3Stamped | None = None,
+                angle: Vector3Stamped | None = None) -> Vector3Stamped:
+    """Marker ``k`` announcing the (rate, angle) messages stamped ``sample_k`` (None: dropout)."""
     msg = Vector3Stamped()
     msg.header.stamp = time_msg(tick_to_stamp_ns(k, rate_hz))
     msg.header.frame_id = FRAME_ID
-    msg.vector = Vector3(x=0.0 if sample_k is None else 1.0,
-                         y=-1.0 if sample_k is None else float(sample_k), z=float(published))
+    if sample_k is None:
+        msg.vector = Vector3(x=0.0, y=-1.0, z=float(marker_digest(k, None)))
+    else:
+        msg.vector = Vector3(x=1.0, y=float(sample_k),
+                             z=float(marker_digest(k, sample_k, rate.vector, angle.vector)))
     return msg
 
 
-def marker_of(msg: Vector3Stamped, rate_hz: float) -> tuple[int, int | None] | None:
-    """(tick, sample tick or None) of a marker; None if the marker is malformed."""
+_Z_MAX = float(1 << (2 * DIGEST_BITS))
+
+
+def marker_of(msg: Vector3Stamped, rate_hz: float) -> tuple[int, int | None, int] | None:
+    """(tick, sample tick or None, digest) of a marker; None if the marker is malformed."""
     v = msg.vector
-    if not (math.isfinite(v.x) and math.isfinite(v.y)) or v.x not in (0.0, 1.0):
+    if not (math.isfinite(v.x) and math.isfinite(v.y) and math.isfinite(v.z)) \
+            or v.x not in (0.0, 1.0) or not 0.0 <= v.z < _Z_MAX or v.z != math.floor(v.z):
         return None
     k = stamp_ns_to_tick(stamp_ns(msg), rate_hz)
     if v.x == 0.0:
-        return k, None
+        return k, None, int(v.z)
     if v.y != math.floor(v.y) or v.y < 0 or v.y > k:
         return None
-    return k, int(v.y)
+    return k, int(v.y), int(v.z)
 
 
 def pair_ins_by_markers(
     marker_k: Sequence[int], marker_x: Sequence[float], marker_y: Sequence[float],
     rate_k: Sequence[int], rate_values: np.ndarray,
-    angle_k: Sequence[int], angle_values: np.ndarray, n: int,
+    angle_k: Sequence[int], angle_values: np.ndarray, n: int, *,
+    marker_z: Sequence[float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(rate, angle) the INS delivered at ticks 0..n-1, paired by its tick markers.
 
     Plain arrays in arrival order: the markers' ticks (from their stamps), ``vector.x``
-    and ``vector.y``; for the rate and the angle topic the stamp ticks and the (m, 2)
-    pitch/yaw values.  A tick's first marker is the INS's (``x`` 1: delivered, 0:
-    dropout; other values and later markers of the same tick are foreign and ignored);
-    it announces the sample's stamp tick ``y``, matched with the next queued message of
-    that stamp on each topic (messages skipped over are dropped, the graph consumers'
-    rule).  NaN where no sample was delivered.  Used by the live capture and by the bag
-    scoring, so both pair the samples the same way.
+    and ``vector.y`` (and ``vector.z``, the digest); for the rate and the angle topic the
+    stamp ticks and the (m, 2) pitch/yaw values.  With ``marker_z`` (the graph
+    consumers' rule) a tick's marker is its first one that verifies: a dropout marker
+    (``x`` 0) carrying its tick's digest, or a delivered one (``x`` 1) whose sample
+    (stamp tick ``y``) is found, on each topic, as the next queued message of that stamp
+    whose values match the digest's half; messages skipped over are dropped.  Without
+    ``marker_z`` (bags recorded before the digest) a tick's first marker is taken and
+    paired with the next queued message of the announced stamp.  Other markers are
+    foreign and ignored.  NaN where no sample was delivered.  Used by the live capture
+    and by the bag scoring, so both pair the samples the same way.
     """
     out = (np.full((n, 2), np.nan), np.full((n, 2), np.nan))
-    topics = ((np.asarray(rate_k, dtype=np.int64), np.asarray(rate_values, dtype=float)),
-              (np.asarray(angle_k, dtype=np.int64), np.asarray(angle_values, dtype=float)))
+    topics = ((np.asarray(rate_k, dtype=np.int64), np.asarray(rate_values, dtype=float),
+               _TAG_RATE),
+              (np.asarray(angle_k, dtype=np.int64), np.asarray(angle_values, dtype=float),
+               _TAG_ANGLE))
     pos = [0, 0]
     seen = np.zeros(n, dtype=bool)
-    for k, x, y in zip(marker_k, marker_x, marker_y, strict=True):
+    zs = [None] * len(marker_k) if marker_z is None else marker_z
+    for k, x, y, z in zip(marker_k, marker_x, marker_y, zs, strict=True):
         k = int(k)
         if not 0 <= k < n or seen[k] or x not in (0.0, 1.0):
             continue
-        seen[k] = True
         if x != 1.0:
+            if z is None or z == _crc(_TAG_NONE, k, -1, 0.0, 0.0):
+                seen[k] = True
             continue
         s = int(y)
-        for j, (ks, vals) in enumerate(topics):
+        for j, (ks, vals, tag) in enumerate(topics):
             p = pos[j]
-            while p < ks.size and ks[p] != s:
+            while p < ks.size and not (ks[p] == s and (
+                    z is None or _half(int(z), tag) == _crc(tag, k, s, vals[p, 0], vals[p, 1]))):
                 p += 1
             if p < ks.size:
                 out[j][k] = vals[p]
                 pos[j] = p + 1
+                seen[k] = True
+        if z is None:
+            seen[k] = True
     return out
+
+
+def _half(digest: int, tag: int) -> int:
+    return digest >> DIGEST_BITS if tag == _TAG_RATE else digest & _DIGEST_MASK
