@@ -11,6 +11,10 @@ Two pacings:
   controller nodes fed the recorded INS stream then compute exactly what they computed
   in the recorded run.
 
+A bag recorded before the INS tick marker carried its digest gets the digests computed
+from its own INS messages (:func:`_upgrade_markers`), so today's estimator and
+controller accept its stream.
+
 Before the first message the replayer waits until every publisher is matched and the
 nodes named in ``wait_for`` report ready on ``/diagnostics`` (as the plant does).
 """
@@ -94,6 +98,7 @@ def load_recorded(bag: str | Path, topics: Sequence[str] | None, rate_hz: float 
                     list(conns[t].ext.offered_qos_profiles)) for t in names}
     finally:
         reader.close()
+    _upgrade_markers(bag, names, ti, data, rate)
     tick_a = np.asarray(tick, dtype=np.int64)
     for i in range(1, len(tick_a)):  # untimed messages go with the tick before them
         if tick_a[i] < 0:
@@ -101,6 +106,66 @@ def load_recorded(bag: str | Path, topics: Sequence[str] | None, rate_hz: float 
     return Recorded(topics=tmap, log_ns=np.asarray(log, dtype=np.int64),
                     topic_index=np.asarray(ti), data=data, names=names,
                     tick=tick_a, rate_hz=rate)
+
+
+def _upgrade_markers(bag: str | Path, names: list[str], ti: list[int], data: list[bytes],
+                     rate_hz: float) -> int:
+    """Bags recorded before the INS tick marker carried its digest (``vector.z`` was the
+    INS's sample count): give each tick's marker its digest, computed from the bag's own
+    rate and angle messages it announces (the tick's first marker, paired with the next
+    message of the announced stamp on each topic, the rule those bags were scored by),
+    so today's consumers accept the replayed stream.  Bags whose markers already carry
+    digests are left as they are.  Returns the number of markers rewritten (in place)."""
+    from types import SimpleNamespace
+
+    from flv_ros.bags.reader import read_bag
+    from flv_ros.ros import messages as m
+
+    if m.TOPIC_INS_TICK not in names:
+        return 0
+    ins = read_bag(bag, topics={m.TOPIC_INS_RATE, m.TOPIC_INS_ANGLE}).topics
+    if m.TOPIC_INS_RATE not in ins or m.TOPIC_INS_ANGLE not in ins:
+        return 0
+    streams = []
+    for topic in (m.TOPIC_INS_RATE, m.TOPIC_INS_ANGLE):
+        td = ins[topic]
+        streams.append((np.rint(td.stamp_ns * rate_hz / 1e9).astype(np.int64),
+                        td.fields["vector.y"], td.fields["vector.z"]))
+    i_tick = names.index(m.TOPIC_INS_TICK)
+    msgtype = "geometry_msgs/msg/Vector3Stamped"
+    pos, seen, new, legacy = [0, 0], set(), {}, True
+    for i in (j for j, t in enumerate(ti) if t == i_tick):
+        mk = types.deserialize(data[i], msgtype)
+        k = m.stamp_ns_to_tick(mk.header.stamp.sec * 1_000_000_000 + mk.header.stamp.nanosec,
+                               rate_hz)
+        if k in seen or mk.vector.x not in (0.0, 1.0):
+            continue
+        seen.add(k)
+        if mk.vector.x == 0.0:
+            z = m.marker_digest(k, None)
+        else:
+            s, vec = int(mk.vector.y), []
+            for j, (ks, ys, zs) in enumerate(streams):
+                p = pos[j]
+                while p < ks.size and ks[p] != s:
+                    p += 1
+                if p >= ks.size:
+                    break
+                vec.append(SimpleNamespace(y=float(ys[p]), z=float(zs[p])))
+                pos[j] = p + 1
+            if len(vec) < 2:
+                continue
+            z = m.marker_digest(k, s, vec[0], vec[1])
+        if float(z) == mk.vector.z:
+            legacy = False
+            break
+        mk.vector.z = float(z)
+        new[i] = types.serialize(mk, msgtype)
+    if not legacy:
+        return 0
+    for i, raw in new.items():
+        data[i] = raw
+    return len(new)
 
 
 class Replayer(Node):
