@@ -1,4 +1,5 @@
-"""Analysis: margins against python-control, the L1 norm against closed forms/scipy."""
+"""Analysis: margins against python-control, the L1 norm against closed forms/scipy, the
+exact frozen-error L1 small-gain check against the exact frozen loops."""
 
 from __future__ import annotations
 
@@ -11,12 +12,17 @@ from scipy import signal
 
 from flv_ros.core.analysis import (
     FREQ_ERROR_BOUND_CL,
+    FREQ_ERROR_BOUND_CL_OLD,
     analyze,
+    controller_at,
+    exact_l1,
+    frequency_error_loop,
     l1_norm,
     margins,
+    spectral_radius,
     structured_l1,
 )
-from flv_ros.core.linear_loop import StateSpace, frozen_loop
+from flv_ros.core.linear_loop import StateSpace, closed_loop, frozen_loop
 from flv_ros.core.vehicle import load_vehicle
 
 FS = 500.0
@@ -74,6 +80,32 @@ def test_l1_norm_oscillator_matches_scipy_impulse():
     assert norm == pytest.approx(ref.max(), rel=1e-6)
 
 
+def test_l1_norm_second_order_closed_form():
+    """g_k = r^(k-1) sin(k th)/sin th, th = pi/m: the signs change exactly every m samples,
+    so sum |g_k| = (1 + r^m) / ((1 - r^m)(1 - 2 r cos th + r^2)) (closed form)."""
+    r, m = 0.999, 40
+    th = np.pi / m
+    A = np.array([[2 * r * np.cos(th), -r * r], [1.0, 0.0]])
+    ss = StateSpace(A, np.array([[1.0], [0.0]]), np.array([[1.0, 0.0]]), np.zeros((1, 1)), 0.01)
+    norm, _, _, tail = l1_norm(ss)
+    exact = (1 + r**m) / ((1 - r**m) * (1 - 2 * r * np.cos(th) + r * r))
+    assert norm == pytest.approx(exact, rel=1e-6)
+    assert tail <= 1e-6 * norm
+    assert exact - norm <= tail  # the bound covers what was left out
+
+
+def test_l1_norm_defective_matrix_tail_bound():
+    """A Jordan block (the two equal one-pole stages of the sub-band filter are one): g_k =
+    k lam^(k-1), sum = 1/(1 - lam)^2; a modal tail bound breaks down here, ours must not."""
+    lam = 0.998
+    A = np.array([[lam, 1.0], [0.0, lam]])
+    ss = StateSpace(A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]), np.zeros((1, 1)), 0.01)
+    norm, _, _, tail = l1_norm(ss)
+    exact = 1.0 / (1.0 - lam) ** 2
+    assert tail <= 1e-6 * norm
+    assert 0.0 <= exact - norm <= tail
+
+
 def test_l1_norm_refuses_unstable():
     ss = StateSpace(np.array([[1.01]]), np.ones((1, 1)), np.ones((1, 1)), np.zeros((1, 1)), 0.01)
     with pytest.raises(ValueError):
@@ -105,16 +137,67 @@ def test_records_have_the_json_fields(records):
     for r in records:
         assert keys <= set(r)
         if r["mode"] == "proposed":
-            assert {"l1_norm", "l1_margin"} <= set(r)
-            assert r["l1_tail_bound"] <= 1e-6 * r["l1_norm"]
+            assert {"l1_norm", "l1_margin", "l1_bound"} <= set(r)
+            assert r["l1_bound"] == list(FREQ_ERROR_BOUND_CL)
+            assert r["l1_margin"] == pytest.approx(1.0 - r["l1_norm"])
+            assert r["l1_norm"] == pytest.approx(
+                r["l1_grid_max"] + r["l1_interp_remainder"] + r["l1_resolve_term"])
+            assert r["l1_tail_rel"] <= 1e-6
+            assert r["l1_tail_bound"] <= 1e-6 * r["l1_first_order_norm"]
             assert r["eps_check_spectral_radius"] < 1.0
 
 
-@pytest.mark.xfail(reason="unscaled L1 (max row sum, D = I) with L = 3 % is not met: "
-                   "||G||_L1 27-40 (margin down to -0.18 at t = 0); the D-scaled bound is",
-                   strict=True)
 def test_l1_margin_positive_across_envelope(records):
-    assert all(r["l1_margin"] > 0 for r in records if r["mode"] == "proposed")
+    """T: the exact frozen-error small gain, L = (5.5, 4.5, 2.5) % (the controller's measured
+    steady closed-loop frequency error, docs/robustness.md): sup ||(K(omega_hat) - K(omega))
+    S||_L1 < 1 at every flight-time point.  Measured: margin +0.056 (t = 0) to +0.31."""
+    for r in records:
+        if r["mode"] == "proposed":
+            assert r["l1_margin"] > 0, (r["t"], r["l1_norm"])
+
+
+def test_l1_margin_implies_exact_frozen_loops_stable(records):
+    """Consistency of the small-gain result: where the margin is positive every exact
+    frozen loop on the eps grid (corners included) has spectral radius < 1."""
+    for r in records:
+        if r["mode"] == "proposed" and r["l1_margin"] > 0:
+            assert r["l1_grid_spectral_radius"] < 1.0, r["t"]
+
+
+@pytest.mark.parametrize("eps", [(-0.2, 0.0, 0.0), (0.0, 0.2, 0.0), (0.0, 0.0, -0.2)])
+def test_unstable_frozen_loop_has_loop_gain_above_one(vehicle, eps):
+    """The other side of the theorem: an exact frozen loop that is unstable (measured at
+    t = 0: rho 1.0004 / 1.0006 / 1.0024) must have ||H_eps||_L1 >= 1 (measured 1.99 / 1.77 /
+    2.29); a smaller value would mean the loop H or its norm is wrong."""
+    fl = frozen_loop(vehicle, 0.0, "proposed")
+    rho = spectral_radius(closed_loop(fl.plant, controller_at(fl, eps)).A)
+    assert rho > 1.0
+    assert l1_norm(frequency_error_loop(fl, eps))[0] >= 1.0
+
+
+def test_frequency_error_loop_l1_matches_scipy_impulse(vehicle):
+    """||H_eps||_L1 at a corner (t = 0) against the sum of scipy's impulse response."""
+    fl = frozen_loop(vehicle, 0.0, "proposed")
+    eps = -np.asarray(FREQ_ERROR_BOUND_CL)
+    H = frequency_error_loop(fl, eps)
+    norm, _, steps, tail = l1_norm(H)
+    _, (y,) = signal.dimpulse((H.A, H.B, H.C, H.D, H.dt), n=steps + 1)
+    ref = np.abs(y).sum()
+    assert norm == pytest.approx(ref, rel=1e-9, abs=tail)
+    assert tail <= 1e-6 * norm
+
+
+@pytest.mark.xfail(reason="with the earlier design's bound (7, 4.5, 2.5) % the exact check "
+                   "misses at t = 0: sup ||H|| 1.087 (grid 1.005 at eps = (-7, +4.5, -2.5) %)",
+                   strict=True)
+def test_l1_margin_at_old_bound_t0(vehicle):
+    assert exact_l1(frozen_loop(vehicle, 0.0, "proposed"), FREQ_ERROR_BOUND_CL_OLD).margin > 0
+
+
+@pytest.mark.xfail(reason="first order, unscaled (max row sum, D = I) with L = 3 % is not "
+                   "met: ||G||_L1 27-40 (margin down to -0.18 at t = 0)", strict=True)
+def test_first_order_unscaled_margin_positive(records):
+    assert all(r["l1_first_order_margin_3pct"] > 0 for r in records if r["mode"] == "proposed")
 
 
 def test_structured_l1_is_the_perron_root_and_scaling_equalizes_rows():
@@ -136,29 +219,12 @@ def test_structured_l1_records(records):
             continue
         rho, _ = structured_l1(np.array(r["l1_entrywise"]))
         assert r["l1_structured"] == pytest.approx(rho)
-        assert r["l1_structured"] <= r["l1_norm"] + 1e-9  # D = I is one of the scalings
+        assert r["l1_structured"] <= r["l1_first_order_norm"] + 1e-9  # D = I is one scaling
         assert r["l1_eps_star"] == pytest.approx(1.0 / rho)
-        # met: the margin at the 20 dB verified bound (0.5 %) is positive everywhere
         assert r["l1_structured_margin_20db"] > 0
 
 
-def test_structured_l1_margin_positive_at_0db_bound(records):
-    """D-scaled small gain with L = 3 %: rho(N) 26-31.5, eps* >= 3.2 % at every point."""
-    assert all(r["l1_structured_margin"] > 0 for r in records if r["mode"] == "proposed")
-
-
-def test_closed_loop_bound_eigen_corners_stable(records):
-    """Exact frozen loops with omega_hat_j = omega_j (1 +- L_cl,j), L_cl the measured
-    closed-loop bound of the controller's frequency (7 / 4.5 / 2.5 %): stable everywhere."""
-    for r in records:
-        if r["mode"] == "proposed":
-            assert r["l1_bound_cl"] == list(FREQ_ERROR_BOUND_CL)
-            assert r["eps_check_cl_spectral_radius"] < 1.0
-
-
-@pytest.mark.xfail(reason="with the honest closed-loop bound L_cl = (7, 4.5, 2.5) % the "
-                   "structured L1 condition is not met: rho(diag(L_cl) N) = 1.2-1.4 (the "
-                   "first-order small-gain bound is conservative; eigenvalue corners hold)",
-                   strict=True)
-def test_structured_l1_margin_positive_at_closed_loop_bound(records):
+@pytest.mark.xfail(reason="first order with the bound L: rho(diag(L) N) > 1 (the three "
+                   "channels' norms add; the exact loop gain is smaller)", strict=True)
+def test_first_order_structured_margin_positive_at_closed_loop_bound(records):
     assert all(r["l1_structured_margin_cl"] > 0 for r in records if r["mode"] == "proposed")

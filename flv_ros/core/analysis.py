@@ -15,55 +15,67 @@ a dense logarithmic grid up to 0.99 Nyquist the crossings are bracketed and refi
 * delay margin = PM [rad] / w_gc [rad/s] (s).
 PM cost of a mode = PM(none) - PM(mode) on the same rigid plant.
 
-L1 small gain (the loop and the uncertainty it closes).  The proposed component of mode
-j, at estimate omega_hat_j = omega_j (1 + eps_j), is the LTI map T_j(eps_j) of
-:mod:`flv_ros.core.vibration` (c_j, b_j and the demodulation all depend on omega_hat).
-To first order, T_j(eps) = T_j(0) + eps M_j,  M_j = dT_j/d eps (state space of the
-derivative: [[A, A'], [0, A]], with A' = dA/d eps etc. by central differences).  The loop
-closed with the correct estimates is the nominal G_0 (stable, checked by eigenvalues); the
-estimation error enters as the perturbation
+L1 small-gain theorem (the form used).  If G is a stable LTI discrete system and Delta a
+causal operator with l-infinity induced gain gamma (for a nonlinear one: Lipschitz constant
+gamma), the loop v = Delta G v + r is l-infinity stable when ||G||_L1 gamma < 1, where
+||G||_L1 = max_i sum_j sum_k |g_ij[k]| is the induced gain of G (the discrete counterpart of
+int |g(t)| dt).  When Delta is LTI too, the loop operator Delta G is one stable LTI system
+and ||Delta G||_L1 < 1 suffices (Neumann series of (I - Delta G)^-1); it is never larger
+than the product ||Delta||_L1 ||G||_L1.  With a diagonal Delta = diag(delta_j), any
+positive diagonal D gives the same loop (D Delta D^-1 = Delta), so rho(N) gamma < 1 with N
+the entry-wise norms suffices (Perron root = inf over D of the scaled row sums).
 
-    v_j = eps_j(t) z_j,   z_j = M_j q_T,   v = sum_j v_j added at the actuator input
+Exact frozen error (the check of ``l1_norm`` / ``l1_margin``).  The loop: the frozen
+plant P (exact discrete, with bending) and the proposed controller K(omega_hat)
+(:func:`flv_ros.core.linear_loop.controller_ss`: high-pass, the three joint components,
+the crossover gain correction; every one of c_j, a_j, the demodulation frequency and the
+correction depends on all three omega_hat).  The nominal is K_0 = K(omega), the correct
+estimates; S = (I - P K_0)^-1 P maps v added at the actuator input to y = (q_T, theta_T)
+(stable: eigenvalues).  The uncertainty is the frequency error the controller works with,
+omega_hat_j = omega_j (1 + eps_j), frozen (constant), |eps_j| <= L_j, and it enters as
 
-so the loop the small-gain theorem closes is G: v -> z (3 x 3, z from the closed-loop
-q_T through M_j) against Delta = diag(eps_j(t)), |eps_j(t)| <= L; Delta is Lipschitz
-with constant L (the estimator's verified relative error bound, issue 3: 3 %).  Stable if
-||G||_L1 L < 1, margin 1 - ||G||_L1 L.  For the sampled loop ||G||_L1 is the l1 norm of
-the impulse response, max_i sum_j sum_k |g_ij[k]| (the induced infinity-norm gain; the
-discrete counterpart of int |g(t)| dt).  The sum is truncated at K when the rigorous
-tail bound, with A = V Lambda V^-1::
+    Delta_eps = K(omega_hat) - K(omega)      (exact, LTI, stable: |poles| = 1 - a_j < 1)
 
-    sum_{k>=K} |g_ij[k]| <= sum_m |(C V)_im (V^-1 B)_mj| |lambda_m|^(K-1) / (1 - |lambda_m|)
+so that the loop with the wrong estimates is exactly the nominal loop closed with
+v = Delta_eps y.  The loop operator at the actuator input is H_eps = Delta_eps S (1 x 1)
+and the check is
 
-is <= 1e-6 of the total.  The second-order remainder O(eps^2) is not covered by the
-first-order bound; :func:`eigen_check_eps` checks the frozen loops at eps = +-L exactly.
+    sup_{|eps_j| <= L_j} ||H_eps||_L1 < 1,    margin 1 - sup ||H_eps||_L1.
 
-Structured (per-mode) bound with diagonal scaling.  Delta = diag(eps_1, eps_2, eps_3)
-is diagonal, so for any positive diagonal D the loop (G, Delta) is the loop
-(D G D^-1, D Delta D^-1 = Delta): the small-gain condition ||D G D^-1||_l1 L < 1 is
-sufficient for every D.  With N_ij = sum_k |g_ij[k]| (the entry-wise l1 norms),
-||D G D^-1||_l1 <= max_i sum_j d_i N_ij / d_j, and the infimum over D of the right side
-is the Perron root rho(N) (attained at d_j = 1/x_j, x the Perron vector of N: every row
-sum equals rho(N)).  So the loop is stable for all |eps_j(t)| <= L if rho(N) L < 1; the
-largest tolerable estimation error is eps* = 1/rho(N), the structured margin
-1 - rho(N) L.  (Here the three perturbation outputs enter at the same actuator, so the
-columns of N are equal, N = n 1^T, and rho(N) = sum_i n_i: the scaling replaces
-3 max_i n_i by sum_i n_i.)
+No first-order expansion: Delta_eps is the whole change of the controller.  The sup over
+the box is bounded on an n^3 grid (n = 3: corners, edge and face centres) plus the
+multilinear interpolation remainder, ||f - I f|| <= sum_j (h_j^2 / 8) sup ||d^2 f/d eps_j^2||,
+with h_j^2 d^2 f / d eps_j^2 estimated by the largest second difference
+||(K(eps + h_j e_j) - 2 K(eps) + K(eps - h_j e_j)) S||_L1 on the grid lines (an estimate,
+not a certified sup).  The controller re-solves its gains only when omega_hat moved by
+more than ``resolve_tol`` (0.2 %): its gains may sit at omega_g = omega_hat (1 + eta),
+|eta_j| <= tol; that adds sum_j ||(K(eta = +tol e_j) - K(eta = -tol e_j)) S||_L1 / 2
+(first order in eta, at eps = 0).  ``l1_norm`` = grid max + remainder + this term.
 
-The bound L.  eps is the relative error of the frequency the *controller* demodulates at
-(omega_used), not of the estimator's samples.  The estimator's tests (issue 3) assert
-<= 3 % at 0 dB band SNR and <= 0.5 % at 20 dB open loop (:data:`FREQ_ERROR_BOUND`,
-:data:`FREQ_ERROR_BOUND_20DB`, the ``--bound`` of ``analyze``), but in closed loop its
-mode-1 estimate is biased 5-9 % (docs/vibration.md), so 3 % did not bound what the old
-controller used.  The controller now holds the frequency with a frequency-locked loop on
-its own demodulator (:mod:`flv_ros.core.vibration`); what it guarantees is not a proof but
-a measured bound: the largest steady (after 10 s) |eps_used| per mode over the frozen-time
-table and the default scenario was 6.5 / 4.1 / 2.1 %, rounded up to
-L_cl = (7, 4.5, 2.5) % (:data:`FREQ_ERROR_BOUND_CL`; the acquisition transient after a first
-lock, up to ~20 %, is outside it).  With per-mode bounds the structured condition is
-rho(diag(L_cl) N) < 1 (= sum_j L_j n_j here), reported as ``l1_structured_margin_cl``; the
-exact frozen loops at the corners omega_hat_j = omega_j (1 +- L_j) are checked by
-eigenvalues (``eps_check_cl_spectral_radius``).
+What it proves and what it does not.  Every frozen loop with |eps_j| <= L_j is stable (a
+continuum, which the eigenvalue checks on the grid only sample).  It does not cover a
+time-varying eps(t): the controller with a moving omega_hat is an LTV system (in the
+fixed frame its matrices are functions of omega_hat[k], :mod:`flv_ros.core.vibration`),
+and an exact LFT of that memoryless parameter dependence, which admits arbitrarily fast
+variation, does not pass (rho 3.7 at t = 0, docs/robustness.md); the FLL moves omega_hat
+slowly (tau = 3 s), which a slow-variation argument would need.  The finite acquisition
+transient after a first lock (up to ~10 %) is outside L, which bounds the steady error.
+
+The bound L (``FREQ_ERROR_BOUND_CL``).  eps is the error of the frequency the controller
+demodulates at (``omega_used``, acquired modes only).  Measured with the current design
+(zeta_t = (0.035, 0.035, 0.024)) over the nine frozen-time scenarios and the default
+scenario, 20 s each, steady after 10 s: max 4.69 / 3.67 / 2.03 % (modes 1/2/3), rounded
+up as before (next half percent >= 0.4 points above) to L = (5.5, 4.5, 2.5) %.  A
+measurement, not a proof; the earlier design's (7, 4.5, 2.5) % is reported for comparison.
+
+First-order check (kept: ``l1_first_order_*``, ``l1_structured*``).  T_j(eps) = T_j(0) +
+eps M_j, M_j = dT/d eps_j (state space [[A, A'], [0, A]], central differences); G: v (3, at
+the actuator input) -> z = (M_1 q_T, M_2 q_T, M_3 q_T) closed loop, Delta = diag(eps_j);
+unscaled ||G||_L1 and the Perron root rho(N) (N = n 1^T, rho = sum_i n_i).  It neglects
+O(eps^2) and, adding the three channels' norms, the combination at the one actuator.
+
+L1 norm.  From the impulse response with a rigorous tail bound, :func:`l1_norm` (block
+powers, ||A^c||_2 <= 1/2); summed until the tail is <= 1e-6 of the norm.
 """
 
 from __future__ import annotations
@@ -79,17 +91,25 @@ from flv_ros.core.linear_loop import (
     FrozenLoop,
     StateSpace,
     closed_loop,
+    controller_ss,
     frozen_loop,
+    parallel,
     proposed_component_ss,
+    series,
 )
 from flv_ros.core.vehicle import Vehicle
 from flv_ros.core.vibration import DEFAULT_DESIGN, ProposedDesign
 
-FREQ_ERROR_BOUND = 0.03  # L: the estimator's verified relative error bound at 0 dB (issue 3)
+FREQ_ERROR_BOUND = 0.03  # the estimator's verified relative error bound at 0 dB (issue 3)
 FREQ_ERROR_BOUND_20DB = 0.005  # the verified steady bound at 20 dB band SNR (issue 3)
-# closed-loop steady bound of the controller's frequency per mode (measured, module docstring)
-FREQ_ERROR_BOUND_CL = (0.07, 0.045, 0.025)
-CL_CORNERS = ((1, 1, 1), (-1, -1, -1), (1, -1, 1), (-1, 1, -1))
+# closed-loop steady bound of the controller's frequency per mode, measured with the
+# zeta_t = (0.05, 0.04, 0.022) design (docs/vibration.md): kept for comparison
+FREQ_ERROR_BOUND_CL_OLD = (0.07, 0.045, 0.025)
+# L of the L1 check: steady (after 10 s) max |eps_used| of the current design over the
+# frozen table and the default scenario, 4.69 / 3.67 / 2.03 %, rounded up to the next half
+# percent at least 0.4 points above (docs/robustness.md)
+FREQ_ERROR_BOUND_CL = (0.055, 0.045, 0.025)
+L1_GRID = 3  # points per axis of the eps box
 L1_TAIL_REL = 1e-6
 
 
@@ -162,34 +182,67 @@ def modal_damping(fl: FrozenLoop) -> np.ndarray:
     return np.array(out)
 
 
-def l1_norm(ss: StateSpace, *, tail_rel: float = L1_TAIL_REL, max_steps: int = 2_000_000
-            ) -> tuple[float, np.ndarray, int, float]:
-    """l1 norm of a stable discrete system's impulse response (module docstring).
+def l1_norm(ss: StateSpace, *, tail_rel: float = L1_TAIL_REL, block: int = 1024,
+            max_steps: int = 50_000_000) -> tuple[float, np.ndarray, int, float]:
+    """l1 norm of a stable discrete system's impulse response (module docstring, "L1 norm").
 
-    Returns (norm = max row sum, per-entry sums (n_out, n_in), steps K, tail bound).
+    The impulse response g_0 = D, g_k = C A^(k-1) B is summed in blocks of c steps,
+    X_{b+1} = A^c X_b, with c a power of two (>= ``block``) such that q = ||A^c||_2 <= 1/2.
+    After the blocks summed so far, the rest is bounded by (rigorous for any A, also
+    non-normal or defective, unlike a modal bound)::
+
+        sum_{k >= K} |g_ij[k]| <= ||c_i||_2 sum_{x in X_b} ||x_j||_2 / (1 - q)
+
+    (X_b the next block's states x_K .. x_{K+c-1} of input j; every later block is A^c
+    times the previous one).  Summation stops when the largest row of the bound is
+    <= ``tail_rel`` times the norm.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        Stable discrete system (spectral radius < 1).
+    tail_rel : float
+        Relative bound on the truncated tail.
+    block, max_steps : int
+        Minimum block length and the step limit (the bound is reported either way).
+
+    Returns
+    -------
+    norm : float
+        max_i sum_j sum_k |g_ij[k]| (the l-infinity induced gain).
+    sums : numpy.ndarray
+        Entry-wise sums, shape (n_out, n_in).
+    steps : int
+        Number of impulse-response samples summed after g_0.
+    tail : float
+        Bound on the largest row of the truncated tail.
     """
     A, B, C, D = ss.A, ss.B, ss.C, ss.D
-    lam, V = np.linalg.eig(A)
-    if np.max(np.abs(lam)) >= 1.0:
-        raise ValueError("system is not stable (spectral radius >= 1)")
-    CV = C @ V
-    WB = np.linalg.solve(V, B)
-    mag = np.abs(lam)
-    coef = np.abs(CV)[:, :, None] * np.abs(WB)[None, :, :]  # (out, modes, in)
     sums = np.abs(D).astype(float)
-    x = B.copy()  # x_k = A^(k-1) B, g_k = C x_k for k >= 1
-    k = 1
-    chunk = 2000
+    n, m = A.shape[0], B.shape[1]
+    if n == 0:
+        return float(sums.sum(axis=1).max()), sums, 0, 0.0
+    if np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
+        raise ValueError("system is not stable (spectral radius >= 1)")
+    X = B.astype(float).copy()  # columns (k, j): A^k B[:, j], k = 0 .. c-1
+    P = A.astype(float).copy()
+    c = 1
+    while c < block or np.linalg.norm(P, 2) > 0.5:
+        X = np.hstack([X, P @ X])
+        P = P @ P
+        c *= 2
+    q = float(np.linalg.norm(P, 2))
+    c_norm = np.linalg.norm(C, axis=1)
+    steps = 0
     while True:
-        for _ in range(chunk):
-            sums += np.abs(C @ x)
-            x = A @ x
-            k += 1
-        tail = np.einsum("omi,m->oi", coef, mag ** (k - 1) / (1.0 - mag))
-        rows = sums.sum(axis=1)
-        if np.all(tail.sum(axis=1) <= tail_rel * np.maximum(rows, 1e-300)) or k > max_steps:
-            break
-    return float(rows.max()), sums, k - 1, float(tail.sum(axis=1).max())
+        sums += np.abs(C @ X).reshape(C.shape[0], c, m).sum(axis=1)
+        steps += c
+        X = P @ X
+        x_norm = np.linalg.norm(X, axis=0).reshape(c, m).sum(axis=0)
+        tail = float((c_norm[:, None] * x_norm[None, :]).sum(axis=1).max() / (1.0 - q))
+        norm = float(sums.sum(axis=1).max())
+        if tail <= tail_rel * norm or steps >= max_steps:
+            return norm, sums, steps, tail
 
 
 def _derivative_ss(fl: FrozenLoop, j: int, design: ProposedDesign, h: float = 1e-6
@@ -242,6 +295,121 @@ def structured_l1(sums: np.ndarray) -> tuple[float, np.ndarray]:
     return float(lam[i].real), 1.0 / x
 
 
+def controller_at(fl: FrozenLoop, eps, design: ProposedDesign = DEFAULT_DESIGN, *,
+                  gains_eps=None) -> StateSpace:
+    """The proposed controller K(omega_hat) of ``fl`` at omega_hat_j = omega_j (1 + eps_j).
+
+    ``gains_eps``: relative error of the frequencies the gains were solved at (default
+    ``eps``; the controller re-solves only beyond ``design.resolve_tol``)."""
+    w0 = np.asarray(fl.model.omega, dtype=float)
+    w = w0 * (1.0 + np.asarray(eps, dtype=float))
+    wg = None if gains_eps is None else w0 * (1.0 + np.asarray(gains_eps, dtype=float))
+    return controller_ss("proposed", fl.model, fl.servo, fl.gains, fl.dt, omega_hat=w,
+                         design=design, omega_c=fl.omega_c, omega_gains=wg)
+
+
+def _combination(terms: Sequence[tuple[float, StateSpace]]) -> StateSpace:
+    """sum_i w_i K_i (same inputs, outputs added)."""
+    out: StateSpace | None = None
+    for w, k in terms:
+        ss = StateSpace(k.A, k.B, w * k.C, w * k.D, k.dt)
+        out = ss if out is None else parallel(out, ss)
+    return out
+
+
+def frequency_error_loop(fl: FrozenLoop, eps, design: ProposedDesign = DEFAULT_DESIGN, *,
+                         gains_eps=None, nominal: StateSpace | None = None) -> StateSpace:
+    """The loop operator H_eps = Delta_eps S at the actuator input (module docstring).
+
+    S: v -> y = (q_T, theta_T), the nominal closed loop (``fl``'s controller, correct
+    estimates) with v added to the command; Delta_eps = K(omega_hat) - K(omega)."""
+    k0 = fl.ctrl if nominal is None else nominal
+    delta = _combination([(1.0, controller_at(fl, eps, design, gains_eps=gains_eps)),
+                          (-1.0, k0)])
+    return series(closed_loop(fl.plant, k0), delta)
+
+
+@dataclass(frozen=True)
+class ExactL1:
+    """The exact frozen-error small-gain check over the box |eps_j| <= L_j."""
+
+    bound: tuple[float, float, float]
+    grid: np.ndarray  # (n, n, n) ||H_eps||_L1 on the grid eps = L * g
+    grid_max: float
+    worst_eps: tuple[float, float, float]
+    remainder: float  # interpolation remainder (1/8) sum_j max ||second difference_j||
+    resolve_term: float  # gains solved within resolve_tol of omega_hat
+    sup_bound: float  # grid_max + remainder + resolve_term: the reported ||.||_L1
+    spectral_radius: np.ndarray  # (n, n, n) exact frozen closed loops on the grid
+    tail: float  # largest relative tail bound of the sums
+    nominal_two_factor: tuple[float, float]  # (||S||_L1, max_grid ||Delta_eps||_L1)
+
+    @property
+    def margin(self) -> float:
+        return 1.0 - self.sup_bound
+
+
+def exact_l1(fl: FrozenLoop, bound: Sequence[float] = (0.07, 0.045, 0.025),
+             design: ProposedDesign = DEFAULT_DESIGN, *, n_grid: int = 3) -> ExactL1:
+    """sup over |eps_j| <= L_j of ||H_eps||_L1 (module docstring, "Exact frozen error")."""
+    if n_grid < 3 or n_grid % 2 == 0:
+        raise ValueError("n_grid must be odd and >= 3")
+    L = np.asarray(bound, dtype=float)
+    g = np.linspace(-1.0, 1.0, n_grid)
+    S = closed_loop(fl.plant, fl.ctrl)
+    ctrl = {}
+
+    def k_at(idx: tuple[int, int, int]) -> StateSpace:
+        if idx not in ctrl:
+            ctrl[idx] = controller_at(fl, L * g[list(idx)], design)
+        return ctrl[idx]
+
+    grid = np.zeros((n_grid,) * 3)
+    rho = np.zeros((n_grid,) * 3)
+    tails = [0.0]
+    d_max = 0.0
+    centre = (n_grid // 2,) * 3
+    for idx in np.ndindex(*grid.shape):
+        k = k_at(idx)
+        rho[idx] = spectral_radius(closed_loop(fl.plant, k).A)
+        if idx == centre:
+            continue
+        delta = _combination([(1.0, k), (-1.0, fl.ctrl)])
+        norm, _, _, tail = l1_norm(series(S, delta))
+        grid[idx] = norm
+        tails.append(tail / max(norm, 1e-300))
+        d_max = max(d_max, l1_norm(delta)[0])
+    second = np.zeros(3)
+    for j in range(3):
+        for idx in np.ndindex(*grid.shape):
+            if idx[j] in (0, n_grid - 1):
+                continue
+            up, dn = list(idx), list(idx)
+            up[j] += 1
+            dn[j] -= 1
+            d2 = _combination([(1.0, k_at(tuple(up))), (1.0, k_at(tuple(dn))),
+                               (-2.0, k_at(idx))])
+            second[j] = max(second[j], l1_norm(series(S, d2))[0])
+    remainder = float(second.sum() / 8.0)
+    tol = design.resolve_tol
+    res = 0.0
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = tol
+        d = _combination([(0.5, controller_at(fl, np.zeros(3), design, gains_eps=e)),
+                          (-0.5, controller_at(fl, np.zeros(3), design, gains_eps=-e))])
+        res += l1_norm(series(S, d))[0]
+    i_max = np.unravel_index(int(np.argmax(grid)), grid.shape)
+    gmax = float(grid[i_max])
+    return ExactL1(
+        bound=tuple(float(x) for x in L), grid=grid, grid_max=gmax,
+        worst_eps=tuple(float(x) for x in L * g[list(i_max)]), remainder=remainder,
+        resolve_term=float(res), sup_bound=gmax + remainder + float(res),
+        spectral_radius=rho, tail=float(max(tails)),
+        nominal_two_factor=(l1_norm(S)[0], d_max),
+    )
+
+
 def eigen_check_eps(vehicle: Vehicle, t: float, eps, *, plane: str = "pitch",
                     rate_hz: float = 500.0, design: ProposedDesign = DEFAULT_DESIGN) -> float:
     """Spectral radius of the flexible proposed loop with omega_hat_j = omega_j (1 + eps_j)
@@ -255,10 +423,16 @@ def eigen_check_eps(vehicle: Vehicle, t: float, eps, *, plane: str = "pitch",
 def analyze(
     vehicle: Vehicle, *, times: Sequence[float] | None = None,
     modes: Sequence[str] = LINEAR_MODES, plane: str = "pitch", rate_hz: float = 500.0,
-    bound: float = FREQ_ERROR_BOUND, design: ProposedDesign = DEFAULT_DESIGN,
-    with_l1: bool = True,
+    bound: Sequence[float] | float = FREQ_ERROR_BOUND_CL,
+    design: ProposedDesign = DEFAULT_DESIGN, with_l1: bool = True, n_grid: int = L1_GRID,
 ) -> list[dict]:
-    """One record per flight-time point and mode (``flv-ros analyze --json``)."""
+    """One record per flight-time point and mode (``flv-ros analyze --json``).
+
+    ``bound``: L per mode (or one value for all) of the exact frozen-error L1 check, whose
+    result is ``l1_norm`` / ``l1_margin``; the first-order check of the earlier analysis is
+    kept as ``l1_first_order_*`` (at the estimator's 3 %) and ``l1_structured*``.
+    """
+    L = np.broadcast_to(np.asarray(bound, dtype=float), (3,)).copy()
     records = []
     for t in vehicle.times if times is None else times:
         for mode in modes:
@@ -275,25 +449,34 @@ def analyze(
                 "modal_damping": modal_damping(fl).tolist(),
             }
             if mode == "proposed" and with_l1:
-                norm, sums, steps, tail = l1_norm(l1_loop(fl, design))
+                ex = exact_l1(fl, L, design, n_grid=n_grid)
+                fo_norm, sums, steps, tail = l1_norm(l1_loop(fl, design))
                 rho, _ = structured_l1(sums)
-                lcl = np.asarray(FREQ_ERROR_BOUND_CL)
-                rho_cl = float(max(abs(np.linalg.eigvals(lcl[:, None] * np.asarray(sums)))))
+                rho_l = float(max(abs(np.linalg.eigvals(L[:, None] * np.asarray(sums)))))
                 rec.update({
-                    "l1_norm": norm, "l1_bound_L": bound, "l1_margin": 1.0 - norm * bound,
+                    # the defended formulation: exact frozen error, loop gain at the actuator
+                    "l1_norm": ex.sup_bound, "l1_margin": ex.margin,
+                    "l1_bound": L.tolist(),
+                    "l1_grid_max": ex.grid_max, "l1_worst_eps": list(ex.worst_eps),
+                    "l1_interp_remainder": ex.remainder,
+                    "l1_resolve_term": ex.resolve_term,
+                    "l1_tail_rel": ex.tail,
+                    "l1_grid_spectral_radius": float(ex.spectral_radius.max()),
+                    "l1_grid_points": int(ex.grid.size),
+                    "l1_two_factor": list(ex.nominal_two_factor),
+                    # the first-order formulation (v -> z = dT/d eps q_T, Delta = diag eps)
+                    "l1_first_order_norm": fo_norm,
+                    "l1_first_order_margin_3pct": 1.0 - fo_norm * FREQ_ERROR_BOUND,
                     "l1_entrywise": sums.tolist(), "l1_structured": rho,
-                    "l1_structured_margin": 1.0 - rho * bound,
+                    "l1_structured_margin": 1.0 - rho * FREQ_ERROR_BOUND,
                     "l1_eps_star": 1.0 / rho,
                     "l1_structured_margin_20db": 1.0 - rho * FREQ_ERROR_BOUND_20DB,
-                    "l1_bound_cl": list(FREQ_ERROR_BOUND_CL),
-                    "l1_structured_margin_cl": 1.0 - rho_cl,
-                    "eps_check_cl_spectral_radius": max(
-                        eigen_check_eps(vehicle, float(t), lcl * np.array(sg), plane=plane,
-                                        rate_hz=rate_hz, design=design) for sg in CL_CORNERS),
+                    "l1_structured_margin_cl": 1.0 - rho_l,
                     "l1_steps": steps, "l1_tail_bound": tail,
                     "eps_check_spectral_radius": max(
                         eigen_check_eps(vehicle, float(t), e, plane=plane, rate_hz=rate_hz,
-                                        design=design) for e in (-bound, bound)),
+                                        design=design)
+                        for e in (-FREQ_ERROR_BOUND, FREQ_ERROR_BOUND)),
                 })
             records.append(rec)
     none = {r["t"]: r["phase_margin_deg"] for r in records if r["mode"] == "none"}

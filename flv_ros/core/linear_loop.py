@@ -161,16 +161,22 @@ def plant_ss(model: PlaneModel, servo: Servo, dt: float, *, rigid: bool = False)
 def proposed_component_ss(
     model: PlaneModel, servo: Servo, gains: AutopilotGains, omega_hat: Sequence[float],
     dt: float, design: ProposedDesign = DEFAULT_DESIGN, *, modes: Sequence[int] = (0, 1, 2),
-    omega_c: float = 2.5,
+    omega_c: float = 2.5, omega_gains: Sequence[float] | None = None,
 ) -> StateSpace:
     """q_T -> sum_j u_j of the proposed control at frozen omega_hat (all fades = 1), the
-    joint gains of the active set ``modes`` (:func:`flv_ros.core.vibration.plane_gains_v`)."""
+    joint gains of the active set ``modes`` (:func:`flv_ros.core.vibration.plane_gains_v`).
+
+    ``omega_gains``: the frequencies the gains c_j and the low-pass coefficients a_j were
+    solved at (default ``omega_hat``); the controller re-solves them only when omega_hat
+    moved by more than ``design.resolve_tol``, while the demodulation always rotates at
+    omega_hat (:func:`flv_ros.core.vibration.proposed_tick`)."""
     hp = biquad_ss(butter_highpass2(design.highpass_rad_s, dt), dt)
     total: StateSpace | None = None
     w_all = np.asarray(omega_hat, dtype=float)
+    w_g = w_all if omega_gains is None else np.asarray(omega_gains, dtype=float)
     active = np.zeros(3, dtype=bool)
     active[list(modes)] = True
-    c_all, a_all, _ = plane_gains_v(ModelArrays.one(model, gains), servo, w_all, active, dt,
+    c_all, a_all, _ = plane_gains_v(ModelArrays.one(model, gains), servo, w_g, active, dt,
                                     design, omega_c)
     stages = gain_stages(design)
     for j in modes:
@@ -192,10 +198,13 @@ def notch_cascade_ss(centres: Sequence[float], design: NotchDesign, dt: float) -
 def controller_ss(
     mode: str, model: PlaneModel, servo: Servo, gains: AutopilotGains, dt: float, *,
     omega_hat: Sequence[float] | None = None, design: ProposedDesign = DEFAULT_DESIGN,
-    omega_c: float = 2.5,
+    omega_c: float = 2.5, omega_gains: Sequence[float] | None = None,
 ) -> StateSpace:
     """(q_T, theta_T) -> u of a vibration-control mode; ``omega_hat`` default: the model's;
-    ``omega_c``: the design crossover of the proposed mode's gain correction."""
+    ``omega_c``: the design crossover of the proposed mode's gain correction;
+    ``omega_gains`` (proposed only): where the joint gains, the low-pass coefficients and
+    the crossover leak were solved (default ``omega_hat``, see
+    :func:`proposed_component_ss`)."""
     w = model.omega if omega_hat is None else np.asarray(omega_hat, dtype=float)
     rigid_law = gain([[-gains.k_q, -gains.k_theta]], dt, 2)
     if mode == "none":
@@ -209,8 +218,15 @@ def controller_ss(
                     gain(-gains.k_theta, dt))
         return parallel(q, th)
     if mode == "proposed":
-        comp_q = proposed_component_ss(model, servo, gains, w, dt, design, omega_c=omega_c)
-        leak = complex(comp_q.freqresp(np.array([omega_c]))[0, 0, 0])
+        comp_q = proposed_component_ss(model, servo, gains, w, dt, design, omega_c=omega_c,
+                                       omega_gains=omega_gains)
+        if omega_gains is None:
+            leak = complex(comp_q.freqresp(np.array([omega_c]))[0, 0, 0])
+        else:  # the controller's cached leak, solved with the gains (proposed_tick)
+            _, _, leaks = plane_gains_v(ModelArrays.one(model, gains), servo,
+                                        np.asarray(omega_gains, dtype=float),
+                                        np.ones(3, dtype=bool), dt, design, omega_c)
+            leak = complex(np.sum(leaks))
         dk_theta, dk_q = crossover_correction(leak, omega_c)
         law = gain([[-(gains.k_q + dk_q), -(gains.k_theta + dk_theta)]], dt, 2)
         return parallel(law, series(select(0, 2, dt), comp_q))
@@ -263,6 +279,7 @@ class FrozenLoop:
     plant: StateSpace
     rigid_plant: StateSpace
     ctrl: StateSpace
+    omega_c: float = 2.5  # design crossover of the proposed mode's gain correction
 
     def loop(self, *, rigid: bool = True) -> StateSpace:
         return loop_at_input(self.rigid_plant if rigid else self.plant, self.ctrl)
@@ -287,4 +304,5 @@ def frozen_loop(
         rigid_plant=plant_ss(model, state.servo, dt, rigid=True),
         ctrl=controller_ss(mode, model, state.servo, gains, dt, omega_hat=omega_hat,
                            design=design, omega_c=vehicle.crossover_rad_s),
+        omega_c=float(vehicle.crossover_rad_s),
     )

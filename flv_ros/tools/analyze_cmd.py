@@ -11,7 +11,7 @@ import math
 import sys
 import warnings
 
-from flv_ros.core.analysis import FREQ_ERROR_BOUND, FREQ_ERROR_BOUND_CL, analyze
+from flv_ros.core.analysis import FREQ_ERROR_BOUND, FREQ_ERROR_BOUND_CL, L1_GRID, analyze
 from flv_ros.core.errors import InputError
 from flv_ros.core.linear_loop import LINEAR_MODES
 from flv_ros.core.vehicle import PLANES, load_vehicle
@@ -22,8 +22,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print a JSON list of records")
     parser.add_argument("--plane", default="pitch", help="pitch or yaw (default pitch)")
     parser.add_argument("--rate", type=float, default=500.0, help="loop rate, Hz (default 500)")
-    parser.add_argument("--bound", type=float, default=FREQ_ERROR_BOUND,
-                        help="relative frequency-estimation error bound L (default 0.03)")
+    parser.add_argument(
+        "--bound", default=",".join(f"{x:g}" for x in FREQ_ERROR_BOUND_CL),
+        help="bound L of the controller's relative frequency error: one value or three "
+             "(modes 1,2,3), comma-separated (default: the measured closed-loop bound "
+             + ", ".join(f"{x:g}" for x in FREQ_ERROR_BOUND_CL) + ")")
+    parser.add_argument("--grid", type=int, default=L1_GRID,
+                        help=f"points per axis of the error box, odd >= 3 (default {L1_GRID})")
 
 
 def _clean(x):
@@ -40,32 +45,45 @@ def run(args: argparse.Namespace) -> int:
                          source="--plane")
     if not (math.isfinite(args.rate) and 50.0 <= args.rate <= 5000.0):
         raise InputError(f"must be in [50, 5000] Hz, got {args.rate}", source="--rate")
-    if not (math.isfinite(args.bound) and 0.0 <= args.bound < 1.0):
-        raise InputError(f"must be in [0, 1), got {args.bound}", source="--bound")
+    try:
+        bound = [float(x) for x in str(args.bound).split(",")]
+    except ValueError:
+        raise InputError(f"must be 1 or 3 numbers, got {args.bound!r}",
+                         source="--bound") from None
+    if len(bound) not in (1, 3) or not all(math.isfinite(b) and 0.0 <= b < 1.0
+                                           for b in bound):
+        raise InputError(f"must be 1 or 3 numbers in [0, 1), got {args.bound!r}",
+                         source="--bound")
+    if len(bound) == 1:
+        bound = bound * 3
+    if args.grid < 3 or args.grid % 2 == 0:
+        raise InputError(f"must be odd and >= 3, got {args.grid}", source="--grid")
     vehicle = load_vehicle(args.vehicle)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         records = analyze(vehicle, modes=LINEAR_MODES, plane=args.plane, rate_hz=args.rate,
-                          bound=args.bound)
+                          bound=bound, n_grid=args.grid)
     records = [{k: _clean(v) for k, v in r.items()} for r in records]
     if args.json:
         json.dump(records, sys.stdout, indent=1)
         print()
         return 0
     print(f"{'t[s]':>6} {'mode':15} {'GM[dB]':>7} {'PM[deg]':>8} {'cost':>6} {'DM[ms]':>7} "
-          f"{'wc':>6} {'rho_flex':>9} {'L1':>8} {'L1 margin':>9} {'rho(N)':>7} {'eps*':>6} "
-          f"{'margin':>7} {'m(L_cl)':>8}")
+          f"{'wc':>6} {'rho_flex':>9} {'L1':>6} {'margin':>7} {'grid':>6} {'rem':>6} "
+          f"{'resolve':>7} {'G1st':>6} {'rho(N)':>6}")
     for r in records:
-        l1 = (f"{r['l1_norm']:8.2f} {r['l1_margin']:9.3f} {r['l1_structured']:7.2f} "
-              f"{100 * r['l1_eps_star']:5.2f}% {r['l1_structured_margin']:7.3f} "
-              f"{r['l1_structured_margin_cl']:8.3f}"
+        l1 = (f"{r['l1_norm']:6.3f} {r['l1_margin']:7.3f} {r['l1_grid_max']:6.3f} "
+              f"{r['l1_interp_remainder']:6.3f} {r['l1_resolve_term']:7.3f} "
+              f"{r['l1_first_order_norm']:6.2f} {r['l1_structured']:6.2f}"
               if "l1_norm" in r else "")
         print(f"{r['t']:6.1f} {r['mode']:15} {r['gain_margin_db']:7.2f} "
               f"{r['phase_margin_deg']:8.2f} {r['pm_cost_deg']:6.2f} "
               f"{1e3 * r['delay_margin_s']:7.1f} {r['crossover_rad_s']:6.3f} "
               f"{r['flexible_spectral_radius']:9.6f} {l1}")
-    print(f"L1 check: loop v -> z = dT/d(eps) q_T, |eps| <= L = {args.bound:g} "
-          "(see flv_ros.core.analysis); rho(N): D-scaled per-mode norm, eps* = 1/rho(N), "
-          "margin = 1 - rho(N) L; m(L_cl) = 1 - rho(diag(L_cl) N) with the measured "
-          f"closed-loop bound L_cl = {', '.join(f'{100 * x:g} %' for x in FREQ_ERROR_BOUND_CL)}")
+    print("L1 check (flv_ros.core.analysis, docs/robustness.md): loop H = (K(omega_hat) - "
+          "K(omega)) S at the actuator input, frozen omega_hat_j = omega_j (1 + eps_j), "
+          f"|eps_j| <= L = {', '.join(f'{100 * x:g} %' for x in bound)}; L1 = sup over the "
+          "box of ||H||_L1 (grid max + interpolation remainder + gain re-solve term), "
+          "margin = 1 - L1. G1st, rho(N): the first-order check (dT/d eps, unscaled and "
+          f"D-scaled), for L = {100 * FREQ_ERROR_BOUND:g} %.")
     return 0
