@@ -29,16 +29,12 @@ crash, 2 bad parameter or output path.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import signal
 import sys
 import time
-import traceback
 from collections.abc import Sequence
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -56,7 +52,7 @@ from flv_ros.ros.common import (
     ParamSpec,
     declare_parameters,
     diagnostics_qos,
-    make_executor,
+    run_node,
 )
 
 NODE_NAME = "recorder"
@@ -162,6 +158,7 @@ class RecorderNode(Node):
         self.get_logger().info(
             f"recording {len(self._wanted) or 'all'} topics to {path} ({p['storage']}, "
             f"{'sim' if self.get_parameter('use_sim_time').value else 'wall'} time)")
+        _record_peers(self)  # the graph's latest health, stored in the bag at the end
 
     def _resolve_topics(self) -> None:
         p = self.params
@@ -329,73 +326,44 @@ def _record_peers(node: RecorderNode) -> None:
                                               diagnostics_qos())
 
 
+def _drain_and_finish(node: RecorderNode, executor: Any, _signum: int) -> int:
+    """After the spin: take what DDS still holds (unless writing failed), finish the bag
+    and report; the exit status (0 after a clean stop, signal included; 1 on a write
+    failure)."""
+    if node.failed is None:
+        # take what DDS still holds for us: spin until quiet for 0.2 s (at most 3 s)
+        t_end = time.monotonic() + 3.0
+        last = sum(node.writer.counts.values()) + node.writer.backlog()
+        quiet_since = time.monotonic()
+        while time.monotonic() < t_end and time.monotonic() - quiet_since < 0.2:
+            executor.spin_once(timeout_sec=0.02)
+            n = sum(node.writer.counts.values()) + node.writer.backlog()
+            if n != last:
+                last, quiet_since = n, time.monotonic()
+    if node.failed is not None:
+        node.tell_failure(executor)
+    counts = node.finish()
+    if node.failed is not None:
+        w = node.writer
+        print(f"[recorder] error: writing {w.path} failed: {node.failed}; stopped. "
+              f"{sum(counts.values())} messages kept "
+              f"({w.dropped_after_error} lost)", file=sys.stderr, flush=True)
+        return 1
+    print(f"[recorder] wrote {sum(counts.values())} messages on {len(counts)} topics "
+          f"to {node.writer.path}", file=sys.stderr, flush=True)
+    return 0
+
+
+def _close_writer(node: RecorderNode) -> None:
+    """After a crash: finish what can be finished."""
+    if node.writer is not None:
+        node.writer.close()
+
+
 def main(args: Sequence[str] | None = None) -> int:
     """Console entry point: ``recorder [--ros-args ...]``; returns the exit status."""
-    from rclpy.signals import SignalHandlerOptions
-
-    argv = list(sys.argv if args is None else args)
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"signal": 0}
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop["signal"] = signum
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node: RecorderNode | None = None
-    executor = None
-    rc = 0
-    try:
-        node = RecorderNode()
-        node.configure()
-        _record_peers(node)
-        executor = make_executor(node.params["executor"])
-        executor.add_node(node)
-        while not stop["signal"] and node.failed is None and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-        if node.failed is None:
-            # take what DDS still holds for us: spin until quiet for 0.2 s (at most 3 s)
-            t_end = time.monotonic() + 3.0
-            last = sum(node.writer.counts.values()) + node.writer.backlog()
-            quiet_since = time.monotonic()
-            while time.monotonic() < t_end and time.monotonic() - quiet_since < 0.2:
-                executor.spin_once(timeout_sec=0.02)
-                n = sum(node.writer.counts.values()) + node.writer.backlog()
-                if n != last:
-                    last, quiet_since = n, time.monotonic()
-        if node.failed is not None:
-            node.tell_failure(executor)
-        counts = node.finish()
-        if node.failed is not None:
-            w = node.writer
-            print(f"[recorder] error: writing {w.path} failed: {node.failed}; stopped. "
-                  f"{sum(counts.values())} messages kept "
-                  f"({w.dropped_after_error} lost)", file=sys.stderr, flush=True)
-            rc = 1
-        else:
-            print(f"[recorder] wrote {sum(counts.values())} messages on {len(counts)} topics "
-                  f"to {node.writer.path}", file=sys.stderr, flush=True)
-    except InputError as exc:
-        print(f"[recorder] error: {exc}", file=sys.stderr, flush=True)
-        rc = 2
-    except Exception:  # report, finish what can be finished, exit non-zero
-        traceback.print_exc()
-        if node is not None and node.writer is not None:
-            with contextlib.suppress(Exception):
-                node.writer.close()
-        rc = 1
-    finally:
-        if executor is not None and node is not None:
-            with contextlib.suppress(Exception):
-                executor.remove_node(node)
-        if node is not None:
-            node.destroy_node()
-        if executor is not None:
-            with contextlib.suppress(Exception):
-                executor.shutdown(timeout_sec=1.0)
-        rclpy.try_shutdown()
-        for s, h in old.items():
-            signal.signal(s, h)
-    return rc
+    return run_node(RecorderNode, args, done=lambda node: node.failed is not None,
+                    after_spin=_drain_and_finish, on_error=_close_writer)
 
 
 if __name__ == "__main__":
