@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from flv_ros.core.analysis import analyze, margins  # noqa: E402
+from flv_ros.core.analysis import FREQ_ERROR_BOUND_CL, analyze, margins  # noqa: E402
 from flv_ros.core.closed_loop import simulate  # noqa: E402
 from flv_ros.core.linear_loop import frozen_loop  # noqa: E402
 from flv_ros.core.metrics import suppression_db  # noqa: E402
@@ -164,7 +164,9 @@ def run(args: argparse.Namespace) -> int:
         "Suppression = 20 log10(content / content of `none`) of the bending content "
         "(band ±15 % around each true mode) per mode 1/2/3, dB (negative = reduced).",
         "PM cost = PM(none) − PM(mode) of the rigid loop at the start flight time;"
-        " L1 margin = 1 − ‖G‖_L1·L with L = 3 % (see docs/vibration.md).",
+        " L1 margin = 1 − sup ‖(K(ω̂) − K(ω)) S‖_L1 over |ε_j| ≤ L_j = "
+        + "/".join(f"{100 * x:g}" for x in FREQ_ERROR_BOUND_CL)
+        + " % (exact frozen frequency error, see docs/robustness.md).",
         "",
         "| mode | stable | q_T supp. [dB] | δ supp. [dB] | PM [deg] | PM cost [deg] | "
         "L1 margin | freq. error (median, locked) |",
