@@ -83,23 +83,48 @@ def test_streaming_component_equals_lti_filter_at_frozen_estimate():
 @pytest.mark.parametrize("t", [0.0, 60.0, 72.0, 150.0])
 def test_joint_gains_meet_first_order_damping_target(t):
     """Sum of all components (their realization) at each omega_k: zeta_eff = zeta_t
-    with zeta_eff = zeta + Re{sigma K f H F_eff}/(2 w) (independent evaluation)."""
+    with zeta_eff = zeta + Re{sigma K f H F_eff}/(2 w) (independent evaluation): exactly
+    with the exact solve, to 1 % with the default ridge (measured 0.3 %)."""
+    from dataclasses import replace
+
     from flv_ros.core.linear_loop import proposed_component_ss
 
     v = load_vehicle()
     st = v.at(t)
     m = st.pitch
     g = design_gains(m, st.servo, crossover_rad_s=2.5, phase_margin_deg=40.0)
-    comp = proposed_component_ss(m, st.servo, g, m.omega, DT)
-    for j in range(3):
-        w = float(m.omega[j])
-        f = complex(comp.freqresp(np.array([w]))[0, 0, 0]) - (g.k_q + g.k_theta / (1j * w))
-        s = 1j * w
-        a1, a2, a3, a4 = m.tf_coefficients
-        h = zoh_servo_response(st.servo, w, DT)
-        f_eff = f / (1 - f * h * (a1 * s + a2) / (s * s + a3 * s + a4))
-        zeta = m.zeta[j] + (m.sigma[j] * m.kf[j] * h * f_eff).real / (2 * w)
-        assert zeta == pytest.approx(DEFAULT_DESIGN.target_zeta[j], rel=1e-9)
+    for design, rel in ((replace(DEFAULT_DESIGN, gain_ridge=0.0), 1e-9), (DEFAULT_DESIGN, 1e-2)):
+        comp = proposed_component_ss(m, st.servo, g, m.omega, DT, design)
+        for j in range(3):
+            w = float(m.omega[j])
+            f = complex(comp.freqresp(np.array([w]))[0, 0, 0]) - (g.k_q + g.k_theta / (1j * w))
+            s = 1j * w
+            a1, a2, a3, a4 = m.tf_coefficients
+            h = zoh_servo_response(st.servo, w, DT)
+            f_eff = f / (1 - f * h * (a1 * s + a2) / (s * s + a3 * s + a4))
+            zeta = m.zeta[j] + (m.sigma[j] * m.kf[j] * h * f_eff).real / (2 * w)
+            assert zeta == pytest.approx(design.target_zeta[j], rel=rel)
+
+
+def test_ridge_bounds_the_gains_of_two_close_estimates():
+    """Modes 2 and 3 estimated at 61.6 / 66.0 rad/s (MC: omega_2 x 1.3, omega_3 x 0.7):
+    the exact joint solve asks |c| = 36 and leaks |T(j omega_c)| = 1.3 into the crossover;
+    the ridge keeps |c| < 8 and the leak < 0.3 (module docstring)."""
+    from dataclasses import replace
+
+    from flv_ros.core.vibration import ModelArrays, plane_gains_v
+
+    v = load_vehicle()
+    st = v.at(70.0)
+    m = st.pitch
+    g = design_gains(m, st.servo, crossover_rad_s=2.5, phase_margin_deg=v.phase_margin_deg)
+    om = m.omega * np.array([1.0, 1.3, 0.7])
+    act = np.ones(3, dtype=bool)
+    exact = plane_gains_v(ModelArrays.one(m, g), st.servo, om, act, DT,
+                          replace(DEFAULT_DESIGN, gain_ridge=0.0), 2.5)
+    ridge = plane_gains_v(ModelArrays.one(m, g), st.servo, om, act, DT, DEFAULT_DESIGN, 2.5)
+    assert np.max(np.abs(exact[0])) > 30.0 and np.max(np.abs(exact[2])) > 1.0
+    assert np.max(np.abs(ridge[0])) < 8.0 and np.max(np.abs(ridge[2])) < 0.3
 
 
 def test_mode_without_lock_contributes_nothing_until_first_lock():

@@ -92,6 +92,23 @@ discriminator the loop ran to the ratio limit: the wide window's centroid is dom
 the floor.)  Estimator samples still set the ratio at first lock, and afterwards move it
 (the 2 s filter) only when locked with band SNR >= 20 dB, the estimator's 0.5 % regime.
 
+Two estimates close together (ridge on the joint solve).  The components of all active
+modes are solved jointly so that their sum meets D(omega_k) at every active omega_k.  When
+two estimates are closer than the sub-band bandwidth (b = 0.5 omega ~ 30 rad/s for modes 2
+and 3), the two components' responses are nearly collinear and the exact solve asks for
+large, opposite gains: measured with the nominal model at t = 70 s, omega_2 x 1.3 and
+omega_3 x 0.7 (61.6 and 66.0 rad/s): |c_2|, |c_3| = 36 (2.3 and 2.0 well apart), |T| = 2.8
+between modes 1 and 2 and a crossover leak |T(j omega_c)| = 1.3 (0.05 apart).  In the Monte
+Carlo such runs (modes 2 and 3 dispersed to within ~10 %) cycled on the servo limits.  The
+real system M x = b is therefore solved with a ridge on its column-normalized form::
+
+    x = argmin |M x - b|^2 + r^2 sum_i |M_:i|^2 x_i^2 = (M^T M + r^2 diag(M^T M))^{-1} M^T b
+
+r = 0.03: apart, the gains move by 0.3 % (the damping target is met to 0.3 %); at
+61.6 / 66.0 rad/s they are |c| = 5.3 / 4.7 with |T(omega_k)| = 1.57 / 1.49 against
+|D| = 2.08 / 1.08, the leak 0.18.  The ridge is part of the gains, so the linearized loop
+(:func:`flv_ros.core.linear_loop.proposed_component_ss`) contains it.
+
 Everything is a deterministic function of the INS samples and the EstimatorOutput fields.
 """
 
@@ -146,6 +163,9 @@ class ProposedDesign:
         The joint gains of a plane are re-solved only when one of its frequencies moved by
         more than this (relative) since the last solve, its active set changed, or the model
         was updated (the demodulation always uses the exact omega).
+    gain_ridge : float
+        r of the ridge on the joint solve (:func:`plane_gains_v`, module docstring "Two
+        estimates close together"); 0: the exact solve.
     """
 
     target_zeta: tuple[float, float, float] = (0.035, 0.035, 0.024)
@@ -163,6 +183,7 @@ class ProposedDesign:
     fll_avg_s: float = 1.0
     fll_tau_s: float = 3.0
     ratio_limit: float = 0.35
+    gain_ridge: float = 0.03
 
 
 DEFAULT_DESIGN = ProposedDesign()
@@ -542,7 +563,11 @@ def plane_gains_v(
 
         sum_j T_j(w_k) = D(w_k),   sum_j T_j'(w_k) = D'(w_k)
 
-    a real-linear system of size 2 S |A| (inactive rows/columns: identity, c = 0).
+    a real-linear system M x = b of size 2 S |A| (inactive rows/columns: identity, c = 0).
+    With ``design.gain_ridge`` = r > 0 it is solved in the ridge sense, on the
+    column-normalized system (module docstring, "Two estimates close together")::
+
+        x = (M^T M + r^2 diag(M^T M))^{-1} M^T b
     Slopes are central differences with step SLOPE_STEP w_k.  ``leak`` is each component's
     response at the design crossover omega_c.
     """
@@ -602,7 +627,15 @@ def plane_gains_v(
     eye = np.broadcast_to(np.eye(nu), A.shape)
     A = np.where(keep, A, np.where(act[..., :, None], 0.0, eye))
     b = np.where(act, b, 0.0)
-    x = np.linalg.solve(A, b[..., None])[..., 0]
+    if design.gain_ridge > 0.0:
+        # ridge on the column-normalized system: min |A x - b|^2 + r^2 sum_i |A_:i|^2 x_i^2
+        At = np.swapaxes(A, -1, -2)
+        N = At @ A
+        diag = np.diagonal(N, axis1=-2, axis2=-1)
+        N = N + design.gain_ridge**2 * diag[..., None, :] * np.eye(nu)
+        x = np.linalg.solve(N, (At @ b[..., None]))[..., 0]
+    else:
+        x = np.linalg.solve(A, b[..., None])[..., 0]
     c = (x[..., 0::2] + 1j * x[..., 1::2]).reshape(shape + (3, S))
     zc = complex(math.cos(omega_c * dt), math.sin(omega_c * dt))
     lpc_p = a / (1.0 - (1.0 - a) * rot / zc)
