@@ -52,10 +52,36 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     assert cli_main(["montecarlo", "-n", "2", "--modes", "bogus", "--out", str(tmp_path)]) != 0
 
 
+def test_growth_criterion_flags_a_perfectly_stable_mode_in_some_runs():
+    """The growth test (10 s windows, +6 dB) on a stationary, stable, buffet-driven mode
+    (zeta 0.035 at 21 rad/s, the proposed mode 1 in the MC window, scored like the MC):
+    about 1 % of the runs are flagged although nothing grows, so a campaign of 1000 runs
+    cannot show 100 % with this criterion whatever the controller (docs/vibration.md)."""
+    from scipy import signal
+    from scipy.linalg import expm
+
+    from flv_ros.core.metrics import band_pass
+    from flv_ros.core.montecarlo import GROWTH_DB, GROWTH_WINDOW_S, window_growth_db
+
+    fs, n, start, runs = 500.0, 15000, 2500, 1000
+    zeta, w = 0.035, 21.0
+    ad = expm(np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]]) / fs)
+    b, a = signal.ss2tf(ad, np.array([[0.0], [1.0 / fs]]), np.array([[0.0, 1.0]]),
+                        np.zeros((1, 1)))
+    warm = 20000  # 40 s: the process is stationary when the window starts
+    y = signal.lfilter(b[0], a, np.random.default_rng(0).standard_normal((runs, n + warm)),
+                       axis=1)[:, warm:]
+    yb = np.stack([band_pass(x, fs=fs, omega=w) for x in y])
+    g = window_growth_db(yb, start, int(GROWTH_WINDOW_S * fs))
+    flagged = int(np.sum(g > GROWTH_DB))
+    assert 3 <= flagged <= 30, flagged  # measured 13 (> 7 dB: 6, > 8 dB: 1, > 9 dB: 0)
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(reason="measured 98 % (seed 3): run 68 hits the servo limit late (modes 2 and 3 "
-                   "dispersed to within 10 % of each other), run 2 has mode-1 content growing "
-                   "> 6 dB; 1000 runs: 96.6 % (docs/vibration.md)", strict=True)
+@pytest.mark.xfail(reason="measured 99 % (seed 3): run 70 is flagged by the growth test "
+                   "(mode 1 +6.2 dB) while its linearized loop damps mode 1 to zeta 0.049-0.050 "
+                   "over the window: the criterion's false alarm (test above); 1000 runs: "
+                   "99.5 %, the 5 flagged runs likewise (docs/vibration.md)", strict=True)
 def test_100_runs_of_30s_proposed_all_stable():
     c = Campaign(n_runs=100, seed=3)
     s = summarize_campaign(c, run_campaign(c, workers=2))

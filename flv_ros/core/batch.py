@@ -160,11 +160,13 @@ def short_window_estimator(bands: Sequence[Band], fs: float, duration_s: float
     out of a run of ``duration_s`` by one long level whose lag exceeds the run (its sums
     never fill, so the short-window estimate is output and no change test runs).
     Later options of the estimator that change the per-sample algorithm (neighbour
-    cancellation, transient annihilator) are switched off when the constructor has them."""
+    cancellation, transient annihilator, fast path) are switched off when the constructor
+    has them."""
     import inspect
 
     params = inspect.signature(SubbandEstimator.__init__).parameters
-    extra = {k: v for k, v in (("cancel", False), ("annihilate", 0)) if k in params}
+    extra = {k: v for k, v in (("cancel", False), ("annihilate", 0), ("fast", False))
+             if k in params}
     return SubbandEstimator(bands, fs=fs, long_lags=(float(duration_s) + 1.0,),
                             long_windows=(1.0,), **extra)
 

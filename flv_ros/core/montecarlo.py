@@ -173,10 +173,8 @@ def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
             content[r, m, 0] = _rms(yq[:, start:])
             yd = band_passed(res.delta[r, m, :, 0], om, fs=fs, start_index=start)
             content[r, m, 1] = _rms(yd[:, start:])
-            for g, w in ((growth, wg), (growth5, w5)):
-                early = _rms(yq[:, start:min(n, start + w)])
-                last = _rms(yq[:, max(start, n - w):])
-                g[r, m] = 20.0 * np.log10(last / early)
+            growth[r, m] = window_growth_db(yq, start, wg)
+            growth5[r, m] = window_growth_db(yq, start, w5)
     growing = np.any(growth > GROWTH_DB, axis=2)
     strict = res.stable & ~growing & ~limit_late
     return {"runs": list(runs), "stable": strict, "bounded": res.stable,
@@ -192,6 +190,15 @@ def band_passed(x: np.ndarray, omega_true: np.ndarray, *, fs: float, start_index
     ``bending_content``); one filtering serves the content and both growth windows."""
     means = np.mean(omega_true[start_index:], axis=0)
     return np.stack([band_pass(x, fs=fs, omega=float(w)) for w in means])
+
+
+def window_growth_db(y: np.ndarray, start: int, n_win: int) -> np.ndarray:
+    """Growth of band-passed ``y`` (..., n): 20 log10 of the RMS of the last ``n_win``
+    samples over that of the ``n_win`` samples from ``start`` (module docstring)."""
+    n = y.shape[-1]
+    early = _rms(y[..., start:min(n, start + n_win)])
+    last = _rms(y[..., max(start, n - n_win):])
+    return 20.0 * np.log10(last / early)
 
 
 def _rms(y: np.ndarray) -> np.ndarray:
