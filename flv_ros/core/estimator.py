@@ -327,6 +327,37 @@ def bands_from_table(
     return tuple(bands)
 
 
+def _inverse(a: list[list[complex]]) -> list[list[complex]] | None:
+    """Inverse of a small complex matrix (Gauss-Jordan, partial pivoting); None if singular."""
+    n = len(a)
+    m = [list(row) + [1.0 + 0j if i == j else 0j for j in range(n)] for i, row in enumerate(a)]
+    for col in range(n):
+        piv = max(range(col, n), key=lambda r: abs(m[r][col]))
+        if abs(m[piv][col]) < 1e-9:
+            return None
+        m[col], m[piv] = m[piv], m[col]
+        inv_p = 1.0 / m[col][col]
+        row_c = [v * inv_p for v in m[col]]
+        m[col] = row_c
+        for r in range(n):
+            if r != col:
+                f = m[r][col]
+                if f != 0:
+                    row_r = m[r]
+                    m[r] = [row_r[i] - f * row_c[i] for i in range(2 * n)]
+    return [row[n:] for row in m]
+
+
+def _qform(g: list[complex], m: list[complex]) -> complex:
+    """``sum_cd g_c m[c n + d] conj(g_d)`` for a flattened ``n x n`` matrix ``m``."""
+    n = len(g)
+    acc = 0j
+    for c in range(n):
+        row = c * n
+        acc += g[c] * sum(m[row + d] * g[d].conjugate() for d in range(n))
+    return acc
+
+
 def _lag_variance(r_dec: np.ndarray, lag: int, m_max: int) -> tuple[list[float], list[float]]:
     """Variance coefficients of ``arg sum_{i<m} z[i] conj(z[i-lag])`` for m = 1..m_max.
 
@@ -410,6 +441,17 @@ class SubbandEstimator:
         change_sigma: float = 4.5,
         annihilate: int = 0,
         cancel: bool = True,
+        fast: bool = True,
+        fast_tw: float = 1.4,
+        fast_window: float = 0.11,
+        fast_jump_db: float = 15.0,
+        fast_on_db: float = 8.0,
+        fast_use_db: float = 5.0,
+        fast_delay: float = 0.6,
+        fast_floor: float = 2.0,
+        fast_comb: float = 0.11,
+        fast_agree: float = 0.22,
+        fast_agree_tol: float = 0.01,
     ) -> None:
         bands = tuple(bands)
         if not bands or not all(isinstance(b, Band) for b in bands):
@@ -454,6 +496,9 @@ class SubbandEstimator:
         if not change_sigma > 0:
             raise InputError("need change_sigma > 0", source="change_sigma")
         self.change_sigma = float(change_sigma)
+        if not (fast_tw > 0 and fast_window > 0 and fast_delay > 0 and fast_floor > 0):
+            raise InputError("fast_tw, fast_window, fast_delay and fast_floor must be positive",
+                             source="fast_tw")
 
         self.bands = bands
         self.fs = fs
@@ -625,6 +670,17 @@ class SubbandEstimator:
         # the channel transient and the short window clear
         self._n_hold = tuple(lags[j] + self.n_window + settles[j] for j in range(self.n_modes))
         self._hist_len = tuple(max(k for k, _ in sp) + 1 for sp in self.levels)
+        # --- fast path (module docstring, step 6); it relies on the separation of the
+        # neighbours, so it is part of the cancelling estimator (cancel=False: off)
+        self.fast = bool(fast) and bool(cancel)
+        if not (fast_comb > 0 and fast_agree > 0 and fast_agree_tol > 0):
+            raise InputError("need fast_comb, fast_agree and fast_agree_tol > 0",
+                             source="fast_comb")
+        self.fast_agree_n = max(1, int(round(fast_agree * fs / self.decimation)))
+        self.fast_agree_tol = float(fast_agree_tol)
+        self._init_fast(fast_tw, fast_window, fast_jump_db, fast_on_db, fast_use_db,
+                        fast_delay, fast_floor, max_phase, fast_comb)
+
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -671,6 +727,117 @@ class SubbandEstimator:
         self._hold = [0] * nb  # output held while nsince <= hold (after a gap)
         self._level = [-1] * nb  # level in use: -1 the short window, else a long level
         self.changes = [0] * nb
+        self._reset_fast()
+
+    def _init_fast(self, tw: float, window: float, jump_db: float, on_db: float,
+                   use_db: float, delay: float, floor: float, max_phase: float,
+                   comb: float) -> None:
+        """Constants of the fast path (module docstring, step 6)."""
+        fs, d, nb = self.fs, self.decimation, self.n_modes
+        fs_d = fs / d
+        # rigid-body removal: comb 1 - q^-K per channel (a zero at 0 rad/s), its peak
+        # pi fs_d / K near the band centre, its next zero 2 pi fs_d / K at least
+        # 1.2 hi_b (above the band), K D / fs <= comb
+        self.fast_comb_n = tuple(
+            max(1, min(int(round(math.pi * fs_d / c)), int(round(comb * fs_d)),
+                       int(2.0 * math.pi * fs_d / (1.2 * b.hi))))
+            for b, c in zip(self.bands, self.centres, strict=True))
+        self.fast_jump = 10.0 ** (0.1 * float(jump_db))
+        self.fast_on_db = float(on_db)
+        self.fast_use_db = float(use_db)
+        self.fast_window_n = max(3, int(round(window * fs_d)))
+        mf = self.fast_window_n
+        n_delay = max(1, int(round(delay * fs_d)))
+        self._fast_n_floor = max(2, int(round(floor * fs_d)))
+        boxes, lags, rhos, spans, norms, taps = [], [], [], [], [], []
+        for j in range(nb):
+            k = max(1, int(round(tw / self.half_width[j] * fs_d)))
+            h = np.zeros((2 * k - 1) * d)
+            for i in range(k):  # boxcar of k blocks (k D samples) times a comb of k blocks
+                h[i * d:(i + k) * d] += 1.0
+            norm = 1.0 / float(h.sum())
+            h *= norm
+            max_lag = max(1, int(max_phase / (self.half_width[j] * d / fs)))
+            lag = min(max_lag, 2 * k - 1)
+            rho = float(np.dot(h[:-lag * d], h[lag * d:]) / np.dot(h, h)) if lag * d < h.size \
+                else 0.0
+            boxes.append(k)
+            lags.append(lag)
+            rhos.append(abs(rho))
+            spans.append(2 * k - 1)
+            norms.append(norm)
+            taps.append(h)
+        self.fast_box = tuple(boxes)
+        self.fast_lags = tuple(lags)
+        self.fast_rho = tuple(rhos)
+        self.fast_tau = tuple(lag * d / fs for lag in lags)
+        self._fast_norm = tuple(norms)
+        self._fast_npw = tuple(n_delay for _ in lags)
+        # distinct lags of the products: 0 (power), 1 (coarse) and each band's lag
+        self._fast_lagset = tuple(sorted({0, 1, *lags}))
+        self._fast_lagi = tuple(self._fast_lagset.index(lag) for lag in lags)
+        self._fast_nv = max(lags) + 1
+        self._fast_ns0 = max(lags) + 1
+        # e^{-j c_b tau}: the own demodulation over the lag (the products are in the
+        # common frame), and over one decimated sample for the coarse estimate
+        self._fast_rot = tuple(
+            complex(np.exp(-1j * self.centres[j] * lags[j] * d / fs)) for j in range(nb))
+        self._fast_rot1 = tuple(complex(np.exp(-1j * self.centres[j] * d / fs))
+                                for j in range(nb))
+        self._fast_dirty_n = tuple(sp + lag + mf + k for sp, lag, k in
+                                   zip(spans, lags, self.fast_comb_n, strict=True))
+        # leakage matrix: v_b = sum_c G_bc(w_c) p_c, tabulated over band c
+        ng = 257
+        self._fast_ng = ng
+        self._fast_g: list[list[list[complex]]] = []
+        for b in range(nb):
+            n = np.arange(taps[b].size)
+            rows = []
+            for c in range(nb):
+                grid_c = np.linspace(self.bands[c].lo, self.bands[c].hi, ng)
+                e = np.exp(-1j * np.outer(grid_c - self.centres[b], n) / fs) @ taps[b]
+                e = e * (1.0 - np.exp(-1j * grid_c * self.fast_comb_n[b] * d / fs))
+                rows.append([complex(v) for v in e])
+            self._fast_g.append(rows)
+
+    def _reset_fast(self) -> None:
+        nb = self.n_modes
+        nn = nb * nb
+        mf = self.fast_window_n
+        lags = self._fast_lagset
+        self._facc = [0j] * nb
+        self._fc1 = [[0j] * k for k in self.fast_comb_n]
+        self._fcp = [0] * nb
+        self._fr1 = [[0j] * k for k in self.fast_box]
+        self._fr2 = [[0j] * k for k in self.fast_box]
+        self._fp1 = [0] * nb
+        self._fp2 = [0] * nb
+        self._fs1 = [0j] * nb
+        self._fs2 = [0j] * nb
+        self._fv = [[0j] * nb for _ in range(self._fast_nv)]  # remodulated outputs, ring
+        self._fvpos = 0
+        self._fprod = [[[0j] * nn for _ in range(mf)] for _ in lags]  # products, per lag
+        self._fsum = [[0j] * nn for _ in lags]  # their sliding sums over mf
+        self._fpos = 0
+        self._fs0h = [[0j] * nn for _ in range(self._fast_ns0)]  # lag-0 sums, history
+        self._fs0p = 0
+        self._fn = 0
+        self._fpw = [[0.0] * n for n in self._fast_npw]
+        self._fq = [0] * nb
+        self._ffloor = [0.0] * nb
+        self._ffloor_n = [0] * nb
+        self._fleft = [0] * nb
+        self._fcoarse = [b.nominal for b in self.bands]
+        self._fcol = [b.nominal for b in self.bands]
+        self._fom = [b.nominal for b in self.bands]
+        self._fsnr = [-30.0] * nb
+        self._fdirty = [0] * nb
+        self._facq = [False] * nb
+        self._fjump = [-1] * nb
+        self._fagree = [0] * nb
+        self._fok = [False] * nb
+        self._fstat = [False] * nb
+        self._fgi: list[list[complex]] = [[0j] * nb for _ in range(nb)]
 
     @property
     def rejected(self) -> int:
@@ -742,6 +909,8 @@ class SubbandEstimator:
             self._rejected += 1
             self._out = None
             return self._output()
+        fast = self.fast
+        xf = x  # the fast path takes the raw rate (module docstring, step 6)
         # high-pass (DF-II transposed)
         hp = self._hp
         if hp is not None:
@@ -752,8 +921,12 @@ class SubbandEstimator:
             x = v
         tw = self._twiddle
         ys = self._y
+        facc = self._facc
         for j in range(nb):
-            u = x * tw[idx[j]]
+            tj = tw[idx[j]]
+            u = x * tj
+            if fast:
+                facc[j] += xf * tj
             st = self._fs_state[j]
             k = 0
             for b0, b1, b2, a1, a2 in self._sos[j]:
@@ -769,6 +942,8 @@ class SubbandEstimator:
             gap = self._n - self._last_dec_n != self.decimation
             self._last_dec_n = self._n
             zs = self._cancel_neighbours(ys) if self.cancel else ys
+            if fast:
+                self._fast_step(gap)
             for j in range(nb):
                 if gap:
                     self._restart_levels(j)
@@ -776,6 +951,151 @@ class SubbandEstimator:
                 self._decimated_update(j, zs[j])
             self._out = None
         return self._output()
+
+    def _fast_step(self, gap: bool) -> None:
+        """Fast path at a decimation instant (module docstring, step 6)."""
+        nb = self.n_modes
+        nn = nb * nb
+        idx = self._idx
+        tw = self._twiddle
+        v = [0j] * nb
+        for b in range(nb):
+            blk = self._facc[b]
+            self._facc[b] = 0j
+            r = self._fr1[b]
+            k = self._fp1[b]
+            s1 = self._fs1[b] + blk - r[k]
+            r[k] = blk
+            k += 1
+            if k >= len(r):  # wrapped: re-sum (bounded round-off)
+                k = 0
+                s1 = sum(r, 0j)
+            self._fp1[b] = k
+            self._fs1[b] = s1
+            r = self._fr2[b]
+            k = self._fp2[b]
+            s2 = self._fs2[b] + s1 - r[k]
+            r[k] = s1
+            k += 1
+            if k >= len(r):
+                k = 0
+                s2 = sum(r, 0j)
+            self._fp2[b] = k
+            self._fs2[b] = s2
+            v[b] = s2 * self._fast_norm[b] * tw[idx[b]].conjugate()
+        # double comb: the rigid-body content (0 rad/s in this frame) removed
+        for b in range(nb):
+            cp = self._fcp[b]
+            r1c = self._fc1[b]
+            d1 = v[b] - r1c[cp]
+            r1c[cp] = v[b]
+            v[b] = d1
+            self._fcp[b] = cp + 1 if cp + 1 < len(r1c) else 0
+        # lagged cross-products of the remodulated outputs, sliding sums over mf
+        vh = self._fv
+        vp = self._fvpos
+        vh[vp] = v
+        self._fvpos = vp + 1 if vp + 1 < len(vh) else 0
+        mf = self.fast_window_n
+        k = self._fpos
+        prods = []
+        for li, lag in enumerate(self._fast_lagset):
+            vl = [x.conjugate() for x in vh[vp - lag]]
+            prod = [vc * vd for vc in v for vd in vl]
+            prods.append(prod)
+            ring = self._fprod[li]
+            old = ring[k]
+            sm = self._fsum[li]
+            self._fsum[li] = [sm[i] + prod[i] - old[i] for i in range(nn)]
+            ring[k] = prod
+        k += 1
+        if k >= mf:  # wrapped: re-sum
+            k = 0
+            for li in range(len(self._fast_lagset)):
+                ring = self._fprod[li]
+                self._fsum[li] = [sum((ring[m][i] for m in range(mf)), 0j) for i in range(nn)]
+        self._fpos = k
+        s0 = self._fsum[0]
+        s0h = self._fs0h
+        sp = self._fs0p
+        s0h[sp] = s0
+        self._fs0p = sp + 1 if sp + 1 < len(s0h) else 0
+        s1sum = self._fsum[1]
+        fn = self._fn
+        if fn < 1 << 30:
+            fn += 1
+            self._fn = fn
+        # separation with the current columns (quadratic forms of the sums)
+        ng = self._fast_ng
+        g = [[0j] * nb for _ in range(nb)]
+        for c in range(nb):
+            band = self.bands[c]
+            om = self._fcol[c]
+            pos = (om - band.lo) / (band.hi - band.lo) * (ng - 1)
+            if pos < 0.0:
+                pos = 0.0
+            elif pos > ng - 1:
+                pos = ng - 1.0
+            i0 = int(pos)
+            if i0 >= ng - 1:
+                i0 = ng - 2
+            frac = pos - i0
+            for b in range(nb):
+                t = self._fast_g[b][c]
+                g[b][c] = t[i0] + frac * (t[i0 + 1] - t[i0])
+        gi = _inverse(g)
+        if gi is None:  # (numerically) singular: no separation
+            gi = [[1.0 + 0j if c == b else 0j for c in range(nb)] for b in range(nb)]
+        self._fgi = gi
+        for b in range(nb):
+            if gap:
+                self._fdirty[b] = self._fast_dirty_n[b]
+            elif self._fdirty[b] > 0:
+                self._fdirty[b] -= 1
+            gr = gi[b]
+            lag = self.fast_lags[b]
+            li = self._fast_lagi[b]
+            rl = self._fast_rot[b] * _qform(gr, self._fsum[li])
+            p0 = _qform(gr, s0).real
+            pl = _qform(gr, s0h[sp - lag]).real
+            r1 = self._fast_rot1[b] * _qform(gr, s1sum)
+            ab = sum(gr[c] * v[c] for c in range(nb))
+            e = ab.real * ab.real + ab.imag * ab.imag
+            ring = self._fpw[b]
+            q = self._fq[b]
+            old = ring[q]
+            ring[q] = e
+            self._fq[b] = q + 1 if q + 1 < len(ring) else 0
+            if not self._lock[b] and self._fdirty[b] == 0 and fn > len(ring):
+                nf = self._ffloor_n[b] + 1
+                self._ffloor_n[b] = nf
+                self._ffloor[b] += (old - self._ffloor[b]) / min(nf, self._fast_n_floor)
+            band = self.bands[b]
+            centre = self.centres[b]
+            om = centre + math.atan2(rl.imag, rl.real) / self.fast_tau[b]
+            snr = self._snr_db_of(abs(rl), 0.5 * (p0 + pl), self.fast_rho[b])
+            coarse = centre + math.atan2(r1.imag, r1.real) * self._fs_dec
+            self._fcoarse[b] = coarse
+            self._fom[b] = om
+            self._fsnr[b] = snr
+            tol = self._edge_tol[b]
+            stat = (self._fdirty[b] == 0 and fn > lag + mf and pl > 0.0
+                    and 0.5 * pl <= p0 <= 2.0 * pl)
+            ok = stat and band.lo - tol <= coarse <= band.hi + tol and band.lo <= om <= band.hi
+            self._fstat[b] = stat
+            self._fok[b] = ok
+            jump = (self._ffloor_n[b] >= self._fast_n_floor // 4
+                    and p0 >= mf * self.fast_jump * self._ffloor[b])
+            if not jump:
+                self._fjump[b] = -1
+            elif self._fjump[b] < 0:
+                self._fjump[b] = fn  # first instant of this rise over the noise floor
+            self._facq[b] = ok and jump and snr >= self.fast_on_db
+        for b in range(nb):  # the columns of the next separation
+            if self._fok[b] and self._fsnr[b] >= self.fast_on_db:
+                self._fcol[b] = self._fom[b]
+            elif self._lock[b] and self._fleft[b] == 0:
+                self._fcol[b] = self._omega[b]
 
     def _ratio_at(self, c: int, table: list[complex]) -> complex:
         band = self.bands[c]
@@ -876,19 +1196,21 @@ class SubbandEstimator:
         snr_est = self._snr_db_of(a_est, p_est, rho_n) + kap
         snr_lock = self._snr_db_of(abs(r_lock), p_lock, rho_n) + kap
         self._snr_db[j] = snr_lock
-        locked = self._lock[j]
-        if locked:
-            locked = snr_lock >= self.lock_off_db
+        was = self._lock[j]
+        fast = self.fast
+        fl = self._fleft[j] if fast else 0
+        fast_acq = False
+        if was:
+            locked = snr_lock >= self.lock_off_db or (
+                fl > 0 and self._fsnr[j] >= self.lock_off_db)
         else:
+            locked = False
             # a part-filled window has fewer degrees of freedom: raise the bar
             if filled >= self.n_window:
                 need = self.lock_on_db + self.fill_penalty_db * math.log10(n_lock / filled)
                 locked = snr_lock >= need
-        centre = self.centres[j]
-        om = centre + math.atan2(r_est.imag, r_est.real) / self.tau[j]
-        if locked and not self._lock[j]:
-            self._restart_levels(j)  # acquisition is a change: long levels start afresh
-        om_best, level = self._long_levels(j, z, om, max(snr_lock, snr_est - _EST_MARGIN_DB))
+            if not locked and fast and self._facq[j]:
+                locked = fast_acq = True  # fast path: a jump over the noise floor (step 6)
         # coarse, unambiguous estimate from the lag-1 (one decimated sample) product
         zp1 = self._zprev[j]
         self._zprev[j] = z
@@ -897,11 +1219,49 @@ class SubbandEstimator:
         om1 = self.centres[j] + math.atan2(r1.imag, r1.real) * self._fs_dec
         self._coarse[j] = om1
         tol = self._edge_tol[j]
-        if locked and not (band.lo - tol <= om1 <= band.hi + tol):
+        if locked and fl == 0 and not fast_acq and not (band.lo - tol <= om1 <= band.hi + tol):
             # the band's dominant tone lies outside the band: a neighbour's leakage (or a
             # mode that left its band), not a lock
             locked = False
-        if locked and snr_est >= self.lock_off_db:
+        centre = self.centres[j]
+        om = centre + math.atan2(r_est.imag, r_est.real) / self.tau[j]
+        if locked and not was:
+            self._restart_levels(j)  # acquisition is a change: long levels start afresh
+            if fast:
+                # until the main windows are clear of the onset transient: n_hold after
+                # the onset (the rise over the noise floor, when one was seen)
+                # (only after a rise over the noise floor: an onset from noise)
+                self._fagree[j] = 0
+                fl = 0
+                if self._fjump[j] >= 0:
+                    fl = max(0, self._n_hold[j] - (self._fn - self._fjump[j]))
+        om_best, level = self._long_levels(j, z, om, max(snr_lock, snr_est - _EST_MARGIN_DB))
+        if locked and fl > 0:
+            # fast period after an acquisition: the transient-free fast estimate
+            if self._fok[j] and self._fsnr[j] >= self.fast_use_db:
+                # hand over to the main path once its short window agrees with the fast
+                # estimate (its transient has cleared) for fast_agree consecutive samples
+                if abs(om - self._fom[j]) <= self.fast_agree_tol * centre:
+                    self._fagree[j] += 1
+                else:
+                    self._fagree[j] = 0
+                if self._fagree[j] >= self.fast_agree_n:
+                    fl = 1
+                else:
+                    om = self._fom[j]
+            else:
+                self._fagree[j] = 0
+            fl -= 1
+            if fl == 0:
+                self._restart_levels(j)  # the main windows are clear of the transient
+            if om < band.lo:
+                om = band.lo
+            elif om > band.hi:
+                om = band.hi
+            self._omega[j] = om
+            self._ever_locked[j] = True
+            level = -1
+        elif locked and snr_est >= self.lock_off_db:
             om = om_best
             if om < band.lo:
                 om = band.lo
@@ -909,8 +1269,12 @@ class SubbandEstimator:
                 om = band.hi
             self._omega[j] = om
             self._ever_locked[j] = True
-        elif self._lock[j] and self.on_lock_loss == "nominal":
+        elif was and self.on_lock_loss == "nominal":
             self._omega[j] = band.nominal
+        if fast:
+            if not locked:
+                fl = 0
+            self._fleft[j] = fl
         self._lock[j] = locked
         self._level[j] = level if locked else -1
         # amplitude (gain at the estimate before this update), with the neighbour
