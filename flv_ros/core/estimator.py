@@ -449,7 +449,7 @@ class SubbandEstimator:
         fast_use_db: float = 5.0,
         fast_delay: float = 0.6,
         fast_floor: float = 2.0,
-        fast_comb: float = 0.11,
+        fast_comb: float = 0.088,
         fast_agree: float = 0.22,
         fast_agree_tol: float = 0.01,
     ) -> None:
@@ -784,7 +784,7 @@ class SubbandEstimator:
             complex(np.exp(-1j * self.centres[j] * lags[j] * d / fs)) for j in range(nb))
         self._fast_rot1 = tuple(complex(np.exp(-1j * self.centres[j] * d / fs))
                                 for j in range(nb))
-        self._fast_dirty_n = tuple(sp + lag + mf + k for sp, lag, k in
+        self._fast_dirty_n = tuple(sp + lag + mf + 2 * k for sp, lag, k in
                                    zip(spans, lags, self.fast_comb_n, strict=True))
         # leakage matrix: v_b = sum_c G_bc(w_c) p_c, tabulated over band c
         ng = 257
@@ -796,17 +796,26 @@ class SubbandEstimator:
             for c in range(nb):
                 grid_c = np.linspace(self.bands[c].lo, self.bands[c].hi, ng)
                 e = np.exp(-1j * np.outer(grid_c - self.centres[b], n) / fs) @ taps[b]
-                e = e * (1.0 - np.exp(-1j * grid_c * self.fast_comb_n[b] * d / fs))
+                e = e * (1.0 - np.exp(-1j * grid_c * self.fast_comb_n[b] * d / fs)) ** 2
                 rows.append([complex(v) for v in e])
             self._fast_g.append(rows)
 
+    def _resume_fast(self) -> None:
+        """Clear the fast path's filters and sums after it idled (its floor is kept)."""
+        keep = (self._ffloor, self._ffloor_n, self._fcol, self._fleft)
+        self._reset_fast()
+        self._ffloor, self._ffloor_n, self._fcol, self._fleft = keep
+        self._fdirty = list(self._fast_dirty_n)
+
     def _reset_fast(self) -> None:
         nb = self.n_modes
+        self._factive = self.fast
         nn = nb * nb
         mf = self.fast_window_n
         lags = self._fast_lagset
         self._facc = [0j] * nb
         self._fc1 = [[0j] * k for k in self.fast_comb_n]
+        self._fc2 = [[0j] * k for k in self.fast_comb_n]
         self._fcp = [0] * nb
         self._fr1 = [[0j] * k for k in self.fast_box]
         self._fr2 = [[0j] * k for k in self.fast_box]
@@ -909,7 +918,7 @@ class SubbandEstimator:
             self._rejected += 1
             self._out = None
             return self._output()
-        fast = self.fast
+        fast = self._factive
         xf = x  # the fast path takes the raw rate (module docstring, step 6)
         # high-pass (DF-II transposed)
         hp = self._hp
@@ -949,6 +958,16 @@ class SubbandEstimator:
                     self._restart_levels(j)
                     self._hold[j] = self._n_hold[j]
                 self._decimated_update(j, zs[j])
+            if self.fast:
+                # the fast path idles while every band is locked outside a fast period
+                act = not all(self._lock) or any(self._fleft)
+                if act and not fast:
+                    self._resume_fast()
+                elif fast and not act:
+                    self._facq = [False] * nb
+                    self._fok = [False] * nb
+                    self._fjump = [-1] * nb
+                self._factive = act
             self._out = None
         return self._output()
 
@@ -986,10 +1005,11 @@ class SubbandEstimator:
         # double comb: the rigid-body content (0 rad/s in this frame) removed
         for b in range(nb):
             cp = self._fcp[b]
-            r1c = self._fc1[b]
+            r1c, r2c = self._fc1[b], self._fc2[b]
             d1 = v[b] - r1c[cp]
             r1c[cp] = v[b]
-            v[b] = d1
+            v[b] = d1 - r2c[cp]
+            r2c[cp] = d1
             self._fcp[b] = cp + 1 if cp + 1 < len(r1c) else 0
         # lagged cross-products of the remodulated outputs, sliding sums over mf
         vh = self._fv
