@@ -154,8 +154,11 @@ def _ins_stream(n: int, dropouts=(), latency: int = 0):
 
 
 def _feed(inputs, stream):
-    for topic, msg in stream:
-        {"rate": inputs.on_rate, "angle": inputs.on_angle, "tick": inputs.on_marker}[topic](msg)
+    from rclpy.serialization import serialize_message
+
+    for topic, msg in stream:  # serialized, as the nodes' subscriptions deliver them
+        {"rate": inputs.on_rate, "angle": inputs.on_angle,
+         "tick": inputs.on_marker}[topic](serialize_message(msg))
 
 
 @pytest.mark.parametrize("angle", [True, False], ids=["controller", "estimator"])
@@ -168,8 +171,7 @@ def test_intruder_with_pending_tick_never_paired(angle):
 
     got = {}
     inputs = TickInputs(RATE, lambda k, r, a, _e: got.__setitem__(
-        k, None if r is None else (r.vector.y, r.vector.z, a.vector.y if a else None)),
-        angle=angle)
+        k, None if r is None else (r.y, r.z, a.y if a else None)), angle=angle)
     stream = _ins_stream(40, dropouts=(12, 13), latency=1)
     _feed(inputs, stream[:30])  # ticks 0..9 produced
     assert inputs.last_tick == 9

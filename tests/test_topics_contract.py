@@ -6,6 +6,7 @@ from __future__ import annotations
 import ast
 import importlib
 import re
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -116,6 +117,70 @@ def test_truth_and_estimate_round_trip_bit_for_bit():
     k = 123457
     ns = m.tick_to_stamp_ns(k, 500.0)
     assert m.stamp_ns_to_tick(ns, 500.0) == k and m.tick_time(k, 500.0) == k * (1.0 / 500.0)
+
+
+def test_serialized_messages_are_rclpys_bit_for_bit():
+    """The nodes' CDR encoders give what rclpy deserializes to the intended message, the
+    decoders read what rclpy serializes (any frame_id, layout, length; big endian and
+    other encodings through rclpy); values survive bit for bit (NaN payloads too)."""
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from flv_ros.core.closed_loop import make_estimators
+    from flv_ros.core.plant import Plant
+    from flv_ros.core.scenario import load_scenario
+    from flv_ros.core.vehicle import load_vehicle
+    from flv_ros.ros import messages as m
+
+    rng = np.random.default_rng(1)
+    nan = np.frombuffer(np.uint64(0x7FF8_0000_DEAD_BEEF).tobytes(), dtype=np.float64)[0]
+    for ns, x, y, z in [(0, 0.0, 1.0, -2.0), (123_456_789_012, 1.0, 5.0, 1e300),
+                        (2_000_000_000, float(nan), -0.0, 3.5)]:
+        raw = m.v3_cdr(ns, x, y, z)
+        msg = deserialize_message(raw, Vector3Stamped)
+        assert (m.stamp_ns(msg), msg.header.frame_id) == (ns, m.FRAME_ID)
+        assert np.array([msg.vector.x, msg.vector.y, msg.vector.z]).tobytes() == \
+            np.array([x, y, z]).tobytes()
+        want = (ns, np.array([x, y, z]).tobytes())
+        for frame in ("", "a", "flv_body", "a_longer_frame_name"):
+            msg.header.frame_id = frame
+            d = m.v3_from_cdr(serialize_message(msg))
+            assert (d.ns, np.array([d.x, d.y, d.z]).tobytes()) == want
+        sec, nanosec = divmod(ns, 10**9)  # big endian: decoded by rclpy
+        big = (b"\x00\x00\x00\x00" + struct.pack(">iII", sec, nanosec, 2) + b"a\x00"
+               + b"\x00" * 2 + struct.pack(">ddd", x, y, z))
+        d = m.v3_from_cdr(big)
+        assert (d.ns, np.array([d.x, d.y, d.z]).tobytes()) == want
+    assert m.v3_from_cdr(b"\x00\x01\x00\x00\x01") is None
+    clock = deserialize_message(m.clock_cdr(2_500_000_001), Clock)
+    assert (clock.clock.sec, clock.clock.nanosec) == (2, 500_000_001)
+
+    v = load_vehicle()
+    s = load_scenario(vehicle=v)
+    plant = Plant(v, s)
+    ests = make_estimators(v, s.rate_hz)
+    for _ in range(50):
+        truth = plant.step(rng.normal(0, 1e-3, 2))
+        msg = deserialize_message(m.truth_cdr(truth), Float64MultiArray)
+        assert msg.layout == m.truth_message(truth).layout
+        assert np.asarray(msg.data).tobytes() == m.truth_values(truth).tobytes()
+        back = m.truth_from_message(m.f64_from_cdr(serialize_message(m.truth_message(truth))))
+        for f in ("rigid", "g", "g_dot", "omega", "sigma", "delta", "delta_rate", "wind"):
+            assert np.array_equal(getattr(back, f), getattr(truth, f)), f
+        outs = [e.update(float(truth.rigid[i, 1])) for i, e in enumerate(ests)]
+        msg = deserialize_message(m.estimate_cdr(truth.t, truth.k, outs), Float64MultiArray)
+        assert np.asarray(msg.data).tobytes() == \
+            m.estimate_values(truth.t, truth.k, outs).tobytes()
+        assert msg.layout == m.estimate_message(truth.t, truth.k, outs).layout
+    for dims, n in [([], 0), ([("x", 3, 3)], 3), ([("ab", 2, 4), ("cde", 2, 2)], 5)]:
+        msg = Float64MultiArray(data=list(rng.normal(size=n)))
+        msg.layout.dim = [MultiArrayDimension(label=a, size=b, stride=c) for a, b, c in dims]
+        msg.layout.data_offset = 1
+        got = m.f64_from_cdr(serialize_message(msg))
+        assert got.tobytes() == np.asarray(msg.data, dtype=float).tobytes()
+    assert m.f64_from_cdr(b"\x00\x01\x00\x00\xff\xff\xff\xff") is None
 
 
 def test_tick_sync_pairs_by_stamp_and_drops_lost():

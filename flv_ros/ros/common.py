@@ -42,6 +42,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from flv_ros.core.errors import InputError
 from flv_ros.core.scenario import Scenario, load_scenario
 from flv_ros.core.vehicle import Vehicle, load_vehicle
+from flv_ros.ros import messages as m
 from flv_ros.ros.messages import TOPIC_DIAGNOSTICS
 
 TIMING_MODES = ("real-time", "lockstep")
@@ -257,8 +258,7 @@ FOREIGN_REASONS = ("shape", "nonfinite", "stale", "future", "unverified")
 
 
 def _stamp_tick(msg: Any, rate_hz: float) -> int:
-    s = msg.header.stamp
-    return int(round((s.sec * 1_000_000_000 + s.nanosec) * rate_hz / 1e9))
+    return int(round(msg.ns * rate_hz / 1e9))
 
 
 class TickInputs:
@@ -336,10 +336,10 @@ class TickInputs:
         return due
 
     # ------------------------------------------------------------ inputs
-    def on_marker(self, msg: Any) -> None:
-        from flv_ros.ros.messages import marker_digest, marker_of
-
-        mk = marker_of(msg, self.rate_hz)
+    def on_marker(self, raw: bytes) -> None:
+        """A serialized ``/flv/ins/tick`` message."""
+        msg = m.v3_from_cdr(raw)
+        mk = None if msg is None else m.marker_of(msg, self.rate_hz)
         if mk is None:
             self._reject("shape")
             return
@@ -350,7 +350,7 @@ class TickInputs:
         if self.last_marker >= 0 and k > self._due():
             self._reject("future")
             return
-        if s is None and z != marker_digest(k, None):
+        if s is None and z != m.marker_digest(k, None):
             self._reject("unverified")
             return
         cands = self._pending.get(k)
@@ -367,35 +367,42 @@ class TickInputs:
             self.t_marker = self._now()
         self._pump()
 
-    def _sample_ok(self, msg: Any) -> bool:
-        v = msg.vector
+    def _sample(self, raw: bytes) -> m.Stamped3 | None:
+        msg = m.v3_from_cdr(raw)
+        if msg is None:
+            self._reject("shape")
+            return None
         k = _stamp_tick(msg, self.rate_hz)
         if k < self.last_sample:
-            self._reject("nonfinite" if not _finite3(v) else "stale")
-            return False
+            self._reject("nonfinite" if not msg.finite() else "stale")
+            return None
         if self.last_marker >= 0 and k > self._due() + self._horizon:
-            self._reject("nonfinite" if not _finite3(v) else "future")
-            return False
-        return True
+            self._reject("nonfinite" if not msg.finite() else "future")
+            return None
+        return msg
 
-    def on_rate(self, msg: Any) -> None:
-        if self._sample_ok(msg):
+    def on_rate(self, raw: bytes) -> None:
+        """A serialized ``/flv/ins/rate`` message."""
+        msg = self._sample(raw)
+        if msg is not None:
             self._put(self._rates, msg)
             self._pump()
 
-    def on_angle(self, msg: Any) -> None:
-        if self._sample_ok(msg):
+    def on_angle(self, raw: bytes) -> None:
+        """A serialized ``/flv/ins/angle`` message."""
+        msg = self._sample(raw)
+        if msg is not None:
             self._put(self._angles, msg)
             self._pump()
 
-    def on_estimate(self, msg: Any) -> None:
-        from flv_ros.ros.messages import array_problem
-
-        why = array_problem(msg, self._est_size)
+    def on_estimate(self, raw: bytes) -> None:
+        """A serialized ``/flv/estimator/modes`` message (kept as its data array)."""
+        msg = m.f64_from_cdr(raw)
+        why = "shape" if msg is None else m.array_problem(msg, self._est_size)
         if why:
             self._reject(why)
             return
-        k = int(msg.data[1])
+        k = int(msg[1])
         newest = self._latest_k if self._estimate == "latest" else self.last_tick
         if k <= newest:
             self._reject("stale")
@@ -430,22 +437,20 @@ class TickInputs:
         for _ in range(i):
             bad = q.popleft()
             k = _stamp_tick(bad, self.rate_hz)
-            self._reject("nonfinite" if not _finite3(bad.vector) else
+            self._reject("nonfinite" if not bad.finite() else
                          "stale" if k < s else "future" if k > s else "unverified")
         q.popleft()
 
     def _resolve(self, k: int) -> tuple[bool, int | None, int, int]:
         """(verified, sample tick, rate index, angle index) of pending tick ``k``: its
         first marker that verifies (see the class docstring)."""
-        from flv_ros.ros.messages import angle_matches, rate_matches
-
         for s, z in self._pending[k]:
             if s is None:
                 return True, None, -1, -1
-            ir = self._find(self._rates, k, s, z, rate_matches)
+            ir = self._find(self._rates, k, s, z, m.rate_matches)
             if ir < 0:
                 continue
-            ia = self._find(self._angles, k, s, z, angle_matches) if self._use_angle else -1
+            ia = self._find(self._angles, k, s, z, m.angle_matches) if self._use_angle else -1
             if self._use_angle and ia < 0:
                 continue
             return True, s, ir, ia
@@ -464,14 +469,14 @@ class TickInputs:
                 continue
             est = None
             if self._estimate == "join":
-                while self._ests and int(self._ests[0].data[1]) < k:
+                while self._ests and int(self._ests[0][1]) < k:
                     self._ests.popleft()
                     self._reject("stale")
                 if not self._ests:
                     if not self._stalled():
                         return
                     self.lost += 1  # produce the tick without an estimate
-                elif int(self._ests[0].data[1]) > k:  # cannot be ours (ours come in order)
+                elif int(self._ests[0][1]) > k:  # cannot be ours (ours come in order)
                     self._ests.popleft()
                     self._reject("future")
                     continue
@@ -510,10 +515,6 @@ class TickInputs:
         self.last_tick = k
         est = self.latest_estimate if self._estimate == "latest" else None
         self._cb(k, None, None, est)
-
-
-def _finite3(v: Any) -> bool:
-    return math.isfinite(v.x) and math.isfinite(v.y) and math.isfinite(v.z)
 
 
 class Overruns:

@@ -28,6 +28,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
@@ -70,15 +71,16 @@ class ControllerNode(FlvNode):
         self.inputs = TickInputs(self.rate_hz, self._on_tick, angle=True, estimate=policy,
                                  estimate_size=m.ESTIMATE_OFFSET + 2 * m.NF_ESTIMATE, now=now)
         subs = [
-            self.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, self.inputs.on_rate, qos),
+            self.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, self.inputs.on_rate, qos,
+                                     raw=True),
             self.create_subscription(Vector3Stamped, m.TOPIC_INS_ANGLE, self.inputs.on_angle,
-                                     qos),
+                                     qos, raw=True),
             self.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, self.inputs.on_marker,
-                                     qos),
+                                     qos, raw=True),
         ]
         if self.needs_estimator:
             subs.append(self.create_subscription(Float64MultiArray, m.TOPIC_ESTIMATE,
-                                                 self.inputs.on_estimate, qos))
+                                                 self.inputs.on_estimate, qos, raw=True))
         self.track_inputs(subs)
         self.track_outputs([self.pub])
         self.overruns = Overruns(self.rate_hz)
@@ -93,16 +95,18 @@ class ControllerNode(FlvNode):
     def _now(self) -> float:
         return self._steady.now().nanoseconds * 1e-9
 
-    def _on_tick(self, k: int, rate, angle, est) -> None:
+    def _on_tick(self, k: int, rate: m.Stamped3 | None, angle: m.Stamped3 | None,
+                 est: np.ndarray | None) -> None:
         self.overruns.start()
         sample = None
         if rate is not None:
-            s = m.stamp_ns_to_tick(m.stamp_ns(rate), self.rate_hz)
-            sample = InsSample(k=s, t=m.tick_time(s, self.rate_hz), rate=m.planes_of(rate),
-                               angle=m.planes_of(angle))
+            s = m.stamp_ns_to_tick(rate.ns, self.rate_hz)
+            sample = InsSample(k=s, t=m.tick_time(s, self.rate_hz),
+                               rate=np.array((rate.y, rate.z)), angle=np.array((angle.y, angle.z)))
         estimates = m.estimator_outputs_from(est) if est is not None else None
         u = self.controller.command(sample, estimates, k=k)
-        self.pub.publish(m.command_message(m.time_msg(m.tick_to_stamp_ns(k, self.rate_hz)), u))
+        self.pub.publish(m.v3_cdr(m.tick_to_stamp_ns(k, self.rate_hz), 0.0, float(u[0]),
+                                  float(u[1])))
         self.counters["commands"] += 1
         self.overruns.stop()
 

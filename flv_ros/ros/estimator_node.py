@@ -49,9 +49,10 @@ class EstimatorNode(FlvNode):
         now = None if self.lockstep else (lambda: self._steady.now().nanoseconds * 1e-9)
         self.inputs = TickInputs(self.rate_hz, self._on_tick, angle=False, now=now)
         subs = [
-            self.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, self.inputs.on_rate, qos),
+            self.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, self.inputs.on_rate, qos,
+                                     raw=True),
             self.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, self.inputs.on_marker,
-                                     qos),
+                                     qos, raw=True),
         ]
         self.track_inputs(subs)
         self.track_outputs([self.pub])
@@ -61,15 +62,15 @@ class EstimatorNode(FlvNode):
         self.start_health()
         self.get_logger().info(f"estimator up: {self.params['timing']}, {self.rate_hz:g} Hz")
 
-    def _on_tick(self, k: int, rate, _angle, _est) -> None:
+    def _on_tick(self, k: int, rate: m.Stamped3 | None, _angle, _est) -> None:
         self.overruns.start()
         sample = None
         if rate is not None:
-            s = m.stamp_ns_to_tick(m.stamp_ns(rate), self.rate_hz)
+            s = m.stamp_ns_to_tick(rate.ns, self.rate_hz)
             sample = InsSample(k=s, t=m.tick_time(s, self.rate_hz),
-                               rate=m.planes_of(rate), angle=ZERO2)
+                               rate=np.array((rate.y, rate.z)), angle=ZERO2)
         outs = self.stage.update(sample, k=k)
-        self.pub.publish(m.estimate_message(m.tick_time(k, self.rate_hz), k, outs))
+        self.pub.publish(m.estimate_cdr(m.tick_time(k, self.rate_hz), k, outs))
         lock = np.array([outs[0].lock, outs[1].lock], dtype=bool)
         self.counters["lock_acquired"] += int(np.count_nonzero(lock & ~self._locked))
         self.counters["lock_lost"] += int(np.count_nonzero(~lock & self._locked))

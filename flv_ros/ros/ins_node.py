@@ -21,6 +21,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
+import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from std_msgs.msg import Float64MultiArray
 
@@ -45,7 +46,8 @@ class InsNode(FlvNode):
         self.rate_pub = self.create_publisher(Vector3Stamped, m.TOPIC_INS_RATE, qos)
         self.angle_pub = self.create_publisher(Vector3Stamped, m.TOPIC_INS_ANGLE, qos)
         self.tick_pub = self.create_publisher(Vector3Stamped, m.TOPIC_INS_TICK, qos)
-        self.sub = self.create_subscription(Float64MultiArray, m.TOPIC_TRUTH, self._on_truth, qos)
+        self.sub = self.create_subscription(Float64MultiArray, m.TOPIC_TRUTH, self._on_truth, qos,
+                                            raw=True)
         self.track_inputs([self.sub])
         self.track_outputs([self.rate_pub, self.angle_pub, self.tick_pub])
         self.last_k = -1
@@ -56,38 +58,50 @@ class InsNode(FlvNode):
         self.start_health()
         self.get_logger().info(f"ins up: {self.params['timing']}, {self.rate_hz:g} Hz")
 
-    def _check(self, msg: Float64MultiArray) -> str:
-        why = m.array_problem(msg, TRUTH_SIZE)
+    def _check(self, data: np.ndarray | None) -> str:
+        if data is None:
+            return "shape"
+        why = m.array_problem(data, TRUTH_SIZE)
         if why:
             return why
-        k = int(msg.data[1])
+        k = int(data[1])
         if k <= self.last_k:
             return "stale"
         if self.last_k >= 0 and k > self.last_k + 1 + FUTURE_TICKS:
             return "future"
         return ""
 
-    def _on_truth(self, msg: Float64MultiArray) -> None:
-        why = self._check(msg)
+    def _on_truth(self, raw: bytes) -> None:
+        data = m.f64_from_cdr(raw)
+        why = self._check(data)
         if why:
             self.counters[f"rejected_{why}"] += 1
             return
         self.overruns.start()
-        truth = m.truth_from_message(msg)
-        self.last_k = truth.k
+        truth = m.truth_from_message(data)
+        k = self.last_k = truth.k
         sample = self.ins.measure(truth)
+        ns = m.tick_to_stamp_ns(k, self.rate_hz)
         if sample is None:  # a sensor dropout (scenario fault): only the marker goes out
             self.counters["dropouts"] += 1
-            self.tick_pub.publish(m.tick_marker(truth.k, self.rate_hz, None))
+            self.tick_pub.publish(m.v3_cdr(ns, 0.0, -1.0, float(m.marker_digest(k, None))))
         else:
-            rate, angle = m.ins_messages(sample, self.rate_hz)
-            self.rate_pub.publish(rate)
-            self.angle_pub.publish(angle)
+            s = sample.k
+            rate = (float(sample.rate[0]), float(sample.rate[1]))
+            angle = (float(sample.angle[0]), float(sample.angle[1]))
+            sample_ns = m.tick_to_stamp_ns(s, self.rate_hz)
+            self.rate_pub.publish(m.v3_cdr(sample_ns, 0.0, *rate))
+            self.angle_pub.publish(m.v3_cdr(sample_ns, 0.0, *angle))
             self.counters["samples"] += 1
-            self.tick_pub.publish(m.tick_marker(truth.k, self.rate_hz, sample.k, rate, angle))
+            self.tick_pub.publish(m.v3_cdr(ns, 1.0, float(s),
+                                           float(m.marker_digest(k, s, rate, angle))))
         self.counters["ticks"] += 1
         self.overruns.stop()
-        self.counters.update(self.overruns.values())
+
+    def health_values(self) -> dict:
+        v = dict(self.counters)
+        v.update(self.overruns.values())
+        return v
 
 
 def main(args: Sequence[str] | None = None) -> int:

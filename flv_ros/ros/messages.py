@@ -149,17 +149,15 @@ def _f64(values: np.ndarray) -> array.array:
 
 def truth_message(truth: PlantTruth) -> Float64MultiArray:
     """The ``/flv/plant/truth`` message of one tick (layout: :data:`TRUTH_FIELDS`)."""
-    rows = np.empty((2, NF_TRUTH))
-    rows[:, 0:3] = truth.rigid
-    rows[:, 3:6] = truth.g
-    rows[:, 6:9] = truth.g_dot
-    rows[:, 9:12] = truth.omega
-    rows[:, 12:15] = truth.sigma
-    rows[:, 15] = truth.delta
-    rows[:, 16] = truth.delta_rate
-    rows[:, 17] = truth.wind
-    head = np.array((float(truth.t), float(truth.k), float(truth.flight_time)))
-    return Float64MultiArray(layout=_TRUTH_LAYOUT, data=_f64(np.concatenate((head, rows.ravel()))))
+    return Float64MultiArray(layout=_TRUTH_LAYOUT, data=_f64(truth_values(truth)))
+
+
+def _data(msg: Float64MultiArray | np.ndarray) -> np.ndarray:
+    if isinstance(msg, np.ndarray):
+        return msg
+    d = msg.data
+    return np.frombuffer(d, dtype=np.float64) if isinstance(d, array.array) \
+        else np.asarray(d, dtype=float)
 
 
 def array_tick(msg: Float64MultiArray) -> int:
@@ -167,14 +165,13 @@ def array_tick(msg: Float64MultiArray) -> int:
     return int(msg.data[1])
 
 
-def array_problem(msg: Float64MultiArray, size: int) -> str:
-    """Why a sample array is unusable: ``shape`` (wrong length), ``nonfinite`` (NaN/Inf
-    in the header or the values), or ``""`` when it is well formed."""
-    d = msg.data
-    if len(d) != size:
+def array_problem(msg: Float64MultiArray | np.ndarray, size: int) -> str:
+    """Why a sample array (a message or its data) is unusable: ``shape`` (wrong length),
+    ``nonfinite`` (NaN/Inf in the header or the values), or ``""`` when well formed."""
+    d = _data(msg)
+    if d.size != size:
         return "shape"
-    if not np.all(np.isfinite(np.frombuffer(d, dtype=np.float64) if isinstance(d, array.array)
-                              else np.asarray(d, dtype=float))):
+    if not np.isfinite(d).all():
         return "nonfinite"
     t, k = d[0], d[1]
     if k != math.floor(k) or k < 0 or t < 0:
@@ -182,9 +179,10 @@ def array_problem(msg: Float64MultiArray, size: int) -> str:
     return ""
 
 
-def truth_from_message(msg: Float64MultiArray) -> PlantTruth:
-    """Rebuild the :class:`PlantTruth` of a ``/flv/plant/truth`` message, bit for bit."""
-    d = np.asarray(msg.data, dtype=float)
+def truth_from_message(msg: Float64MultiArray | np.ndarray) -> PlantTruth:
+    """Rebuild the :class:`PlantTruth` of a ``/flv/plant/truth`` message (or its data),
+    bit for bit."""
+    d = _data(msg)
     if d.size != TRUTH_OFFSET + 2 * NF_TRUTH:
         raise ValueError(f"truth message has {d.size} values, expected "
                          f"{TRUTH_OFFSET + 2 * NF_TRUTH}")
@@ -230,20 +228,13 @@ _ESTIMATE_LAYOUT = _layout(ESTIMATE_OFFSET, NF_ESTIMATE)
 
 def estimate_message(sample_t: float, k: int, outs: Sequence[EstimatorOutput]) -> Float64MultiArray:
     """The ``/flv/estimator/modes`` message of both planes' outputs at tick ``k``."""
-    a = np.empty((2, NF_ESTIMATE))
-    for i, out in enumerate(outs):
-        a[i, 0:3] = out.omega_hat
-        a[i, 3:6] = out.amplitude
-        a[i, 6:9] = out.snr_db
-        a[i, 9:12] = out.lock
-        a[i, 12] = out.rejected
-    head = np.array((float(sample_t), float(k)))
-    return Float64MultiArray(layout=_ESTIMATE_LAYOUT, data=_f64(np.concatenate((head, a.ravel()))))
+    return Float64MultiArray(layout=_ESTIMATE_LAYOUT,
+                             data=_f64(estimate_values(sample_t, k, outs)))
 
 
-def estimator_outputs_from(msg: Float64MultiArray) -> list[EstimatorOutput]:
+def estimator_outputs_from(msg: Float64MultiArray | np.ndarray) -> list[EstimatorOutput]:
     """Rebuild both planes' :class:`EstimatorOutput` (read-only arrays), bit for bit."""
-    d = np.asarray(msg.data, dtype=float)
+    d = _data(msg)
     if d.size != ESTIMATE_OFFSET + 2 * NF_ESTIMATE:
         raise ValueError(f"estimate message has {d.size} values, expected "
                          f"{ESTIMATE_OFFSET + 2 * NF_ESTIMATE}")
@@ -286,29 +277,28 @@ def _crc(tag: int, k: int, s: int, a: float, b: float) -> int:
     return zlib.crc32(_DIGEST_FMT.pack(tag, k, s, a, b)) & _DIGEST_MASK
 
 
-def marker_digest(k: int, sample_k: int | None, rate: Vector3 | None = None,
-                  angle: Vector3 | None = None) -> int:
-    """``vector.z`` of marker ``k``: for a delivered sample stamped ``sample_k``,
-    ``crc(rate) * 2**26 + crc(angle)`` (26-bit CRC-32 of the tick, the sample tick and the
-    pitch/yaw values' bits, one per topic); for a dropout the CRC of the tick alone.
-    Deterministic (the same run gives the same bag), and a message of either topic
-    matches its half only if its stamp and both values are the INS's, bit for bit."""
+def marker_digest(k: int, sample_k: int | None, rate: Sequence[float] | None = None,
+                  angle: Sequence[float] | None = None) -> int:
+    """``vector.z`` of marker ``k``: for a delivered sample stamped ``sample_k`` with
+    (pitch, yaw) values ``rate`` and ``angle``, ``crc(rate) * 2**26 + crc(angle)`` (26-bit
+    CRC-32 of the tick, the sample tick and the two values' bits, one per topic); for a
+    dropout the CRC of the tick alone.  Deterministic (the same run gives the same bag),
+    and a message of either topic matches its half only if its stamp and both values are
+    the INS's, bit for bit."""
     if sample_k is None:
         return _crc(_TAG_NONE, k, -1, 0.0, 0.0)
-    return ((_crc(_TAG_RATE, k, sample_k, rate.y, rate.z) << DIGEST_BITS)
-            | _crc(_TAG_ANGLE, k, sample_k, angle.y, angle.z))
+    return ((_crc(_TAG_RATE, k, sample_k, rate[0], rate[1]) << DIGEST_BITS)
+            | _crc(_TAG_ANGLE, k, sample_k, angle[0], angle[1]))
 
 
-def rate_matches(digest: int, k: int, sample_k: int, msg: Vector3Stamped) -> bool:
+def rate_matches(digest: int, k: int, sample_k: int, msg: Stamped3) -> bool:
     """Whether ``msg`` is the ``/flv/ins/rate`` message marker ``k`` (digest) announces."""
-    v = msg.vector
-    return digest >> DIGEST_BITS == _crc(_TAG_RATE, k, sample_k, v.y, v.z)
+    return digest >> DIGEST_BITS == _crc(_TAG_RATE, k, sample_k, msg.y, msg.z)
 
 
-def angle_matches(digest: int, k: int, sample_k: int, msg: Vector3Stamped) -> bool:
+def angle_matches(digest: int, k: int, sample_k: int, msg: Stamped3) -> bool:
     """Whether ``msg`` is the ``/flv/ins/angle`` message marker ``k`` (digest) announces."""
-    v = msg.vector
-    return digest & _DIGEST_MASK == _crc(_TAG_ANGLE, k, sample_k, v.y, v.z)
+    return digest & _DIGEST_MASK == _crc(_TAG_ANGLE, k, sample_k, msg.y, msg.z)
 
 
 def tick_marker(k: int, rate_hz: float, sample_k: int | None,
@@ -321,26 +311,27 @@ def tick_marker(k: int, rate_hz: float, sample_k: int | None,
     if sample_k is None:
         msg.vector = Vector3(x=0.0, y=-1.0, z=float(marker_digest(k, None)))
     else:
-        msg.vector = Vector3(x=1.0, y=float(sample_k),
-                             z=float(marker_digest(k, sample_k, rate.vector, angle.vector)))
+        z = marker_digest(k, sample_k, (rate.vector.y, rate.vector.z),
+                          (angle.vector.y, angle.vector.z))
+        msg.vector = Vector3(x=1.0, y=float(sample_k), z=float(z))
     return msg
 
 
 _Z_MAX = float(1 << (2 * DIGEST_BITS))
 
 
-def marker_of(msg: Vector3Stamped, rate_hz: float) -> tuple[int, int | None, int] | None:
+def marker_of(msg: Stamped3, rate_hz: float) -> tuple[int, int | None, int] | None:
     """(tick, sample tick or None, digest) of a marker; None if the marker is malformed."""
-    v = msg.vector
-    if not (math.isfinite(v.x) and math.isfinite(v.y) and math.isfinite(v.z)) \
-            or v.x not in (0.0, 1.0) or not 0.0 <= v.z < _Z_MAX or v.z != math.floor(v.z):
+    x, y, z = msg.x, msg.y, msg.z
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)) \
+            or x not in (0.0, 1.0) or not 0.0 <= z < _Z_MAX or z != math.floor(z):
         return None
-    k = stamp_ns_to_tick(stamp_ns(msg), rate_hz)
-    if v.x == 0.0:
-        return k, None, int(v.z)
-    if v.y != math.floor(v.y) or v.y < 0 or v.y > k:
+    k = stamp_ns_to_tick(msg.ns, rate_hz)
+    if x == 0.0:
+        return k, None, int(z)
+    if y != math.floor(y) or y < 0 or y > k:
         return None
-    return k, int(v.y), int(v.z)
+    return k, int(y), int(z)
 
 
 def pair_ins_by_markers(
@@ -396,3 +387,154 @@ def pair_ins_by_markers(
 
 def _half(digest: int, tag: int) -> int:
     return digest >> DIGEST_BITS if tag == _TAG_RATE else digest & _DIGEST_MASK
+
+
+# ------------------------------------------------------------------ serialized messages
+# The nodes publish and take the loop topics as serialized messages (``publish(bytes)``,
+# subscriptions with ``raw=True``): the standard types, encoded here in CDR (little
+# endian, ROS 2's wire format), which skips rclpy's per-field conversion to and from
+# Python message objects.  The bytes are exactly what rclpy would send for the same
+# message (padding zeroed); ``tests/test_topics_contract.py`` checks every encoder and
+# decoder against rclpy's own serialization.  Any other encoding a foreign publisher
+# may use (big endian, XCDR2) is decoded by rclpy.
+_ENCAP_LE = b"\x00\x01\x00\x00"
+_FRAME = FRAME_ID.encode() + b"\x00"
+_V3S = struct.Struct(f"<4siII{len(_FRAME)}s{(-(12 + len(_FRAME))) % 8}xddd")
+_CLOCK = struct.Struct("<4siI")
+_U32 = struct.Struct("<I")
+_IIU = struct.Struct("<iII")
+_DDD = struct.Struct("<ddd")
+
+
+class Stamped3:
+    """A decoded ``geometry_msgs/Vector3Stamped``: stamp (ns) and the vector."""
+
+    __slots__ = ("ns", "x", "y", "z")
+
+    def __init__(self, ns: int, x: float, y: float, z: float):
+        self.ns, self.x, self.y, self.z = ns, x, y, z
+
+    def finite(self) -> bool:
+        return math.isfinite(self.x) and math.isfinite(self.y) and math.isfinite(self.z)
+
+
+def v3_cdr(ns: int, x: float, y: float, z: float) -> bytes:
+    """Serialized ``Vector3Stamped`` (frame ``FRAME_ID``) stamped ``ns``."""
+    sec, nanosec = divmod(ns, 1_000_000_000)
+    return _V3S.pack(_ENCAP_LE, sec, nanosec, len(_FRAME), _FRAME, x, y, z)
+
+
+def v3_from_cdr(raw: bytes) -> Stamped3 | None:
+    """Decode a serialized ``Vector3Stamped``; None if it is not one."""
+    try:
+        if raw[:2] != b"\x00\x01":
+            from rclpy.serialization import deserialize_message
+
+            msg = deserialize_message(raw, Vector3Stamped)
+            v = msg.vector
+            return Stamped3(stamp_ns(msg), v.x, v.y, v.z)
+        sec, nanosec, n = _IIU.unpack_from(raw, 4)
+        rel = 12 + n
+        x, y, z = _DDD.unpack_from(raw, 4 + rel + (-rel) % 8)
+        return Stamped3(sec * 1_000_000_000 + nanosec, x, y, z)
+    except Exception:  # noqa: BLE001 - whatever it is, it is not a well-formed message
+        return None
+
+
+def clock_cdr(ns: int) -> bytes:
+    """Serialized ``rosgraph_msgs/Clock`` of ``ns``."""
+    sec, nanosec = divmod(ns, 1_000_000_000)
+    return _CLOCK.pack(_ENCAP_LE, sec, nanosec)
+
+
+def _layout_cdr(layout: MultiArrayLayout) -> bytes:
+    """CDR of a ``MultiArrayLayout`` (offsets relative to the start of the message)."""
+    out = bytearray()
+    out += _U32.pack(len(layout.dim))
+    for d in layout.dim:
+        label = d.label.encode() + b"\x00"
+        out += _U32.pack(len(label)) + label
+        out += b"\x00" * ((-len(out)) % 4)
+        out += struct.pack("<II", d.size, d.stride)
+    out += _U32.pack(layout.data_offset)
+    return bytes(out)
+
+
+class _ArrayCodec:
+    """Serialized ``Float64MultiArray`` messages of one layout and length."""
+
+    def __init__(self, layout: MultiArrayLayout, size: int):
+        head = _layout_cdr(layout) + _U32.pack(size)
+        self.prefix = _ENCAP_LE + head + b"\x00" * ((-len(head)) % 8)
+        self.size = size
+
+    def encode(self, values: np.ndarray) -> bytes:
+        return self.prefix + np.ascontiguousarray(values, dtype="<f8").tobytes()
+
+
+def f64_from_cdr(raw: bytes) -> np.ndarray | None:
+    """The ``data`` of a serialized ``Float64MultiArray`` (read-only float64 array);
+    None if it is not one."""
+    try:
+        if raw[:2] != b"\x00\x01":
+            from rclpy.serialization import deserialize_message
+
+            return np.asarray(deserialize_message(raw, Float64MultiArray).data, dtype=float)
+        (ndim,) = _U32.unpack_from(raw, 4)
+        if ndim > 64:
+            return None
+        rel = 4
+        for _ in range(ndim):
+            (n,) = _U32.unpack_from(raw, 4 + rel)
+            rel += 4 + n
+            rel += (-rel) % 4 + 8  # size, stride
+        (n,) = _U32.unpack_from(raw, 4 + rel + 4)  # after data_offset
+        rel += 8
+        rel += (-rel) % 8
+        return np.frombuffer(raw, dtype="<f8", count=n, offset=4 + rel)
+    except Exception:  # noqa: BLE001 - whatever it is, it is not a well-formed message
+        return None
+
+
+_TRUTH_CODEC = _ArrayCodec(_TRUTH_LAYOUT, TRUTH_OFFSET + 2 * NF_TRUTH)
+_ESTIMATE_CODEC = _ArrayCodec(_ESTIMATE_LAYOUT, ESTIMATE_OFFSET + 2 * NF_ESTIMATE)
+
+
+def truth_values(truth: PlantTruth) -> np.ndarray:
+    """The ``/flv/plant/truth`` data of one tick (layout: :data:`TRUTH_FIELDS`)."""
+    out = np.empty(TRUTH_OFFSET + 2 * NF_TRUTH)
+    out[0:TRUTH_OFFSET] = (float(truth.t), float(truth.k), float(truth.flight_time))
+    rows = out[TRUTH_OFFSET:].reshape(2, NF_TRUTH)
+    rows[:, 0:3] = truth.rigid
+    rows[:, 3:6] = truth.g
+    rows[:, 6:9] = truth.g_dot
+    rows[:, 9:12] = truth.omega
+    rows[:, 12:15] = truth.sigma
+    rows[:, 15] = truth.delta
+    rows[:, 16] = truth.delta_rate
+    rows[:, 17] = truth.wind
+    return out
+
+
+def truth_cdr(truth: PlantTruth) -> bytes:
+    """Serialized ``/flv/plant/truth`` message of one tick."""
+    return _TRUTH_CODEC.encode(truth_values(truth))
+
+
+def estimate_values(sample_t: float, k: int, outs: Sequence[EstimatorOutput]) -> np.ndarray:
+    """The ``/flv/estimator/modes`` data of both planes' outputs at tick ``k``."""
+    out = np.empty(ESTIMATE_OFFSET + 2 * NF_ESTIMATE)
+    out[0], out[1] = float(sample_t), float(k)
+    a = out[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
+    for i, o in enumerate(outs):
+        a[i, 0:3] = o.omega_hat
+        a[i, 3:6] = o.amplitude
+        a[i, 6:9] = o.snr_db
+        a[i, 9:12] = o.lock
+        a[i, 12] = o.rejected
+    return out
+
+
+def estimate_cdr(sample_t: float, k: int, outs: Sequence[EstimatorOutput]) -> bytes:
+    """Serialized ``/flv/estimator/modes`` message at tick ``k``."""
+    return _ESTIMATE_CODEC.encode(estimate_values(sample_t, k, outs))

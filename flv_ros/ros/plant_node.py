@@ -35,6 +35,7 @@ After ``duration_s`` the plant stops; with ``exit_when_done`` the process exits 
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Sequence
 
@@ -101,7 +102,7 @@ class PlantNode(FlvNode):
         self.truth_pub = self.create_publisher(Float64MultiArray, m.TOPIC_TRUTH, qos)
         self.deflection_pub = self.create_publisher(Vector3Stamped, m.TOPIC_DEFLECTION, qos)
         self.cmd_sub = self.create_subscription(
-            Vector3Stamped, m.TOPIC_COMMAND, self._on_command, qos)
+            Vector3Stamped, m.TOPIC_COMMAND, self._on_command, qos, raw=True)
         self.track_inputs([self.cmd_sub])
         self.track_outputs([self.truth_pub])
         self.peers: dict[str, dict[str, str]] = {}
@@ -184,9 +185,11 @@ class PlantNode(FlvNode):
 
     # ------------------------------------------------------------ the loop
     def _publish(self, truth) -> None:
-        self.truth_pub.publish(m.truth_message(truth))  # the INS input first: it paces the loop
-        self.clock_pub.publish(m.clock_msg(m.tick_to_stamp_ns(truth.k, self.rate_hz)))
-        self.deflection_pub.publish(m.deflection_message(truth, self.rate_hz))
+        self.truth_pub.publish(m.truth_cdr(truth))  # the INS input first: it paces the loop
+        ns = m.tick_to_stamp_ns(truth.k, self.rate_hz)
+        self.clock_pub.publish(m.clock_cdr(ns))
+        self.deflection_pub.publish(m.v3_cdr(ns, 0.0, float(truth.delta[0]),
+                                             float(truth.delta[1])))
         self.counters["tick"] = truth.k
 
     def _advance(self, command) -> None:
@@ -263,8 +266,8 @@ class PlantNode(FlvNode):
             self.exit_code = 3
             self.finished = True
 
-    def _command_problem(self, u, k_cmd: int) -> str:
-        if not (np.isfinite(u[0]) and np.isfinite(u[1])):
+    def _command_problem(self, u: tuple[float, float], k_cmd: int) -> str:
+        if not (math.isfinite(u[0]) and math.isfinite(u[1])):
             return "nonfinite"
         if self.lockstep:
             if k_cmd != self.plant.k:
@@ -276,11 +279,15 @@ class PlantNode(FlvNode):
             return "future"
         return ""
 
-    def _on_command(self, msg: Vector3Stamped) -> None:
+    def _on_command(self, raw: bytes) -> None:
         if self.state not in ("running", "draining"):
             return
-        u = m.command_of(msg)
-        k_cmd = m.stamp_ns_to_tick(m.stamp_ns(msg), self.rate_hz)
+        msg = m.v3_from_cdr(raw)
+        if msg is None:  # not a Vector3Stamped at all: as malformed as a NaN
+            self.counters["rejected_nonfinite"] += 1
+            return
+        u = np.array((msg.y, msg.z))
+        k_cmd = m.stamp_ns_to_tick(msg.ns, self.rate_hz)
         why = self._command_problem(u, k_cmd)
         if why:
             self.counters[f"rejected_{why}"] += 1
