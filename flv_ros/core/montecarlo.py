@@ -164,17 +164,17 @@ def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
                   | (np.max(np.abs(np.diff(d_late, axis=2)), axis=(2, 3)) * fs
                      >= LIMIT_FRAC * srv.max_rate_rad_s))
     for r in range(R):
+        ok = res.stable[r]
+        if not np.any(ok):
+            continue
         om = res.truth_omega(r, n)[:, 0, :]
-        for m in range(M):
-            if not res.stable[r, m]:
-                continue
-            q = res.rate_truth[r, m, :, 0]  # plant-truth q_T (DESIGN §7)
-            yq = band_passed(q, om, fs=fs, start_index=start)  # (3, n), as bending_content
-            content[r, m, 0] = _rms(yq[:, start:])
-            yd = band_passed(res.delta[r, m, :, 0], om, fs=fs, start_index=start)
-            content[r, m, 1] = _rms(yd[:, start:])
-            growth[r, m] = window_growth_db(yq, start, wg)
-            growth5[r, m] = window_growth_db(yq, start, w5)
+        # plant-truth q_T (DESIGN §7) and delta of every bounded mode, pitch: one filter per band
+        x = np.stack([res.rate_truth[r, ok, :, 0], res.delta[r, ok, :, 0]], axis=1)
+        y = band_passed(x, om, fs=fs, start_index=start)  # (3, modes, 2, n)
+        content[r, ok] = np.moveaxis(_rms(y[..., start:]), 0, -1)
+        yq = y[:, :, 0]  # (3, modes, n)
+        growth[r, ok] = window_growth_db(yq, start, wg).T
+        growth5[r, ok] = window_growth_db(yq, start, w5).T
     growing = np.any(growth > GROWTH_DB, axis=2)
     strict = res.stable & ~growing & ~limit_late
     return {"runs": list(runs), "stable": strict, "bounded": res.stable,
@@ -185,9 +185,10 @@ def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
 
 def band_passed(x: np.ndarray, omega_true: np.ndarray, *, fs: float, start_index: int
                 ) -> np.ndarray:
-    """(3, n): x band-passed around each mode's mean true frequency from ``start_index``,
-    the filter of :func:`flv_ros.core.metrics.band_rms` (so the RMS of ``[start:]`` is
-    ``bending_content``); one filtering serves the content and both growth windows."""
+    """(3, ..., n): x (..., n) band-passed around each mode's mean true frequency from
+    ``start_index``, the filter of :func:`flv_ros.core.metrics.band_rms` (so the RMS of
+    ``[..., start:]`` is ``bending_content``); one filtering serves the content and both
+    growth windows, one filter design per band serves all the signals."""
     means = np.mean(omega_true[start_index:], axis=0)
     return np.stack([band_pass(x, fs=fs, omega=float(w)) for w in means])
 
