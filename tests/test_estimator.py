@@ -30,16 +30,45 @@ def test_signal_snr_definition():
     assert np.var(resid) == pytest.approx(3 * 0.02**2 / 2 + s.sigma**2, rel=0.05)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [0, 1, 2, 5, 14, 23])
 def test_three_modes_20db_steady_and_onset_settle(seed):
     s = modal_signal(duration=5.0, snr_db=20, seed=seed, onset=1.0)
-    _, o = run(s)
+    est, o = run(s)
     err = rel_error(o["omega_hat"], s.omega)
     assert np.all(steady_error(err, s.t >= 2.5) <= 0.005)
-    assert settle_time(s.t, err, 1.0, modes=[1, 2]) <= 1.0
-    # KNOWN GAP vs the T target (1.0 s): mode 1 (narrowest band, 0.24 s predictor lag,
-    # slowest channel transient) settles in 0.85..1.15 s depending on the noise seed.
-    assert settle_time(s.t, err, 1.0, modes=[0]) <= 1.2
+    # T target: every mode within 1.0 s of the onset.  Measured over 48 seeds with the
+    # fast onset path (module docstring, step 6): mode 1 0.56-0.74 s (median 0.67),
+    # mode 2 <= 0.65 s, mode 3 <= 0.49 s; without it mode 1 took 0.67-1.24 s (seeds 5, 14
+    # and 23 were among the slowest).
+    for j in range(3):
+        assert settle_time(s.t, err, 1.0, modes=[j]) <= 1.0
+    # the onset was seen as a rise over the noise floor: lock within 0.6 s in every band
+    for j in range(3):
+        assert s.t[np.argmax(o["lock"][:, j])] - 1.0 <= 0.6
+
+
+def test_fast_path_off_is_the_main_path():
+    """``fast=False`` (and the batch's ``cancel=False``) leave steps 1-5 alone; with the
+    modes present from the start no rise over the noise floor is seen, so the fast path
+    does not change the output either."""
+    s = modal_signal(duration=4.0, snr_db=20, seed=3)
+    a = SubbandEstimator(BANDS, FS).process(s.q)
+    b = SubbandEstimator(BANDS, FS, fast=False).process(s.q)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+    assert not SubbandEstimator(BANDS, FS, cancel=False).fast
+
+
+@pytest.mark.parametrize("absent", [0, 1, 2])
+def test_absent_mode_with_onset_of_the_others(absent):
+    """The neighbours' onset transients and rises over the noise floor do not lock an
+    absent band through the fast path."""
+    s = modal_signal(duration=4.0, snr_db=20, seed=30 + absent, onset=1.0, absent=[absent])
+    _, o = run(s)
+    assert not o["lock"][:, absent].any()
+    err = rel_error(o["omega_hat"], s.omega)
+    others = [j for j in range(3) if j != absent]
+    assert settle_time(s.t, err, 1.0, modes=others) <= 1.0
 
 
 def test_0db_steady_and_lock_at_6db():

@@ -160,6 +160,79 @@ Algorithm
    omega_c,b)|`` (the tone's complex amplitude is ``A/2`` after demodulation; the
    filter gain is tabulated at construction).
 
+6. **Fast onset path.**  After a mode switches on, the main channel of its band rings
+   (the order-4 Butterworth low-pass of step 2, excited by the mode's own onset and by
+   its neighbours', plus the high-pass of step 1) for ~0.9 s in the narrowest band, and
+   the short window then needs ``M + L`` decimated samples of clean data: mode 1 settled
+   0.67-1.18 s after a 20 dB onset.  The fast path is a second, finite-memory channel
+   per band, used from an acquisition that follows an onset until the main short window
+   is clear.  (``fast=False`` or ``cancel=False``: off, the estimator is steps 1-5.)
+
+   *Channel.*  Block sums of the *raw* rate over each decimation interval (no IIR
+   high-pass: its own onset transient would last ~0.5 s), then two boxcars of ``K_b``
+   blocks, ``K_b = round(fast_tw fs_d / W_b)`` (``fs_d = fs/D``), i.e. a triangular FIR of
+   ``2 K_b - 1`` blocks whose onset transient ends after its span::
+
+       B_b[m] = sum_{n=(m-1)D+1}^{mD} q[n] W_N^{k_b n}
+       s_b[m] = (1/(K_b^2 D)) sum_{i=0}^{K_b-1} sum_{l=0}^{K_b-1} B_b[m-i-l]
+
+   (ring sums, re-summed at each wrap).  Remodulated to the common frame and cleared of
+   the rigid-body content by a double comb with its zero at 0 rad/s::
+
+       v_b[m] = (1 - z^-C_b)^2 [s_b[m] W_N^{-k_b n_m}]
+       C_b = min(round(pi fs_d / omega_c,b), round(fast_comb fs_d),
+                 floor(2 pi fs_d / (1.2 hi_b)))
+
+   (comb peak near the band centre, its next zero above the band; transient ``2 C_b``).
+
+   *Separation.*  The FIR skirts are wide, so every channel holds every mode.  A tone of
+   frequency ``w_c`` and complex amplitude ``p_c`` gives ``v_b = G_bc(w_c) p_c`` with::
+
+       G_bc(w) = H_b(w - omega_c,b) (1 - exp(-j w C_b D/fs))^2
+       H_b(d) = sum_i h_b[i] exp(-j d i/fs)
+
+   (tabulated over band ``c``, 257 points; the images, <= -30 dB, are neglected).  With
+   ``g_b`` the row ``b`` of ``G^-1`` at the current column frequencies ``w_c``, the
+   separated band signal is ``a_b[m] = W_N^{k_b n_m} g_b . v[m]``.  Its lagged products
+   are quadratic forms of the sliding cross-sums ``S_l[m] = sum_{i=m-M_f+1}^{m} v[i]
+   v[i-l]^H`` (``n x n``, ``M_f`` = ``fast_window``), so the whole window is re-separated
+   with the current columns at every step (a wrong early column leaves no history)::
+
+       R_b  = e^{-j omega_c,b L_b D/fs} g_b S_{L_b}[m] g_b^H      (lag L_b)
+       P_b  = g_b S_0[m] g_b^H,   P_b' = g_b S_0[m - L_b] g_b^H     (power now, one lag back)
+       R1_b = e^{-j omega_c,b D/fs} g_b S_1[m] g_b^H               (lag 1, coarse)
+       omega_f,b = omega_c,b + arg(R_b) / (L_b D/fs),   omega1_f,b = omega_c,b + arg(R1_b) fs_d
+
+   ``L_b = min(max lag of step 3, 2 K_b - 1)`` (the FIR's noise is uncorrelated beyond its
+   span); the band SNR ``s_f`` follows from ``c = |R_b| / ((P_b + P_b')/2)`` as in step 4.
+   The window is *clean* ("ok") when ``1/2 <= P_b / P_b' <= 2`` (flat power over the lag)
+   and ``omega1_f,b`` (within the edge tolerance of step 4) and ``omega_f,b`` lie in the
+   band and agree, ``|omega_f,b - omega1_f,b| <= (hi_b - lo_b)/4`` (a mixture of leaking
+   neighbours has inconsistent lag-1 and lag-L phase rates).  Column frequencies:
+   ``w_c = omega_f,c`` when band ``c`` is ok with ``s_f >= fast_on_db``, else the locked
+   estimate outside a fast period, else held (nominal at the start).
+
+   *Noise-floor reference and fast lock.*  The floor ``F_b`` is the running mean (time
+   constant ``fast_floor``) of ``|a_b|^2`` delayed by ``fast_delay``, updated only while
+   the band is unlocked; a *rise* is ``P_b >= M_f 10^(fast_jump_db/10) F_b`` (after
+   ``fast_floor/4`` of floor history).  Noise cannot rise 15 dB over its own mean, which
+   the lag coherence of a short window alone cannot exclude (step 4: 22 dB in noise), so
+   ``ok AND rise AND s_f >= fast_on_db`` acquires lock at once.
+
+   *Fast period.*  An acquisition (either test) while a rise is on starts a fast period
+   that lasts until ``n_hold`` (the gap hold of step 3b: ``L + M`` + channel settling)
+   after the first instant of the rise.  While it lasts the output is ``omega_f,b`` when
+   ok with ``s_f >= fast_use_db`` (else the short window), lock is kept while the
+   lock-window SNR or ``s_f`` is ``>= lock_off_db``, and it ends early once
+   ``|omega_short - omega_f,b| <= fast_agree_tol omega_c,b`` for ``fast_agree`` s in a
+   row (the main window is clear).  The long levels restart at its end.  Without a rise
+   (modes present from the start, low SNR, a slow growth) there is no fast period and
+   steps 1-5 act alone.  While every band is locked outside a fast period the fast path
+   idles (not computed); on resuming, its filters restart and it is unusable for its
+   fill time ``2 K_b - 1 + 2 C_b + L_b + M_f`` samples.
+   Measured (20 dB, onset at 1 s, 48 seeds): mode 1 settles in 0.56-0.74 s, modes 2 and 3
+   within 0.69 s; see docs/estimator.md.
+
 Non-finite input samples are rejected: the sample clock advances (the sample is
 missing, not absent in time, so the demodulator phase stays aligned) but no filter,
 window or estimate state changes; the last output is returned with ``rejected``
@@ -192,6 +265,11 @@ count as a change."""
 _EST_MARGIN_DB = 6.0
 """The short-window band SNR, less this margin, may raise the SNR used by the variance
 model above the lock-window SNR (which a frequency drift lowers), dB."""
+
+
+_FAST_AGREE_COARSE = 0.25
+"""Largest difference of the fast lag-L and lag-1 estimates, relative to the band width, for
+a clean fast window (a mixture of leaking neighbours gives inconsistent phase rates)."""
 
 
 @dataclass(frozen=True)
@@ -416,6 +494,30 @@ class SubbandEstimator:
         Lock-threshold raise per decade of missing lock-window fill after a reset, dB.
     prototype : {"butter", "bessel"}
         Channel low-pass family.
+    long_lags, long_windows : sequence of float
+        Lags and maximum windows of the long-lag levels (step 3b), s.
+    change_sigma : float
+        Change-detector threshold (step 3b), standard deviations.
+    annihilate : int
+        FIR zeros on this many slowest decimated pole pairs ahead of the predictor
+        (step 2b; 0: off).
+    cancel : bool
+        Neighbour cancellation (step 2b).
+    fast : bool
+        Fast onset path (step 6); needs ``cancel``.
+    fast_tw : float
+        Boxcar length of the fast channel times the band half-width (time-bandwidth).
+    fast_window : float
+        Sliding window of the fast sums, s.
+    fast_jump_db, fast_on_db, fast_use_db : float
+        Rise over the noise floor and fast band SNR to acquire; fast band SNR to use the
+        fast estimate, dB.
+    fast_delay, fast_floor : float
+        Delay and time constant of the noise-floor reference, s.
+    fast_comb : float
+        Largest comb lag of the fast path's rigid-body removal, s.
+    fast_agree, fast_agree_tol : float
+        Hand-over test to the main path: agreement time (s) and relative tolerance.
     """
 
     def __init__(
@@ -845,7 +947,6 @@ class SubbandEstimator:
         self._fjump = [-1] * nb
         self._fagree = [0] * nb
         self._fok = [False] * nb
-        self._fstat = [False] * nb
         self._fgi: list[list[complex]] = [[0j] * nb for _ in range(nb)]
 
     @property
@@ -868,6 +969,11 @@ class SubbandEstimator:
             [[list(r) for r in rr] for rr in self._lring], [list(v) for v in self._lpos],
             [list(v) for v in self._lcnt], [list(v) for v in self._lsum], list(self._level),
             list(self._hold),
+            list(self._facc), [list(r) for r in self._fr1], [list(r) for r in self._fr2],
+            [list(r) for r in self._fc1], [list(r) for r in self._fc2],
+            [list(r) for r in self._fv], [list(r) for r in self._fsum],
+            [list(r) for r in self._fpw], list(self._ffloor), list(self._fleft),
+            list(self._fcol), self._factive,
         )
 
     def _output(self) -> EstimatorOutput:
@@ -1101,8 +1207,8 @@ class SubbandEstimator:
             tol = self._edge_tol[b]
             stat = (self._fdirty[b] == 0 and fn > lag + mf and pl > 0.0
                     and 0.5 * pl <= p0 <= 2.0 * pl)
-            ok = stat and band.lo - tol <= coarse <= band.hi + tol and band.lo <= om <= band.hi
-            self._fstat[b] = stat
+            ok = (stat and band.lo - tol <= coarse <= band.hi + tol and band.lo <= om <= band.hi
+                  and abs(om - coarse) <= _FAST_AGREE_COARSE * (band.hi - band.lo))
             self._fok[b] = ok
             jump = (self._ffloor_n[b] >= self._fast_n_floor // 4
                     and p0 >= mf * self.fast_jump * self._ffloor[b])
