@@ -58,6 +58,7 @@ class EstimatorNode(FlvNode):
         self.track_outputs([self.pub])
         self.overruns = Overruns(self.rate_hz)
         self._locked = np.zeros((2, 3), dtype=bool)
+        self._lock_key = b""
         self.counters = {"ticks": 0, "lock_acquired": 0, "lock_lost": 0}
         self.start_health()
         self.get_logger().info(f"estimator up: {self.params['timing']}, {self.rate_hz:g} Hz")
@@ -71,10 +72,12 @@ class EstimatorNode(FlvNode):
                                rate=np.array((rate.y, rate.z)), angle=ZERO2)
         outs = self.stage.update(sample, k=k)
         self.pub.publish(m.estimate_cdr(m.tick_time(k, self.rate_hz), k, outs))
-        lock = np.array([outs[0].lock, outs[1].lock], dtype=bool)
-        self.counters["lock_acquired"] += int(np.count_nonzero(lock & ~self._locked))
-        self.counters["lock_lost"] += int(np.count_nonzero(~lock & self._locked))
-        self._locked = lock
+        key = outs[0].lock.tobytes() + outs[1].lock.tobytes()
+        if key != self._lock_key:  # lock transitions (rare): count them
+            lock = np.array([outs[0].lock, outs[1].lock], dtype=bool)
+            self.counters["lock_acquired"] += int(np.count_nonzero(lock & ~self._locked))
+            self.counters["lock_lost"] += int(np.count_nonzero(~lock & self._locked))
+            self._locked, self._lock_key = lock, key
         self.counters["ticks"] += 1
         self.overruns.stop()
 

@@ -238,13 +238,16 @@ def estimator_outputs_from(msg: Float64MultiArray | np.ndarray) -> list[Estimato
     if d.size != ESTIMATE_OFFSET + 2 * NF_ESTIMATE:
         raise ValueError(f"estimate message has {d.size} values, expected "
                          f"{ESTIMATE_OFFSET + 2 * NF_ESTIMATE}")
+    if d.flags.writeable:  # a message's own buffer: copy (a decoded one is read-only)
+        d = d.copy()
+        d.flags.writeable = False
     a = d[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
     outs = []
     for i in (0, 1):
-        arrays = (a[i, 0:3].copy(), a[i, 3:6].copy(), a[i, 9:12] > 0.5, a[i, 6:9].copy())
-        for x in arrays:
-            x.flags.writeable = False
-        outs.append(EstimatorOutput(*arrays, rejected=int(a[i, 12])))
+        lock = a[i, 9:12] > 0.5
+        lock.flags.writeable = False
+        outs.append(EstimatorOutput(a[i, 0:3], a[i, 3:6], lock, a[i, 6:9],
+                                    rejected=int(a[i, 12])))
     return outs
 
 

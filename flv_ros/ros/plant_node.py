@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -294,7 +295,7 @@ class PlantNode(FlvNode):
             return
         self.counters["commands"] += 1
         if self.lockstep:
-            self._t_last_cmd = self._steady.now().nanoseconds * 1e-9
+            self._t_last_cmd = time.monotonic()  # CLOCK_MONOTONIC, as the steady clock
             self._advance(u)  # the command answering the current tick: advance
         else:
             self._command = u
