@@ -14,6 +14,10 @@ Metrics (DESIGN §7):
   its end), worst mode, %.
 - ``us/sample`` -- wall time of ``update`` per sample in this process.
 
+Below the table, the onset case over ``--seeds`` noise seeds (default 24): per mode, the
+minimum / median / maximum settle time (the T target is every mode within 1.0 s), for the
+sub-band estimator and the IpDFT.
+
 ``--hour`` (on by default) also runs the sub-band estimator for one hour of synthetic
 signal at 500 Hz and compares its last minute with a fresh estimator started on that
 few minutes (same twiddle and decimation phase): any drift of the filter bank would show as a
@@ -167,6 +171,25 @@ def hour_run(fs: float = 500.0, hours: float = 1.0) -> dict:
             "err_first_min": err_first, "err_last_min": err_last}
 
 
+def onset_seeds(n_seeds: int = 24, fs: float = 500.0, snr_db: float = 20.0,
+                names: Sequence[str] = ("sub-band", "IpDFT (Hann)")) -> dict[str, np.ndarray]:
+    """Per-mode settle time after a simultaneous onset at 1 s over seeds 0..n_seeds-1.
+
+    Returns ``{estimator name: array (n_seeds, n_modes)}`` of :func:`settle_time` per mode
+    (the T target: every mode within 1.0 s at 20 dB).
+    """
+    bands = default_bands()
+    out: dict[str, list[list[float]]] = {name: [] for name in names}
+    for seed in range(n_seeds):
+        sig = modal_signal(fs=fs, duration=5.0, snr_db=snr_db, seed=seed, onset=1.0)
+        for name in names:
+            omega, _, _ = run_estimator(ESTIMATORS[name](bands, fs), sig.q)
+            err = rel_error(omega, sig.omega)
+            out[name].append([settle_time(sig.t, err, 1.0, modes=[j])
+                              for j in range(len(bands))])
+    return {name: np.array(v) for name, v in out.items()}
+
+
 def _fmt(v: float, spec: str = ".2f") -> str:
     if v is None:
         return "-"
@@ -182,6 +205,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bench estimator", description=__doc__.split("\n")[0])
     parser.add_argument("--no-hour", action="store_true", help="skip the one-hour drift run")
     parser.add_argument("--no-sim", action="store_true", help="skip the closed-loop case")
+    parser.add_argument("--seeds", type=int, default=24,
+                        help="noise seeds of the per-mode onset settle summary (0: skip)")
     args = parser.parse_args(argv)
     fs = 500.0
     bands = default_bands()
@@ -222,6 +247,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"| {name:<32} | {ename:<14} | {e[0]:>7} | {e[1]:>7} | {e[2]:>7} | "
                   f"{_fmt(r.get('settle'), '.2f'):>8} | {track:>7} | "
                   f"{us:>9.1f} |{extra}")
+    if args.seeds > 0:
+        res = onset_seeds(args.seeds, fs)
+        print(f"\nOnset at 1 s, 20 dB, seeds 0..{args.seeds - 1}: settle per mode, s "
+              "(min / median / max)")
+        for name, a in res.items():
+            cells = "  ".join(
+                f"mode {j + 1} {_fmt(float(a[:, j].min()))} / "
+                f"{_fmt(float(np.median(a[:, j])))} / {_fmt(float(a[:, j].max()))}"
+                for j in range(a.shape[1]))
+            worst = float(np.max(a))
+            print(f"  {name:<14} {cells}   (all modes <= 1.0 s: "
+                  f"{int(np.sum(np.all(a <= 1.0, axis=1)))}/{a.shape[0]} seeds; "
+                  f"worst {_fmt(worst)} s)")
     if not args.no_hour:
         h = hour_run(fs)
         print(f"\nOne-hour run (sub-band, 20 dB, {h['samples']} samples, "

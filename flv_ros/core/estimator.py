@@ -426,13 +426,18 @@ def _inverse(a: list[list[complex]]) -> list[list[complex]] | None:
     return [row[n:] for row in m]
 
 
-def _qform(g: list[complex], m: list[complex]) -> complex:
-    """``sum_cd g_c m[c n + d] conj(g_d)`` for a flattened ``n x n`` matrix ``m``."""
+def _qform(g: list[complex], gc: list[complex], m: list[complex]) -> complex:
+    """``sum_cd g_c m[c n + d] gc_d`` (``gc = conj(g)``) for a flattened ``n x n`` ``m``."""
+    if len(g) == 3:  # the usual three bands, unrolled
+        c0, c1, c2 = gc
+        return (g[0] * (m[0] * c0 + m[1] * c1 + m[2] * c2)
+                + g[1] * (m[3] * c0 + m[4] * c1 + m[5] * c2)
+                + g[2] * (m[6] * c0 + m[7] * c1 + m[8] * c2))
     n = len(g)
     acc = 0j
     for c in range(n):
-        row = c * n
-        acc += g[c] * sum(m[row + d] * g[d].conjugate() for d in range(n))
+        row = m[c * n:(c + 1) * n]
+        acc += g[c] * sum([x * y for x, y in zip(row, gc, strict=True)], 0j)
     return acc
 
 
@@ -1080,7 +1085,6 @@ class SubbandEstimator:
     def _fast_step(self, gap: bool) -> None:
         """Fast path at a decimation instant (module docstring, step 6)."""
         nb = self.n_modes
-        nn = nb * nb
         idx = self._idx
         tw = self._twiddle
         v = [0j] * nb
@@ -1130,16 +1134,14 @@ class SubbandEstimator:
             prod = [vc * vd for vc in v for vd in vl]
             prods.append(prod)
             ring = self._fprod[li]
-            old = ring[k]
-            sm = self._fsum[li]
-            self._fsum[li] = [sm[i] + prod[i] - old[i] for i in range(nn)]
+            self._fsum[li] = [a + b - c for a, b, c in zip(self._fsum[li], prod, ring[k],
+                                                            strict=True)]
             ring[k] = prod
         k += 1
         if k >= mf:  # wrapped: re-sum
             k = 0
             for li in range(len(self._fast_lagset)):
-                ring = self._fprod[li]
-                self._fsum[li] = [sum((ring[m][i] for m in range(mf)), 0j) for i in range(nn)]
+                self._fsum[li] = [sum(col, 0j) for col in zip(*self._fprod[li], strict=True)]
         self._fpos = k
         s0 = self._fsum[0]
         s0h = self._fs0h
@@ -1178,13 +1180,19 @@ class SubbandEstimator:
                 self._fdirty[b] = self._fast_dirty_n[b]
             elif self._fdirty[b] > 0:
                 self._fdirty[b] -= 1
+            if self._lock[b] and self._fleft[b] == 0:
+                # a band locked outside a fast period needs no fast statistics
+                self._fok[b] = self._facq[b] = False
+                self._fjump[b] = -1
+                continue
             gr = gi[b]
+            gc = [x.conjugate() for x in gr]
             lag = self.fast_lags[b]
             li = self._fast_lagi[b]
-            rl = self._fast_rot[b] * _qform(gr, self._fsum[li])
-            p0 = _qform(gr, s0).real
-            pl = _qform(gr, s0h[sp - lag]).real
-            r1 = self._fast_rot1[b] * _qform(gr, s1sum)
+            rl = self._fast_rot[b] * _qform(gr, gc, self._fsum[li])
+            p0 = _qform(gr, gc, s0).real
+            pl = _qform(gr, gc, s0h[sp - lag]).real
+            r1 = self._fast_rot1[b] * _qform(gr, gc, s1sum)
             ab = sum(gr[c] * v[c] for c in range(nb))
             e = ab.real * ab.real + ab.imag * ab.imag
             ring = self._fpw[b]
