@@ -31,7 +31,11 @@ DESIGN §7 band-pass content after the settle time; q_T from plant truth, q_r - 
    damped to zeta ~ 0.05 under random buffet has zeta omega T ~ 4 in 5 s at 17 rad/s, and
    its 5 s content fluctuates by more than 6 dB in a few % of runs although it stays
    3-10x below ``none``'s; measured on the 1000-run campaign.  The 5 s figure is still
-   reported, ``growing_fraction_5s``.)
+   reported, ``growing_fraction_5s``.)  This test has a false-alarm rate of its own: on a
+   perfectly stable, stationary buffet-driven mode near 21 rad/s it flags ~1 % of the
+   runs (the window RMS ratio has a spread of ~2.7 dB, set by the band-pass bandwidth and
+   the window; tests/test_montecarlo.py), so a 1000-run campaign of any controller that
+   leaves a buffet-driven residual is expected to show a few flagged runs.
 3. no sustained servo-limit cycling: in the last ``LATE_S`` (10 s) neither deflection nor
    deflection rate (pitch or yaw) comes within 1 % of its servo limit.
 

@@ -43,8 +43,8 @@ C/(j omega) that destabilises the modes near max-q) and (ii) injects the damping
 is below 1e-3 and is kept in the analysis, not in c_j).  The phase of the residue
 sigma K f H(j omega) changes slowly with omega (servo, delay, ZOH: ~0.04 rad per rad/s),
 so an error in omega_hat rotates the injected damping by a few degrees, plus the band-pass
-phase n atan(d omega / b_j): with beta = b_j/omega = 0.25 and n = 2 a 5 % error costs
-~22 deg, the damping stays > 90 % of the target.  A Bodson-type integral AFC, by contrast,
+phase n atan(d omega / b_j): with beta = b_j/omega = 0.5 and n = 2 a 5 % error costs
+~11 deg, the damping stays > 95 % of the target.  A Bodson-type integral AFC, by contrast,
 needs the phase of P_j(j omega_hat) itself, which swings by 180 deg within +-zeta omega.
 
 Rigid crossover: T_j(j omega_c) with omega_c ~ 2.5 rad/s is attenuated by the band-pass
@@ -168,6 +168,8 @@ class ProposedDesign:
         estimates close together"); 0: the exact solve.
     """
 
+    # the q_T / delta balance of the buffet-driven bands (docs/vibration.md, "The q_T /
+    # delta trade"): 0.05/0.04/0.022 met q_T but not delta at 72 s and q_T mode 3 by 0.03 dB
     target_zeta: tuple[float, float, float] = (0.035, 0.035, 0.024)
     bandwidth_ratio: tuple[float, float, float] = (0.5, 0.5, 0.5)
     lp_order: int = 2
