@@ -44,8 +44,10 @@ is below 1e-3 and is kept in the analysis, not in c_j).  The phase of the residu
 sigma K f H(j omega) changes slowly with omega (servo, delay, ZOH: ~0.04 rad per rad/s),
 so an error in omega_hat rotates the injected damping by a few degrees, plus the band-pass
 phase n atan(d omega / b_j): with beta = b_j/omega = 0.5 and n = 2 a 5 % error costs
-~11 deg, the damping stays > 95 % of the target.  A Bodson-type integral AFC, by contrast,
-needs the phase of P_j(j omega_hat) itself, which swings by 180 deg within +-zeta omega.
+~11 deg from the band-pass alone (full frozen loop, mode 1 at t = 70 s on a dispersed
+plant: the damping at omega_hat off by -4 / +4 % is 0.83 / 1.11 of that at the exact
+omega).  A Bodson-type integral AFC, by contrast, needs the phase of P_j(j omega_hat)
+itself, which swings by 180 deg within +-zeta omega.
 
 Rigid crossover: T_j(j omega_c) with omega_c ~ 2.5 rad/s is attenuated by the band-pass
 (|LP(j(omega_c - omega_j))| ~ (b_j/(omega_j - omega_c))^n) and by the high-pass
