@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import bisect
 import contextlib
+import gc
 import math
 import os
 import signal
@@ -767,6 +768,10 @@ def run_node(
     try:
         node = node_class()
         node.configure()
+        # what exists now (modules, the core's tables) lives as long as the process: keep
+        # it out of the collector's full passes (no multi-ms pauses in the tick loop)
+        gc.collect()
+        gc.freeze()
         executor = make_executor(node.params.get("executor", "events"))
         executor.add_node(node)
         # spin inside the executor (C++) until the node finishes, returning to Python
