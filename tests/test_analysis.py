@@ -12,7 +12,8 @@ from scipy import signal
 
 from flv_ros.core.analysis import (
     FREQ_ERROR_BOUND_CL,
-    FREQ_ERROR_BOUND_CL_OLD,
+    FactoredLoop,
+    _combination,
     analyze,
     controller_at,
     exact_l1,
@@ -147,13 +148,44 @@ def test_records_have_the_json_fields(records):
             assert r["eps_check_spectral_radius"] < 1.0
 
 
+@pytest.mark.xfail(reason="T not met at the measured bound L = (9.5, 4.5, 2.5) % (max "
+                   "|eps_used| after 10 s over 100 runs 8.72/3.78/2.04 %): exact frozen-error "
+                   "small gain sup ||(K(w_hat) - K(w)) S||_L1 = 1.28/1.26/1.25/1.20/1.18/1.06/"
+                   "0.96/0.90/1.04 at t = 0/20/40/60/72/90/110/130/150 s (margin -0.28 ... "
+                   "+0.10, positive only at 110 and 130 s); the exact frozen loops on the grid "
+                   "are all stable", strict=True)
 def test_l1_margin_positive_across_envelope(records):
-    """T: the exact frozen-error small gain, L = (5.5, 4.5, 2.5) % (the controller's measured
-    steady closed-loop frequency error, docs/robustness.md): sup ||(K(omega_hat) - K(omega))
-    S||_L1 < 1 at every flight-time point.  Measured: margin +0.056 (t = 0) to +0.31."""
+    """T: L1 margin > 0 at every flight-time point with the stated bound L."""
     for r in records:
         if r["mode"] == "proposed":
+            assert r["l1_bound"] == list(FREQ_ERROR_BOUND_CL)
             assert r["l1_margin"] > 0, (r["t"], r["l1_norm"])
+
+
+def test_l1_margin_positive_where_met(records):
+    """The part of T that holds at L = (9.5, 4.5, 2.5) %: t = 110 and 130 s (measured
+    margins +0.041 / +0.105)."""
+    met = [r for r in records if r["mode"] == "proposed" and r["t"] in (110.0, 130.0)]
+    assert len(met) == 2
+    for r in met:
+        assert r["l1_margin"] > 0, (r["t"], r["l1_norm"])
+
+
+def test_l1_certified_mode1_error_at_liftoff(vehicle):
+    """What the exact check certifies at t = 0 with modes 2/3 at 4.5/2.5 %: a mode-1 error
+    between 6 % (margin +0.047) and 7 % (margin -0.042); the controller's measured mode-1
+    error after 10 s reaches 6.35 % at t = 0 and 8.72 % at t = 20 s (100 runs)."""
+    fl = frozen_loop(vehicle, 0.0, "proposed")
+    assert exact_l1(fl, (0.06, 0.045, 0.025)).margin > 0
+    assert exact_l1(fl, (0.07, 0.045, 0.025)).margin < 0
+
+
+def test_exact_frozen_loops_stable_at_the_bound(records):
+    """The exact frozen loops on the whole eps grid of L (corners included) are stable at
+    every flight-time point, whether or not the small-gain bound certifies it."""
+    for r in records:
+        if r["mode"] == "proposed":
+            assert r["l1_grid_spectral_radius"] < 1.0, r["t"]
 
 
 def test_l1_margin_implies_exact_frozen_loops_stable(records):
@@ -187,15 +219,23 @@ def test_frequency_error_loop_l1_matches_scipy_impulse(vehicle):
     assert tail <= 1e-6 * norm
 
 
-@pytest.mark.xfail(reason="with the earlier design's bound (7, 4.5, 2.5) % the exact check "
-                   "misses at t = 0: sup ||H|| 1.087 (grid 1.005 at eps = (-7, +4.5, -2.5) %)",
-                   strict=True)
-def test_l1_margin_at_old_bound_t0(vehicle):
-    assert exact_l1(frozen_loop(vehicle, 0.0, "proposed"), FREQ_ERROR_BOUND_CL_OLD).margin > 0
+def test_factored_loop_norm_matches_series_norm(vehicle):
+    """||Delta S||_L1 from the convolution of the impulse responses (FactoredLoop, used on
+    the grid) against l1_norm of the series connection, at t = 0 and 150 s."""
+    for t in (0.0, 150.0):
+        fl = frozen_loop(vehicle, t, "proposed")
+        fac = FactoredLoop(closed_loop(fl.plant, fl.ctrl))
+        eps = np.asarray(FREQ_ERROR_BOUND_CL) * np.array([-1.0, 1.0, -1.0])
+        delta = _combination([(1.0, controller_at(fl, eps)), (-1.0, fl.ctrl)])
+        norm, err = fac.norm(delta)
+        ref, _, _, tail = l1_norm(frequency_error_loop(fl, eps))
+        assert err <= 1e-6 * norm
+        assert norm == pytest.approx(ref, rel=1e-6)
+        assert norm >= ref - tail  # an upper bound
 
 
 @pytest.mark.xfail(reason="first order, unscaled (max row sum, D = I) with L = 3 % is not "
-                   "met: ||G||_L1 27-40 (margin down to -0.18 at t = 0)", strict=True)
+                   "met: ||G||_L1 27.4-38.3 (margin -0.15 at t = 0)", strict=True)
 def test_first_order_unscaled_margin_positive(records):
     assert all(r["l1_first_order_margin_3pct"] > 0 for r in records if r["mode"] == "proposed")
 
@@ -224,7 +264,8 @@ def test_structured_l1_records(records):
         assert r["l1_structured_margin_20db"] > 0
 
 
-@pytest.mark.xfail(reason="first order with the bound L: rho(diag(L) N) > 1 (the three "
-                   "channels' norms add; the exact loop gain is smaller)", strict=True)
+@pytest.mark.xfail(reason="first order with the bound L: rho(diag(L) N) = 1.30-1.69 > 1 "
+                   "(the three channels' norms add; the exact loop gain is 0.90-1.28)",
+                   strict=True)
 def test_first_order_structured_margin_positive_at_closed_loop_bound(records):
     assert all(r["l1_structured_margin_cl"] > 0 for r in records if r["mode"] == "proposed")

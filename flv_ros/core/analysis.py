@@ -43,30 +43,36 @@ and the check is
     sup_{|eps_j| <= L_j} ||H_eps||_L1 < 1,    margin 1 - sup ||H_eps||_L1.
 
 No first-order expansion: Delta_eps is the whole change of the controller.  The sup over
-the box is bounded on an n^3 grid (n = 3: corners, edge and face centres) plus the
+the box is bounded on an n^3 grid (default n = 5, spacing h_j = L_j / 2) plus the
 multilinear interpolation remainder, ||f - I f|| <= sum_j (h_j^2 / 8) sup ||d^2 f/d eps_j^2||,
 with h_j^2 d^2 f / d eps_j^2 estimated by the largest second difference
 ||(K(eps + h_j e_j) - 2 K(eps) + K(eps - h_j e_j)) S||_L1 on the grid lines (an estimate,
 not a certified sup).  The controller re-solves its gains only when omega_hat moved by
 more than ``resolve_tol`` (0.2 %): its gains may sit at omega_g = omega_hat (1 + eta),
 |eta_j| <= tol; that adds sum_j ||(K(eta = +tol e_j) - K(eta = -tol e_j)) S||_L1 / 2
-(first order in eta, at eps = 0).  ``l1_norm`` = grid max + remainder + this term.
+(first order in eta, at eps = 0).  ``l1_norm`` = grid max + remainder + this term.  The
+norms ||Delta S||_L1 are computed from the convolution of the two impulse responses
+(:class:`FactoredLoop`, truncation allowance added), checked against :func:`l1_norm` of the
+series connection.
 
 What it proves and what it does not.  Every frozen loop with |eps_j| <= L_j is stable (a
 continuum, which the eigenvalue checks on the grid only sample).  It does not cover a
 time-varying eps(t): the controller with a moving omega_hat is an LTV system (in the
 fixed frame its matrices are functions of omega_hat[k], :mod:`flv_ros.core.vibration`),
 and an exact LFT of that memoryless parameter dependence, which admits arbitrarily fast
-variation, does not pass (rho 3.7 at t = 0, docs/robustness.md); the FLL moves omega_hat
+variation, does not pass (rho 3.6 at t = 0, docs/robustness.md); the FLL moves omega_hat
 slowly (tau = 3 s), which a slow-variation argument would need.  The finite acquisition
-transient after a first lock (up to ~10 %) is outside L, which bounds the steady error.
+transient after a first lock (up to 10.7 % within 10 s) is outside L.
 
 The bound L (``FREQ_ERROR_BOUND_CL``).  eps is the error of the frequency the controller
 demodulates at (``omega_used``, acquired modes only).  Measured with the current design
-(zeta_t = (0.035, 0.035, 0.024)) over the nine frozen-time scenarios and the default
-scenario, 20 s each, steady after 10 s: max 4.69 / 3.67 / 2.03 % (modes 1/2/3), rounded
-up as before (next half percent >= 0.4 points above) to L = (5.5, 4.5, 2.5) %.  A
-measurement, not a proof; the earlier design's (7, 4.5, 2.5) % is reported for comparison.
+(zeta_t = (0.035, 0.035, 0.024), gain ridge) over the nine frozen-time scenarios and the
+default scenario, 20 s each, 10 seeds: the max after 10 s is 8.72 / 3.78 / 2.04 %
+(modes 1/2/3; 95th percentile of the runs 6.6 / 3.3 / 1.9 %), rounded up (next half
+percent >= 0.4 points above) to L = (9.5, 4.5, 2.5) %.  The used frequency wanders slowly
+(FLL on a noisy residual, +-5-7 % over tens of seconds; the mode-1 maximum grew with every
+seed added), so this is a measured envelope, not a proof.  With it the check is not met
+over most of the envelope (docs/robustness.md).
 
 First-order check (kept: ``l1_first_order_*``, ``l1_structured*``).  T_j(eps) = T_j(0) +
 eps M_j, M_j = dT/d eps_j (state space [[A, A'], [0, A]], central differences); G: v (3, at
@@ -84,6 +90,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import fft as sp_fft
+from scipy.fft import next_fast_len
 from scipy.optimize import brentq
 
 from flv_ros.core.linear_loop import (
@@ -105,11 +113,11 @@ FREQ_ERROR_BOUND_20DB = 0.005  # the verified steady bound at 20 dB band SNR (is
 # closed-loop steady bound of the controller's frequency per mode, measured with the
 # zeta_t = (0.05, 0.04, 0.022) design (docs/vibration.md): kept for comparison
 FREQ_ERROR_BOUND_CL_OLD = (0.07, 0.045, 0.025)
-# L of the L1 check: steady (after 10 s) max |eps_used| of the current design over the
-# frozen table and the default scenario, 4.69 / 3.67 / 2.03 %, rounded up to the next half
-# percent at least 0.4 points above (docs/robustness.md)
-FREQ_ERROR_BOUND_CL = (0.055, 0.045, 0.025)
-L1_GRID = 3  # points per axis of the eps box
+# L of the L1 check: max |eps_used| of the current design after 10 s of 20 s runs, over
+# the frozen table and the default scenario with 10 seeds (100 runs): 8.72 / 3.78 / 2.04 %,
+# rounded up to the next half percent at least 0.4 points above (docs/robustness.md)
+FREQ_ERROR_BOUND_CL = (0.095, 0.045, 0.025)
+L1_GRID = 5  # points per axis of the eps box
 L1_TAIL_REL = 1e-6
 
 
@@ -245,6 +253,77 @@ def l1_norm(ss: StateSpace, *, tail_rel: float = L1_TAIL_REL, block: int = 1024,
             return norm, sums, steps, tail
 
 
+def impulse_response(ss: StateSpace, *, tail_rel: float = 1e-9, block: int = 1024,
+                     max_steps: int = 50_000_000) -> tuple[np.ndarray, np.ndarray]:
+    """Impulse response g[0..K] (shape (K+1, n_out, n_in)) and the bound on each entry's
+    tail sum_{k>K} |g_ij[k]| (shape (n_out, n_in)), same blocks and bound as
+    :func:`l1_norm`; stops when the largest row of the bound is <= ``tail_rel`` times the
+    largest row sum."""
+    A, B, C, D = ss.A, ss.B, ss.C, ss.D
+    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    if n == 0:
+        return D[None].astype(float), np.zeros((p, m))
+    if np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
+        raise ValueError("system is not stable (spectral radius >= 1)")
+    X = B.astype(float).copy()
+    P = A.astype(float).copy()
+    c = 1
+    while c < block or np.linalg.norm(P, 2) > 0.5:
+        X = np.hstack([X, P @ X])
+        P = P @ P
+        c *= 2
+    q = float(np.linalg.norm(P, 2))
+    c_norm = np.linalg.norm(C, axis=1)
+    out = [D[None].astype(float)]
+    sums = np.abs(D).astype(float)
+    steps = 0
+    while True:
+        g = (C @ X).reshape(p, c, m).transpose(1, 0, 2)
+        out.append(g)
+        sums += np.abs(g).sum(axis=0)
+        steps += c
+        X = P @ X
+        x_norm = np.linalg.norm(X, axis=0).reshape(c, m).sum(axis=0)
+        tail = c_norm[:, None] * x_norm[None, :] / (1.0 - q)
+        if (tail.sum(axis=1).max() <= tail_rel * sums.sum(axis=1).max()
+                or steps >= max_steps):
+            return np.concatenate(out, axis=0), tail
+
+
+class FactoredLoop:
+    """||Delta S||_L1 for many Delta (2 -> 1) and one S (1 -> 2), by convolving impulse
+    responses: h = sum_i h_Delta,i * s_i.  With the truncated responses (sums n, tails t)
+    the truncation error of the norm is at most
+    sum_i [(n_Delta,i + t_Delta,i) t_s,i + t_Delta,i (n_s,i + t_s,i)], which is added:
+    the value returned is an upper bound."""
+
+    def __init__(self, S: StateSpace, *, tail_rel: float = 1e-9):
+        self.s, self.s_tail = impulse_response(S, tail_rel=tail_rel)
+        self.s_sum = np.abs(self.s).sum(axis=0)[:, 0]  # (n_y,)
+        self.s_tail = self.s_tail[:, 0]
+        self.tail_rel = tail_rel
+        self._n = 0
+        self._sf = None
+
+    def _s_fft(self, n_delta: int) -> tuple[int, np.ndarray]:
+        need = self.s.shape[0] + n_delta - 1
+        if self._sf is None or need > self._n:
+            self._n = next_fast_len(self.s.shape[0] + max(n_delta, 16384), real=True)
+            self._sf = sp_fft.rfft(self.s[:, :, 0], n=self._n, axis=0)
+        return self._n, self._sf
+
+    def norm(self, delta: StateSpace) -> tuple[float, float]:
+        """(upper bound of ||delta S||_L1, its truncation allowance)."""
+        hd, td = impulse_response(delta, tail_rel=self.tail_rel)
+        hd, td = hd[:, 0, :], td[0]  # (K, n_y), (n_y,)
+        nd = np.abs(hd).sum(axis=0)
+        n, sf = self._s_fft(hd.shape[0])
+        h = sp_fft.irfft((sp_fft.rfft(hd, n=n, axis=0) * sf).sum(axis=1), n=n)
+        h = h[:self.s.shape[0] + hd.shape[0] - 1]
+        err = float(np.sum((nd + td) * self.s_tail + td * (self.s_sum + self.s_tail)))
+        return float(np.abs(h).sum()) + err, err
+
+
 def _derivative_ss(fl: FrozenLoop, j: int, design: ProposedDesign, h: float = 1e-6
                    ) -> StateSpace:
     """M_j = dT_j/d eps at eps = 0 (module docstring), input q_T."""
@@ -349,24 +428,28 @@ class ExactL1:
         return 1.0 - self.sup_bound
 
 
-def exact_l1(fl: FrozenLoop, bound: Sequence[float] = (0.07, 0.045, 0.025),
-             design: ProposedDesign = DEFAULT_DESIGN, *, n_grid: int = 3) -> ExactL1:
-    """sup over |eps_j| <= L_j of ||H_eps||_L1 (module docstring, "Exact frozen error")."""
+def exact_l1(fl: FrozenLoop, bound: Sequence[float] = FREQ_ERROR_BOUND_CL,
+             design: ProposedDesign = DEFAULT_DESIGN, *, n_grid: int = 5) -> ExactL1:
+    """sup over |eps_j| <= L_j of ||H_eps||_L1 (module docstring, "Exact frozen error").
+
+    The norms are computed as ||Delta S||_L1 from the convolution of the two impulse
+    responses (:class:`FactoredLoop`, an upper bound with the truncation allowance added)."""
     if n_grid < 3 or n_grid % 2 == 0:
         raise ValueError("n_grid must be odd and >= 3")
     L = np.asarray(bound, dtype=float)
     g = np.linspace(-1.0, 1.0, n_grid)
     S = closed_loop(fl.plant, fl.ctrl)
+    fac = FactoredLoop(S)
     ctrl = {}
 
-    def k_at(idx: tuple[int, int, int]) -> StateSpace:
+    def k_at(idx: tuple[int, ...]) -> StateSpace:
         if idx not in ctrl:
             ctrl[idx] = controller_at(fl, L * g[list(idx)], design)
         return ctrl[idx]
 
     grid = np.zeros((n_grid,) * 3)
     rho = np.zeros((n_grid,) * 3)
-    tails = [0.0]
+    errs = [0.0]
     d_max = 0.0
     centre = (n_grid // 2,) * 3
     for idx in np.ndindex(*grid.shape):
@@ -375,10 +458,11 @@ def exact_l1(fl: FrozenLoop, bound: Sequence[float] = (0.07, 0.045, 0.025),
         if idx == centre:
             continue
         delta = _combination([(1.0, k), (-1.0, fl.ctrl)])
-        norm, _, _, tail = l1_norm(series(S, delta))
+        norm, err = fac.norm(delta)
         grid[idx] = norm
-        tails.append(tail / max(norm, 1e-300))
-        d_max = max(d_max, l1_norm(delta)[0])
+        errs.append(err / max(norm, 1e-300))
+        if all(i in (0, n_grid - 1) for i in idx):  # two-factor comparison: corners
+            d_max = max(d_max, l1_norm(delta)[0])
     second = np.zeros(3)
     for j in range(3):
         for idx in np.ndindex(*grid.shape):
@@ -389,7 +473,7 @@ def exact_l1(fl: FrozenLoop, bound: Sequence[float] = (0.07, 0.045, 0.025),
             dn[j] -= 1
             d2 = _combination([(1.0, k_at(tuple(up))), (1.0, k_at(tuple(dn))),
                                (-2.0, k_at(idx))])
-            second[j] = max(second[j], l1_norm(series(S, d2))[0])
+            second[j] = max(second[j], fac.norm(d2)[0])
     remainder = float(second.sum() / 8.0)
     tol = design.resolve_tol
     res = 0.0
@@ -398,15 +482,15 @@ def exact_l1(fl: FrozenLoop, bound: Sequence[float] = (0.07, 0.045, 0.025),
         e[j] = tol
         d = _combination([(0.5, controller_at(fl, np.zeros(3), design, gains_eps=e)),
                           (-0.5, controller_at(fl, np.zeros(3), design, gains_eps=-e))])
-        res += l1_norm(series(S, d))[0]
+        res += fac.norm(d)[0]
     i_max = np.unravel_index(int(np.argmax(grid)), grid.shape)
     gmax = float(grid[i_max])
     return ExactL1(
         bound=tuple(float(x) for x in L), grid=grid, grid_max=gmax,
         worst_eps=tuple(float(x) for x in L * g[list(i_max)]), remainder=remainder,
         resolve_term=float(res), sup_bound=gmax + remainder + float(res),
-        spectral_radius=rho, tail=float(max(tails)),
-        nominal_two_factor=(l1_norm(S)[0], d_max),
+        spectral_radius=rho, tail=float(max(errs)),
+        nominal_two_factor=(float(fac.s_sum.max() + fac.s_tail.max()), d_max),
     )
 
 
