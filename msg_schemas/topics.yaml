@@ -150,7 +150,12 @@ topics:
     rate: graph
     qos: loop
     stamp: header.stamp      # t_k of the tick it answers (the INS marker's stamp)
+    meaning: >-
+      The controller's command for tick k.  The plant uses a command only if it is
+      finite, stamped with the tick due and carries that tick's digest in vector.x, so a
+      foreign command stamped with the tick due is rejected (rejected_unverified).
     fields:
+      vector.x: {units: "1", meaning: "digest (flv_ros.ros.messages.command_digest): the low 26 bits of the CRC-32 of (tag, k, vector.y and vector.z as float64 bits)"}
       vector.y: {units: rad, meaning: "pitch deflection command delta"}
       vector.z: {units: rad, meaning: "yaw deflection command"}
 
@@ -168,8 +173,8 @@ topics:
       rejected_*: samples the core's input guard (or the plant/INS) refused, by reason;
       foreign_*: messages on the graph's topics that are not part of the stream and
       were dropped before the core (foreign publishers, forged stamps); unverified: an
-      INS tick marker whose digest does not verify, or an INS sample with the stamp of
-      the one used but other values.
+      INS tick marker whose digest does not verify, an INS sample with the stamp of the
+      one used but other values, or (plant) a command without its digest.
     fields:
       status[].name: {meaning: "'flv_ros: <node>'"}
       status[].hardware_id: {meaning: "'flv_ros'"}
@@ -177,7 +182,7 @@ topics:
       status[].values: {meaning: "key/value pairs, listed per node under values"}
     values:
       all: [ready, inputs_matched, outputs_matched, timing, rate_hz, instance (pid-start ns; a restarted node has a new one)]
-      plant: [tick, n_ticks, state (waiting|running|holding|done), commands (used), late_commands (real time: tick advanced without its command), overruns (real time: timer calls later than one period), command_clamps, servo_clamps (actuator limits), rejected_nonfinite, rejected_stale, rejected_future (commands not for the tick due), restarts (restart holds completed)]
+      plant: [tick, n_ticks, state (waiting|running|holding|done), commands (used), late_commands (real time: tick advanced without its command), overruns (real time: timer calls later than one period), command_clamps, servo_clamps (actuator limits), rejected_nonfinite, rejected_stale, rejected_future (commands not for the tick due), rejected_unverified (a command without its digest), restarts (restart holds completed)]
       ins: [ticks, samples, dropouts, rejected_shape, rejected_nonfinite, rejected_stale, rejected_future (truth messages refused), overruns (handler longer than one period)]
       estimator: [ticks, rejected_missing, rejected_nonfinite, rejected_stale, rejected_future, rejected_shape (input guard), foreign_shape, foreign_nonfinite, foreign_stale, foreign_future, foreign_unverified, locked_pitch, locked_yaw (modes locked now), lock_acquired, lock_lost (transitions), overruns, max_tick_ms, last_tick]
       controller: [commands, 'watchdog_ticks (real time: ticks produced with no INS marker)', rejected_missing, rejected_nonfinite, rejected_stale, rejected_future, rejected_shape (input guard), foreign_shape, foreign_nonfinite, foreign_stale, foreign_future, foreign_unverified, degraded (true while in the fallback), degraded_ticks, fade (weight of the vibration components 0..1), overruns, max_tick_ms, last_tick, vibration_control, needs_estimator]

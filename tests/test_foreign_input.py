@@ -23,7 +23,7 @@ N_EACH = 10  # messages per kind of garbage
 BURST = 500  # past-stamped truth and future-stamped rate messages at 10x the rate
 FAR = 10**6  # a tick far in the future
 START_TICK = 300  # the plant's tick when the intruder starts publishing
-N_PENDING = 40  # rate, angle and two markers stamped with a tick still to come, each
+N_PENDING = 40  # rate, angle, two markers and a command stamped with a pending tick, each
 
 
 def _garbage(node, newest_tick) -> int:
@@ -90,6 +90,7 @@ def _garbage(node, newest_tick) -> int:
         pubs[m.TOPIC_INS_ANGLE].publish(v3(k, y=1.0, z=1.0))
         pubs[m.TOPIC_INS_TICK].publish(v3(k, x=1.0, y=k, z=k))       # not the digest
         pubs[m.TOPIC_INS_TICK].publish(v3(k, x=0.0, y=-1.0, z=0.0))  # not the digest
+        pubs[m.TOPIC_COMMAND].publish(v3(k - 1, y=0.1, z=0.1))       # no digest
         time.sleep(0.002)
     period = 1.0 / (10 * RATE)  # the burst at 10x the graph rate
     t0 = time.perf_counter()
@@ -268,8 +269,8 @@ def test_foreign_input_rejected_counted_run_goes_on(ros_domain, tmp_path):
             == [2 * N_EACH, 2 * N_EACH]
         assert sum(get(ctl, f"foreign_{r}") for r in late) \
             == 6 * N_EACH + BURST + 4 * N_PENDING
-        assert [get(plant, f"rejected_{r}") for r in ("nonfinite", "stale", "future")] \
-            == [N_EACH, N_EACH, N_EACH]
+        assert get(plant, "rejected_nonfinite") == N_EACH
+        assert sum(get(plant, f"rejected_{r}") for r in late) == 2 * N_EACH + N_PENDING
         # none of it reached the core: the run is still the offline one
         v = load_vehicle()
         sc = load_scenario(vehicle=v)

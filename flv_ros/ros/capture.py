@@ -117,10 +117,13 @@ class Capture(FlvNode):
         """(n, 2) pitch/yaw of a topic stamped with its tick (command, deflection); NaN
         where tick k has no message."""
         out = np.full((n, 2), np.nan)
+        command = topic == m.TOPIC_COMMAND
         for r in self.data.get(topic, []):
             k = m.stamp_ns_to_tick(r[0], self.rate_hz)
             if 0 <= k < n and np.isnan(out[k, 0]):  # the first one per tick (foreign
-                out[k] = (r[1], r[2])                 # input comes later, if at all)
+                if command and r[3] != m.command_digest(k, (r[1], r[2])):  # input comes
+                    continue  # later, if at all; a command must carry its digest)
+                out[k] = (r[1], r[2])
         return out
 
     def sequence(self, topic: str, size: int) -> np.ndarray:

@@ -2,7 +2,8 @@
 
 One command per tick k, computed exactly as :func:`flv_ros.core.closed_loop.simulate`
 does: ``controller.command(sample_or_None, estimates, k=k)``, published on
-``/flv/controller/command`` (y = pitch, z = yaw, rad) stamped t_k.  The core guards the
+``/flv/controller/command`` (y = pitch, z = yaw, rad; x = the command's digest, which the
+plant checks) stamped t_k.  The core guards the
 input (non-finite, stale, future, missing samples are rejected and the last accepted one
 held); after ``STALE_TIMEOUT_S`` (20 ms) without an accepted sample the command is the
 rigid autopilot alone with the vibration components faded out over 0.2 s, and they fade
@@ -105,8 +106,9 @@ class ControllerNode(FlvNode):
                                rate=np.array((rate.y, rate.z)), angle=np.array((angle.y, angle.z)))
         estimates = m.estimator_outputs_from(est) if est is not None else None
         u = self.controller.command(sample, estimates, k=k)
-        self.pub.publish(m.v3_cdr(m.tick_to_stamp_ns(k, self.rate_hz), 0.0, float(u[0]),
-                                  float(u[1])))
+        u = (float(u[0]), float(u[1]))
+        self.pub.publish(m.v3_cdr(m.tick_to_stamp_ns(k, self.rate_hz),
+                                  float(m.command_digest(k, u)), *u))
         self.counters["commands"] += 1
         self.overruns.stop()
 

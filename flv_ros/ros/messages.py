@@ -252,9 +252,14 @@ def estimator_outputs_from(msg: Float64MultiArray | np.ndarray) -> list[Estimato
 
 
 # ------------------------------------------------------------------ controller
-def command_message(stamp: Time, command: Sequence[float]) -> Vector3Stamped:
-    """Deflection command, ``y = pitch, z = yaw`` (rad), stamped with the INS sample's time."""
-    return planes_stamped(stamp, command)
+def command_message(stamp: Time, command: Sequence[float], rate_hz: float = 500.0
+                    ) -> Vector3Stamped:
+    """Deflection command, ``y = pitch, z = yaw`` (rad), stamped t_k of the tick it
+    answers, ``x`` its digest (:func:`command_digest`)."""
+    msg = planes_stamped(stamp, command)
+    k = stamp_ns_to_tick(stamp.sec * 1_000_000_000 + stamp.nanosec, rate_hz)
+    msg.vector.x = float(command_digest(k, (msg.vector.y, msg.vector.z)))
+    return msg
 
 
 def command_of(msg: Vector3Stamped) -> np.ndarray:
@@ -302,6 +307,16 @@ def rate_matches(digest: int, k: int, sample_k: int, msg: Stamped3) -> bool:
 def angle_matches(digest: int, k: int, sample_k: int, msg: Stamped3) -> bool:
     """Whether ``msg`` is the ``/flv/ins/angle`` message marker ``k`` (digest) announces."""
     return digest & _DIGEST_MASK == _crc(_TAG_ANGLE, k, sample_k, msg.y, msg.z)
+
+
+_TAG_COMMAND = 4
+
+
+def command_digest(k: int, command: Sequence[float]) -> int:
+    """``vector.x`` of the command answering tick ``k``: the low 26 bits of the CRC-32 of
+    (tag, k, the pitch and yaw commands' float64 bits), so the plant tells the
+    controller's command from a foreign message stamped with the same tick."""
+    return _crc(_TAG_COMMAND, k, k, command[0], command[1])
 
 
 def tick_marker(k: int, rate_hz: float, sample_k: int | None,

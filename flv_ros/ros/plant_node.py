@@ -21,10 +21,13 @@ report ready on ``/diagnostics``.
 Faults: the plant faults of the scenario (actuator limit, mode shift, frequency jump)
 act inside the core :class:`Plant`; commands are clamped to the (reduced) actuator
 limits and the clamps counted (``command_clamps``, ``servo_clamps``).  A command is used
-only if it is finite and stamped with the tick it must answer (lockstep: exactly the
+only if it is finite, stamped with the tick it must answer (lockstep: exactly the
 current tick; real time: newer than the last one used and not ahead of the current
-tick); otherwise it is rejected and counted (``rejected_nonfinite``, ``rejected_stale``,
-``rejected_future``).  With ``hold_for_restarts`` (set by ``flv-ros launch`` in lockstep
+tick) and carries the digest of that tick and its values (``vector.x``, see
+:func:`flv_ros.ros.messages.command_digest`: a foreign command stamped with the tick due
+cannot take the controller's place); otherwise it is rejected and counted
+(``rejected_nonfinite``, ``rejected_stale``, ``rejected_future``, ``rejected_unverified``).
+With ``hold_for_restarts`` (set by ``flv-ros launch`` in lockstep
 when the scenario has ``node_restart`` faults) the plant holds before the first tick at
 or after each restart time, logs ``HOLD_MARK`` so the launcher kills and restarts the
 node, and resumes once a new instance of that node reports ready.
@@ -111,7 +114,8 @@ class PlantNode(FlvNode):
             DiagnosticArray, m.TOPIC_DIAGNOSTICS, self._on_diagnostics, diagnostics_qos())
         self.counters = {"tick": 0, "commands": 0, "late_commands": 0, "overruns": 0,
                          "command_clamps": 0, "servo_clamps": 0, "rejected_nonfinite": 0,
-                         "rejected_stale": 0, "rejected_future": 0, "restarts": 0}
+                         "rejected_stale": 0, "rejected_future": 0, "rejected_unverified": 0,
+                         "restarts": 0}
         self.restarts: list[tuple[int, str]] = []
         if self.lockstep and self.params["hold_for_restarts"]:
             self.restarts = sorted(
@@ -267,17 +271,18 @@ class PlantNode(FlvNode):
             self.exit_code = 3
             self.finished = True
 
-    def _command_problem(self, u: tuple[float, float], k_cmd: int) -> str:
-        if not (math.isfinite(u[0]) and math.isfinite(u[1])):
+    def _command_problem(self, msg: m.Stamped3, k_cmd: int) -> str:
+        if not (math.isfinite(msg.y) and math.isfinite(msg.z)):
             return "nonfinite"
         if self.lockstep:
             if k_cmd != self.plant.k:
                 return "stale" if k_cmd < self.plant.k else "future"
-            return ""
-        if k_cmd <= self._command_k:
+        elif k_cmd <= self._command_k:
             return "stale"
-        if k_cmd > self.plant.k:
+        elif k_cmd > self.plant.k:
             return "future"
+        if msg.x != m.command_digest(k_cmd, (msg.y, msg.z)):
+            return "unverified"
         return ""
 
     def _on_command(self, raw: bytes) -> None:
@@ -287,12 +292,12 @@ class PlantNode(FlvNode):
         if msg is None:  # not a Vector3Stamped at all: as malformed as a NaN
             self.counters["rejected_nonfinite"] += 1
             return
-        u = np.array((msg.y, msg.z))
         k_cmd = m.stamp_ns_to_tick(msg.ns, self.rate_hz)
-        why = self._command_problem(u, k_cmd)
+        why = self._command_problem(msg, k_cmd)
         if why:
             self.counters[f"rejected_{why}"] += 1
             return
+        u = np.array((msg.y, msg.z))
         self.counters["commands"] += 1
         if self.lockstep:
             self._t_last_cmd = time.monotonic()  # CLOCK_MONOTONIC, as the steady clock
