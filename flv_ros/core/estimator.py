@@ -222,7 +222,10 @@ Algorithm
    *Fast period.*  An acquisition (either test) while a rise is on starts a fast period
    that lasts until ``n_hold`` (the gap hold of step 3b: ``L + M`` + channel settling)
    after the first instant of the rise.  While it lasts the output is ``omega_f,b`` when
-   ok with ``s_f >= fast_use_db`` (else the short window), lock is kept while the
+   ok with the floor-referenced band SNR ``10 log10(P_b / (M_f F_b) - 1) >= fast_use_db``
+   (30 dB: reached at ~20 dB per mode; the lag coherence ``s_f`` of so short a window
+   saturates near 25 dB and cannot tell 20 from 10 dB; below it the fast estimate is the
+   noisier one) and else the short window; lock is kept while the
    lock-window SNR or ``s_f`` is ``>= lock_off_db``, and it ends early once
    ``|omega_short - omega_f,b| <= fast_agree_tol omega_c,b`` for ``fast_agree`` s in a
    row (the main window is clear).  The long levels restart at its end.  Without a rise
@@ -515,8 +518,8 @@ class SubbandEstimator:
     fast_window : float
         Sliding window of the fast sums, s.
     fast_jump_db, fast_on_db, fast_use_db : float
-        Rise over the noise floor and fast band SNR to acquire; fast band SNR to use the
-        fast estimate, dB.
+        Rise over the noise floor and fast band SNR (lag coherence) to acquire; band SNR
+        over the noise floor to output the fast estimate, dB.
     fast_delay, fast_floor : float
         Delay and time constant of the noise-floor reference, s.
     fast_comb : float
@@ -553,7 +556,7 @@ class SubbandEstimator:
         fast_window: float = 0.11,
         fast_jump_db: float = 15.0,
         fast_on_db: float = 8.0,
-        fast_use_db: float = 5.0,
+        fast_use_db: float = 30.0,
         fast_delay: float = 0.6,
         fast_floor: float = 2.0,
         fast_comb: float = 0.088,
@@ -947,6 +950,7 @@ class SubbandEstimator:
         self._fcol = [b.nominal for b in self.bands]
         self._fom = [b.nominal for b in self.bands]
         self._fsnr = [-30.0] * nb
+        self._fsnrf = [-30.0] * nb
         self._fdirty = [0] * nb
         self._facq = [False] * nb
         self._fjump = [-1] * nb
@@ -1218,8 +1222,11 @@ class SubbandEstimator:
             ok = (stat and band.lo - tol <= coarse <= band.hi + tol and band.lo <= om <= band.hi
                   and abs(om - coarse) <= _FAST_AGREE_COARSE * (band.hi - band.lo))
             self._fok[b] = ok
-            jump = (self._ffloor_n[b] >= self._fast_n_floor // 4
-                    and p0 >= mf * self.fast_jump * self._ffloor[b])
+            floor_ok = self._ffloor_n[b] >= self._fast_n_floor // 4 and self._ffloor[b] > 0.0
+            jump = floor_ok and p0 >= mf * self.fast_jump * self._ffloor[b]
+            # band SNR against the noise floor (the lag coherence saturates, ~25 dB)
+            rise = p0 / (mf * self._ffloor[b]) - 1.0 if floor_ok else 0.0
+            self._fsnrf[b] = 10.0 * math.log10(rise) if rise > 1e-3 else -30.0
             if not jump:
                 self._fjump[b] = -1
             elif self._fjump[b] < 0:
@@ -1372,7 +1379,7 @@ class SubbandEstimator:
         om_best, level = self._long_levels(j, z, om, max(snr_lock, snr_est - _EST_MARGIN_DB))
         if locked and fl > 0:
             # fast period after an acquisition: the transient-free fast estimate
-            if self._fok[j] and self._fsnr[j] >= self.fast_use_db:
+            if self._fok[j] and self._fsnrf[j] >= self.fast_use_db:
                 # hand over to the main path once its short window agrees with the fast
                 # estimate (its transient has cleared) for fast_agree consecutive samples
                 if abs(om - self._fom[j]) <= self.fast_agree_tol * centre:
