@@ -150,7 +150,13 @@ Algorithm
    (``lambda = exp(-D/(fs window))``; the lag-``L`` phase may wrap for out-of-band tones),
    beyond ``[lo, hi]`` by more than 2 % of the band width: that is a neighbour's
    leakage through the channel skirt (an absent mode next to a strong one), not a mode
-   of this band.  Adaptation of
+   of this band.  A locked band keeps its lock up to 10 % of the width outside
+   (hysteresis: a mode at the band edge next to a neighbour reads ~2 % outside).  The
+   first ``settle_b`` products after a reset (the decimated samples holding 99.9 % of the
+   channel's impulse-response energy) are left out of the sums (zero products, and the
+   fill count starts after them): the filters start from rest, and their start-up
+   transient is not a tone (it held a mode at a band edge next to a neighbour unlocked
+   until 2.6 s).  Adaptation of
    ``omega_hat`` is frozen while unlocked: before the first lock the band's nominal
    value is output; after a loss of lock the last locked estimate is held
    (``on_lock_loss="hold"``, the default: when the vibration control suppresses a mode,
@@ -269,6 +275,11 @@ _EST_MARGIN_DB = 6.0
 """The short-window band SNR, less this margin, may raise the SNR used by the variance
 model above the lock-window SNR (which a frequency drift lowers), dB."""
 
+
+_KEEP_TOL = 0.1
+"""Edge tolerance of the coarse in-band test for a band that is already locked, relative to
+the band width (2 % to acquire): a mode at the band edge next to a neighbour reads up to
+~2 % of the width outside (measured 73.5 rad/s for a mode at 75 with one at 60)."""
 
 _FAST_AGREE_COARSE = 0.25
 """Largest difference of the fast lag-L and lag-1 estimates, relative to the band width, for
@@ -779,6 +790,7 @@ class SubbandEstimator:
         # after a gap (rejected sample at a decimation instant) the output is held while
         # the channel transient and the short window clear
         self._n_hold = tuple(lags[j] + self.n_window + settles[j] for j in range(self.n_modes))
+        self._settle_n = tuple(settles)
         self._hist_len = tuple(max(k for k, _ in sp) + 1 for sp in self.levels)
         # --- fast path (module docstring, step 6); it relies on the separation of the
         # neighbours, so it is part of the cancelling estimator (cancel=False: off)
@@ -815,7 +827,8 @@ class SubbandEstimator:
         self._ratio_now = [[0j] * len(self._ratio[j]) for j in range(nb)]
         self._zpast = [[0j] * len(self.annihilator[j]) for j in range(nb)]
         self._r1 = [0j] * nb
-        self._filled = [-lag for lag in self.lags]  # products with a real lagged sample
+        self._filled = [-lag - n for lag, n in zip(self.lags, self._settle_n, strict=True)]
+        self._startup = list(self._settle_n)  # start-up products left out (step 4)
         self._r_est = [0j] * nb
         self._p_est = [0.0] * nb
         self._r_lock = [0j] * nb
@@ -1289,6 +1302,11 @@ class SubbandEstimator:
         self._zpos[j] = 0 if zp >= len(zr) else zp
         prod = w * zl.conjugate()
         pw = abs(prod)
+        if self._startup[j] > 0:
+            # the channel filters start from rest: their start-up transient is not a tone
+            self._startup[j] -= 1
+            prod = 0j
+            pw = 0.0
         pring = self._pring[j]
         wring = self._wring[j]
         n_lock = self.n_lock[j]
@@ -1360,6 +1378,8 @@ class SubbandEstimator:
         om1 = self.centres[j] + math.atan2(r1.imag, r1.real) * self._fs_dec
         self._coarse[j] = om1
         tol = self._edge_tol[j]
+        if was:
+            tol = _KEEP_TOL * (band.hi - band.lo)  # hysteresis: a mode at the band edge
         if locked and fl == 0 and not fast_acq and not (band.lo - tol <= om1 <= band.hi + tol):
             # the band's dominant tone lies outside the band: a neighbour's leakage (or a
             # mode that left its band), not a lock
