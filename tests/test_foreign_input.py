@@ -41,9 +41,19 @@ def _garbage(node, newest_tick) -> int:
         (m.TOPIC_TRUTH, Float64MultiArray), (m.TOPIC_INS_RATE, Vector3Stamped),
         (m.TOPIC_INS_ANGLE, Vector3Stamped), (m.TOPIC_INS_TICK, Vector3Stamped),
         (m.TOPIC_ESTIMATE, Float64MultiArray), (m.TOPIC_COMMAND, Vector3Stamped))}
-    t_end = time.monotonic() + 10
-    while time.monotonic() < t_end and not all(p.get_subscription_count() for p in pubs.values()):
-        time.sleep(0.05)
+    # every reader must be matched first (volatile QoS: a reader matched later would miss
+    # the garbage): the contract's subscribers, the test's capture and the recorder
+    import yaml
+
+    contract = yaml.safe_load((Path(__file__).resolve().parents[1] / "msg_schemas"
+                               / "topics.yaml").read_text())
+    want = {t["name"]: len(t["subscribers"]) + 2 for t in contract["topics"]}
+    t_end = time.monotonic() + 30
+    while any(p.get_subscription_count() < want[t] for t, p in pubs.items()):
+        if time.monotonic() > t_end:
+            raise RuntimeError("readers not matched: " + ", ".join(
+                f"{t} {p.get_subscription_count()}/{want[t]}" for t, p in pubs.items()))
+        time.sleep(0.02)
     t_end = time.monotonic() + 60
     while newest_tick() < START_TICK and time.monotonic() < t_end:
         time.sleep(0.002)
@@ -125,6 +135,11 @@ def intruder_main() -> int:
     node.create_subscription(Clock, m.TOPIC_CLOCK, on_clock, clock_qos())
     th, stop, executor = spin_in_thread(node)
     try:
+        # no publisher before the graph runs: the capture and the recorder must come up
+        # on the graph's own publishers (an intruder's would satisfy their readiness)
+        t_end = time.monotonic() + 60
+        while now["k"] < 1 and time.monotonic() < t_end:
+            time.sleep(0.01)
         at = _garbage(node, lambda: now["k"])
         print(f"garbage {at} {now['k']}", flush=True)
     finally:
