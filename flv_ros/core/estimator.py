@@ -150,13 +150,15 @@ Algorithm
    (``lambda = exp(-D/(fs window))``; the lag-``L`` phase may wrap for out-of-band tones),
    beyond ``[lo, hi]`` by more than 2 % of the band width: that is a neighbour's
    leakage through the channel skirt (an absent mode next to a strong one), not a mode
-   of this band.  A locked band keeps its lock up to 10 % of the width outside
-   (hysteresis: a mode at the band edge next to a neighbour reads ~2 % outside).  The
-   first ``settle_b`` products after a reset (the decimated samples holding 99.9 % of the
-   channel's impulse-response energy) are left out of the sums (zero products, and the
-   fill count starts after them): the filters start from rest, and their start-up
-   transient is not a tone (it held a mode at a band edge next to a neighbour unlocked
-   until 2.6 s).  Adaptation of
+   of this band.  With the neighbour cancellation on (``cancel=True``; with it off,
+   steps 1-4 stay exactly as :mod:`flv_ros.core.batch` reproduces them) two more rules
+   hold: a locked band keeps its lock up to 10 % of the width outside (hysteresis: a mode
+   at the band edge next to a neighbour reads ~2 % outside), and the first ``settle_b``
+   products after a reset (the decimated samples holding 99.9 % of the channel's
+   impulse-response energy) are left out of the sums (zero products, and the fill count
+   starts after them): the filters start from rest, and their start-up transient is not
+   a tone (it held a mode at a band edge next to a neighbour unlocked until 2.6 s).
+   Adaptation of
    ``omega_hat`` is frozen while unlocked: before the first lock the band's nominal
    value is output; after a loss of lock the last locked estimate is held
    (``on_lock_loss="hold"``, the default: when the vibration control suppresses a mode,
@@ -790,7 +792,10 @@ class SubbandEstimator:
         # after a gap (rejected sample at a decimation instant) the output is held while
         # the channel transient and the short window clear
         self._n_hold = tuple(lags[j] + self.n_window + settles[j] for j in range(self.n_modes))
-        self._settle_n = tuple(settles)
+        # start-up exclusion and lock hysteresis (step 4) belong to the cancelling
+        # estimator: with cancel=False steps 1-4 stay as flv_ros.core.batch reproduces them
+        self._settle_n = tuple(settles) if cancel else (0,) * self.n_modes
+        self._keep_tol = _KEEP_TOL if cancel else None
         self._hist_len = tuple(max(k for k, _ in sp) + 1 for sp in self.levels)
         # --- fast path (module docstring, step 6); it relies on the separation of the
         # neighbours, so it is part of the cancelling estimator (cancel=False: off)
@@ -1378,8 +1383,8 @@ class SubbandEstimator:
         om1 = self.centres[j] + math.atan2(r1.imag, r1.real) * self._fs_dec
         self._coarse[j] = om1
         tol = self._edge_tol[j]
-        if was:
-            tol = _KEEP_TOL * (band.hi - band.lo)  # hysteresis: a mode at the band edge
+        if was and self._keep_tol is not None:
+            tol = self._keep_tol * (band.hi - band.lo)  # hysteresis: a mode at the band edge
         if locked and fl == 0 and not fast_acq and not (band.lo - tol <= om1 <= band.hi + tol):
             # the band's dominant tone lies outside the band: a neighbour's leakage (or a
             # mode that left its band), not a lock
