@@ -36,10 +36,10 @@ def test_three_modes_20db_steady_and_onset_settle(seed):
     est, o = run(s)
     err = rel_error(o["omega_hat"], s.omega)
     assert np.all(steady_error(err, s.t >= 2.5) <= 0.005)
-    # T target: every mode within 1.0 s of the onset.  Measured over 48 seeds with the
-    # fast onset path (module docstring, step 6): mode 1 0.56-0.74 s (median 0.67),
-    # mode 2 <= 0.65 s, mode 3 <= 0.49 s; without it mode 1 took 0.67-1.24 s (seeds 5, 14
-    # and 23 were among the slowest).
+    # T target: every mode within 1.0 s of the onset.  Measured over seeds 0-99 with the
+    # fast onset path (module docstring, step 6): mode 1 0.52-0.74 s (median 0.67),
+    # mode 2 <= 0.65 s, mode 3 <= 0.43 s; before it mode 1 took 0.67-1.24 s over 48 seeds
+    # (seeds 5, 14 and 23 among the slowest).
     for j in range(3):
         assert settle_time(s.t, err, 1.0, modes=[j]) <= 1.0
     # the onset is seen as a rise over the noise floor: lock within 0.8 s in every band

@@ -241,8 +241,9 @@ Algorithm
    steps 1-5 act alone.  While every band is locked outside a fast period the fast path
    idles (not computed); on resuming, its filters restart and it is unusable for its
    fill time ``2 K_b - 1 + 2 C_b + L_b + M_f`` samples.
-   Measured (20 dB, onset at 1 s, 48 seeds): mode 1 settles in 0.56-0.74 s, modes 2 and 3
-   within 0.69 s; see docs/estimator.md.
+   Measured (20 dB, onset at 1 s, seeds 0-99): mode 1 settles in 0.52-0.74 s (median
+   0.67), mode 2 within 0.65 s, mode 3 within 0.43 s (steps 1-5 alone: mode 1 0.74-1.73 s
+   with the start-up rule of step 4, 0.67-1.24 s without); see docs/estimator.md.
 
 Non-finite input samples are rejected: the sample clock advances (the sample is
 missing, not absent in time, so the demodulator phase stays aligned) but no filter,
