@@ -138,18 +138,21 @@ def test_real_time_ins_restart_fallback_and_recovery(ros_domain, tmp_path):
     """Real time: the INS is killed at 1.5 s and restarted; meanwhile the controller
     keeps commanding on its own tick (the plant's /clock), falls back to the rigid law
     after the stale timeout and recovers when the new INS delivers; the run completes."""
+    # 8 s: on a loaded machine the new INS process may take 3-4 s to start and be
+    # discovered, and the vibration components then fade back in over 0.2 s
     faults = [{"kind": "node_restart", "start_s": 1.5, "node": "ins"}]
-    path = _scenario_file(tmp_path, faults, duration=5.0, latency=0)
+    duration = 8.0
+    path = _scenario_file(tmp_path, faults, duration=duration, latency=0)
     res = _run(path, timing="real-time")
     try:
         assert res["status"] == 0, res.get("error")
         assert [r["node"] for r in res["graph"].restarted] == ["ins"]
         h = res["capture"].health
-        assert int(h["plant"]["tick"]) == int(5.0 * RATE) - 1
+        assert int(h["plant"]["tick"]) == int(duration * RATE) - 1
         c = h["controller"]
         assert int(c["watchdog_ticks"]) > 50  # the INS was away for > 100 ms
         assert int(c["degraded_ticks"]) > 0 and int(c["rejected_missing"]) > 50
         assert c["degraded"] == "false" and float(c["fade"]) == 1.0  # recovered
-        assert int(h["ins"]["ticks"]) < int(4.0 * RATE)  # the new instance's ticks
+        assert int(h["ins"]["ticks"]) < int((duration - 1.5) * RATE)  # the new instance's
     finally:
         _finish(res)

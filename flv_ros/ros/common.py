@@ -254,6 +254,7 @@ class TickSync:
 # ------------------------------------------------------------------ per-tick input join
 FUTURE_TICKS = 2  # a marker further ahead than this (beyond the tick due) is "future"
 MAX_PENDING = 50  # markers waiting for a sample that never comes: the oldest is given up
+LATENCY_SLACK_S = 0.05  # real time: delivery latency allowed for in the tick due, s
 MAX_CANDIDATES = 8  # markers held for one pending tick (the INS's and foreign ones)
 FOREIGN_REASONS = ("shape", "nonfinite", "stale", "future", "unverified")
 
@@ -330,10 +331,12 @@ class TickInputs:
         self.foreign[reason] += 1
 
     def _due(self) -> int:
-        """The newest tick that may legitimately be announced now."""
+        """The newest tick that may legitimately be announced now (real time: plus the
+        wall-clock advance since the newest marker held arrived, and ``LATENCY_SLACK_S``
+        for that marker's own delivery latency, which a restarted INS need not share)."""
         due = self.last_marker + 1 + FUTURE_TICKS
         if self._now is not None and self.last_marker >= 0:
-            due += int((self._now() - self.t_marker) * self.rate_hz)
+            due += int((self._now() - self.t_marker + LATENCY_SLACK_S) * self.rate_hz)
         return due
 
     # ------------------------------------------------------------ inputs
