@@ -21,7 +21,8 @@ Algorithm
    initial-state error, and a stabilised observer needs the full loop and the scheduled
    coefficients.  The rigid content sits below ~5 rad/s, a decade under the first band;
    the high-pass plus the channel low-pass below give > 45 dB rejection of it.
-   ``delta`` is accepted (the API is stable for a later, sound reference) and unused.
+   ``delta`` is unused by steps 1-6; with ``reference`` it feeds the input-output
+   estimate of step 7 (a per-band fit, not an open-loop rigid-model subtraction).
 
 2. **DFT filter bank (analysis side, heterodyne form).**  The channel centres lie on the
    grid of an ``N``-point DFT, ``N = round(2 pi fs / grid)`` (``grid`` = 0.5 rad/s):
@@ -245,6 +246,46 @@ Algorithm
    0.67), mode 2 within 0.65 s, mode 3 within 0.43 s (steps 1-5 alone: mode 1 0.74-1.73 s
    with the start-up rule of step 4, 0.67-1.24 s without); see docs/estimator.md.
 
+7. **Input-output (actuator-referenced) estimate** (``reference="arx"`` or ``"iv"``;
+   off by default, and then ``delta`` is ignored and steps 1-6 are unchanged bit for
+   bit).  Why: in closed loop the oscillation in ``q`` is at the *closed-loop* pole, moved
+   by the autopilot's feedback (default scenario, mode none: -1.6 / +2.0 / -1.1 % from the
+   plant's omega_j), and steps 1-6 measure that pole.  The command ``u`` (``delta``) is run
+   through the same high-pass, heterodyne channel, decimation and neighbour combination
+   (step 2b, the same ratios) as ``q``; the channel is linear and the plant LTI over the
+   window, so the channel outputs obey the plant's frequency-shifted dynamics.  Near the
+   band the mode is one complex pole ``a = exp((-zeta omega + j(omega_d - omega_c)) T)``
+   (``T = D/fs``) and the rest of the plant (servo, delay, rigid body, the other modes'
+   skirts) a short FIR, so per band::
+
+       z[m] = a z[m-1] + sum_{k=1}^{n_b} b_k u_b[m - d - k + 1] + e[m]
+       phi[m] = [z[m-1], u_b[m-d], ..., u_b[m-d-n_b+1]]^T,   theta = [a, b_1..b_n_b]^T
+
+   fitted by exponentially weighted least squares (RLS with forgetting
+   ``lambda = exp(-T/reference_memory)``, solved exactly from the normal equations)::
+
+       R[m] = lambda R[m-1] + conj(zeta[m]) phi[m]^T,   r[m] = lambda r[m-1] + conj(zeta[m]) z[m]
+       theta = R^{-1} r,        omega_ref = clip(omega_c + arg(a) / T, lo, hi)
+
+   with ``zeta = phi`` (``"arx"``, equation error) or ``zeta = [u_b[m-d], ...,
+   u_b[m-d-n_b]]`` (``"iv"``, the delayed inputs as instruments).  The fit starts after
+   the channel's start-up products, restarts on a gap, and is used once it holds one
+   memory time constant of data; the output is ``omega_ref`` while the band is locked
+   (the lock detector of step 4 is unchanged), the last used ``omega_ref`` held after a
+   loss of lock.
+
+   Identifiability (measured, docs/estimator.md): the fit separates ``a`` from the loop
+   only through the part of ``u_b`` that is *not* a filtered copy of ``z``.  With the
+   autopilot a static gain on the measured rate and angle and no in-band external input,
+   that part is -19 / -35 / -36 dB of ``u_b``'s power in the three bands of the default
+   closed-loop run (only the INS angle noise through ``k_theta``): the fit is then
+   ill-conditioned and ``omega_ref`` is wrong by 8-25 %.  With an in-band excitation of
+   the command (2 mrad RMS white dither) modes 2 and 3 are at 0.5 / 0.25 % (output-only
+   IpDFT 1.8 / 1.2 %).  On open-loop input-output data (white input, 20 ms delay,
+   20 dB per mode) the error is <= 0.6 % where steps 1-6 are at 3-7 % (a mode driven by a
+   broadband input has broadband response in its band, which biases an output-only
+   predictor).
+
 Non-finite input samples are rejected: the sample clock advances (the sample is
 missing, not absent in time, so the demodulator phase stays aligned) but no filter,
 window or estimate state changes; the last output is returned with ``rejected``
@@ -458,6 +499,35 @@ def _qform(g: list[complex], gc: list[complex], m: list[complex]) -> complex:
     return acc
 
 
+def _solve(a: list[complex], b: list[complex], n: int) -> list[complex] | None:
+    """Solve ``A x = b`` (``A`` flattened ``n x n``, complex) by Gaussian elimination with
+    partial pivoting; None when a pivot is below ``1e-12`` of the largest entry."""
+    m = [list(a[r * n:(r + 1) * n]) + [b[r]] for r in range(n)]
+    scale = max(abs(v) for v in a)
+    if not scale > 0.0:
+        return None
+    tol = 1e-12 * scale
+    for col in range(n):
+        piv = max(range(col, n), key=lambda r: abs(m[r][col]))
+        if abs(m[piv][col]) <= tol:
+            return None
+        m[col], m[piv] = m[piv], m[col]
+        inv_p = 1.0 / m[col][col]
+        for r in range(col + 1, n):
+            f = m[r][col] * inv_p
+            if f != 0:
+                row_r, row_c = m[r], m[col]
+                for c in range(col, n + 1):
+                    row_r[c] -= f * row_c[c]
+    x = [0j] * n
+    for r in range(n - 1, -1, -1):
+        acc = m[r][n]
+        for c in range(r + 1, n):
+            acc -= m[r][c] * x[c]
+        x[r] = acc / m[r][r]
+    return x
+
+
 def _lag_variance(r_dec: np.ndarray, lag: int, m_max: int) -> tuple[list[float], list[float]]:
     """Variance coefficients of ``arg sum_{i<m} z[i] conj(z[i-lag])`` for m = 1..m_max.
 
@@ -540,6 +610,18 @@ class SubbandEstimator:
         Largest comb lag of the fast path's rigid-body removal, s.
     fast_agree, fast_agree_tol : float
         Hand-over test to the main path: agreement time (s) and relative tolerance.
+    reference : {None, "arx", "iv"}
+        Input-output (actuator-referenced) estimate, step 7: ``None`` (default) ignores
+        ``delta``; ``"arx"`` fits ``z[m] = a z[m-1] + sum_k b_k u[m-d-k]`` per band by
+        exponentially weighted least squares; ``"iv"`` the instrumental-variable form
+        (instruments: the delayed inputs).
+    reference_inputs : int
+        Number of input taps ``n_b`` of the per-band model (step 7).
+    reference_delay : int
+        First input lag ``d`` (decimated samples; 1: the plant's transport delay and
+        servo put the response of ``u`` at least one decimated sample later).
+    reference_memory : float
+        Time constant of the forgetting factor of the input-output fit, s.
     """
 
     def __init__(
@@ -576,6 +658,10 @@ class SubbandEstimator:
         fast_comb: float = 0.088,
         fast_agree: float = 0.22,
         fast_agree_tol: float = 0.01,
+        reference: str | None = None,
+        reference_inputs: int = 2,
+        reference_delay: int = 1,
+        reference_memory: float = 2.0,
     ) -> None:
         bands = tuple(bands)
         if not bands or not all(isinstance(b, Band) for b in bands):
@@ -808,6 +894,24 @@ class SubbandEstimator:
         self.fast_agree_tol = float(fast_agree_tol)
         self._init_fast(fast_tw, fast_window, fast_jump_db, fast_on_db, fast_use_db,
                         fast_delay, fast_floor, max_phase, fast_comb)
+        # --- input-output reference (step 7)
+        if reference not in (None, "arx", "iv"):
+            raise InputError("reference must be None, 'arx' or 'iv'", source="reference")
+        if not (isinstance(reference_inputs, int) and reference_inputs >= 1):
+            raise InputError("need reference_inputs >= 1", source="reference_inputs")
+        if not (isinstance(reference_delay, int) and reference_delay >= 0):
+            raise InputError("need reference_delay >= 0", source="reference_delay")
+        if not reference_memory > 0:
+            raise InputError("need reference_memory > 0", source="reference_memory")
+        self.reference = reference
+        self.reference_inputs = int(reference_inputs)
+        self.reference_delay = int(reference_delay)
+        self.reference_memory = float(reference_memory)
+        self._ref_lambda = math.exp(-self.decimation / (fs * self.reference_memory))
+        # warm-up: the fit is used once its weight sum exceeds one time constant's worth
+        self._ref_min_n = max(4 * (self.reference_inputs + 1),
+                              int(round(self.reference_memory * fs / self.decimation)))
+        self._ref_skip0 = tuple(settles)  # channel start-up products left out
 
         self.reset()
 
@@ -857,6 +961,7 @@ class SubbandEstimator:
         self._level = [-1] * nb  # level in use: -1 the short window, else a long level
         self.changes = [0] * nb
         self._reset_fast()
+        self._reset_reference()
 
     def _init_fast(self, tw: float, window: float, jump_db: float, on_db: float,
                    use_db: float, delay: float, floor: float, max_phase: float,
@@ -1007,8 +1112,17 @@ class SubbandEstimator:
     def _output(self) -> EstimatorOutput:
         out = self._out
         if out is None:
+            omega = self._omega
+            if self.reference is not None:
+                omega = list(omega)
+                for j in range(self.n_modes):
+                    if self._lock[j] and self._ref_ok[j]:
+                        omega[j] = self._ref_last[j] = self._ref_omega[j]
+                        self._ref_used[j] = True
+                    elif self._ref_used[j] and not self._lock[j] and self.on_lock_loss == "hold":
+                        omega[j] = self._ref_last[j]
             arrays = (
-                np.array(self._omega, dtype=float),
+                np.array(omega, dtype=float),
                 np.array(self._amp, dtype=float),
                 np.array(self._lock, dtype=bool),
                 np.array(self._snr_db, dtype=float),
@@ -1028,7 +1142,9 @@ class SubbandEstimator:
         q : float
             INS rate, rad/s.  A non-finite value is rejected (module docstring).
         delta : float or None
-            Actuator command, rad; accepted and unused (module docstring, step 1).
+            Actuator command (or deflection), rad.  Unused unless the estimator was built
+            with ``reference`` (module docstring, step 7); then a non-finite value rejects
+            the sample like a non-finite ``q``, and ``None`` skips the reference update.
 
         Returns
         -------
@@ -1048,10 +1164,17 @@ class SubbandEstimator:
         if dc >= self.decimation:
             dc = 0
         self._dcount = dc
+        ref = self.reference is not None and delta is not None
+        if ref:
+            dv = float(delta)
+            if not math.isfinite(dv):
+                x = dv  # rejected below: the reference must not see a gap either
         if not math.isfinite(x):
             self._rejected += 1
             self._out = None
             return self._output()
+        if ref:
+            self._reference_filter(dv)
         fast = self._factive
         xf = x  # the fast path takes the raw rate (module docstring, step 6)
         # high-pass (DF-II transposed)
@@ -1092,6 +1215,8 @@ class SubbandEstimator:
                     self._restart_levels(j)
                     self._hold[j] = self._n_hold[j]
                 self._decimated_update(j, zs[j])
+            if ref:
+                self._reference_step(zs, gap)
             if self.fast:
                 # the fast path idles while every band is locked outside a fast period
                 act = not all(self._lock) or any(self._fleft)
@@ -1458,6 +1583,118 @@ class SubbandEstimator:
                 gain *= abs(h) / ho
         self._amp[j] = 2.0 * math.sqrt(a_est / n_win) / gain if gain > 0 else 0.0
 
+    # ------------------------------------------------------------------ reference (step 7)
+    def _reset_reference(self) -> None:
+        nb = self.n_modes
+        npar = self.reference_inputs + 1
+        self._ru_hs1 = 0.0
+        self._ru_hs2 = 0.0
+        self._ru_state = [[0j, 0j] * len(self._sos[j]) for j in range(nb)]
+        self._ru_y = [0j] * nb
+        self._ru_hist = [[0j] * (self.reference_delay + npar) for _ in range(nb)]
+        self._rz_prev = [0j] * nb
+        self._ref_r = [[0j] * (npar * npar) for _ in range(nb)]
+        self._ref_v = [[0j] * npar for _ in range(nb)]
+        self._ref_n = [0] * nb
+        self._ref_skip = list(self._ref_skip0)
+        self._ref_omega = [bd.nominal for bd in self.bands]
+        self._ref_ok = [False] * nb
+        self._ref_last = [b.nominal for b in self.bands]
+        self._ref_used = [False] * nb
+
+    def _ref_restart(self, j: int) -> None:
+        npar = self.reference_inputs + 1
+        self._ref_r[j] = [0j] * (npar * npar)
+        self._ref_v[j] = [0j] * npar
+        self._ref_n[j] = 0
+        self._ref_ok[j] = False
+
+    def _reference_filter(self, dv: float) -> None:
+        """High-pass and channel filters of step 1-2 applied to ``delta`` (step 7)."""
+        hp = self._hp
+        if hp is not None:
+            b0, b1, b2, a1, a2 = hp
+            v = b0 * dv + self._ru_hs1
+            self._ru_hs1 = b1 * dv - a1 * v + self._ru_hs2
+            self._ru_hs2 = b2 * dv - a2 * v
+            dv = v
+        tw = self._twiddle
+        idx = self._idx
+        for j in range(self.n_modes):
+            u = dv * tw[idx[j]]
+            st = self._ru_state[j]
+            k = 0
+            for b0, b1, b2, a1, a2 in self._sos[j]:
+                v = b0 * u + st[k]
+                st[k] = b1 * u - a1 * v + st[k + 1]
+                st[k + 1] = b2 * u - a2 * v
+                u = v
+                k += 2
+            self._ru_y[j] = u
+
+    def _reference_step(self, zs: list[complex], gap: bool) -> None:
+        """Input-output fit of every band at a decimation instant (step 7)."""
+        nb = self.n_modes
+        us = list(self._ru_y)
+        if self.cancel:  # the same combination as the rate's channels (step 2b)
+            idx, tw, n_dft = self._idx, self._twiddle, self.n_dft
+            ys = self._ru_y
+            for j in range(nb):
+                uj = ys[j]
+                rr = self._ratio_now[j]
+                for k, (c, _) in enumerate(self._ratio[j]):
+                    i = idx[j] - idx[c]
+                    uj -= rr[k] * ys[c] * tw[i + n_dft if i < 0 else i]
+                us[j] = uj
+        lam = self._ref_lambda
+        nbi = self.reference_inputs
+        npar = nbi + 1
+        d = self.reference_delay
+        iv = self.reference == "iv"
+        t_dec = self.decimation / self.fs
+        for j in range(nb):
+            hist = self._ru_hist[j]
+            hist.pop()
+            hist.insert(0, us[j])  # hist[k] = u[m - k]
+            z = zs[j]
+            zp = self._rz_prev[j]
+            self._rz_prev[j] = z
+            if gap:
+                self._ref_restart(j)
+                self._ref_skip[j] = self._ref_skip0[j] + d + npar
+                continue
+            if self._ref_skip[j] > 0:
+                self._ref_skip[j] -= 1
+                continue
+            phi = [zp] + hist[d:d + nbi]
+            ins = hist[d:d + npar] if iv else phi
+            rm = self._ref_r[j]
+            rv = self._ref_v[j]
+            for r in range(npar):
+                ic = ins[r].conjugate()
+                row = r * npar
+                for c in range(npar):
+                    rm[row + c] = lam * rm[row + c] + ic * phi[c]
+                rv[r] = lam * rv[r] + ic * z
+            self._ref_n[j] += 1
+            if self._ref_n[j] < self._ref_min_n:
+                continue
+            theta = _solve(rm, rv, npar)
+            if theta is None:
+                self._ref_ok[j] = False
+                continue
+            a = theta[0]
+            band = self.bands[j]
+            om = self.centres[j] + math.atan2(a.imag, a.real) / t_dec
+            self._ref_omega[j] = band.lo if om < band.lo else band.hi if om > band.hi else om
+            self._ref_ok[j] = True
+        self._out = None
+
+    @property
+    def reference_omega(self) -> np.ndarray:
+        """The input-output (step 7) estimates, rad/s (nominal until a fit exists)."""
+        return np.array(self._ref_omega, dtype=float)
+
     def _restart_levels(self, j: int) -> None:
         self._nsince[j] = 0
         cnt, sums, pos = self._lcnt[j], self._lsum[j], self._lpos[j]
@@ -1574,8 +1811,11 @@ class SubbandEstimator:
         rej = np.empty(n, dtype=np.int64)
         upd = self.update
         last = None
+        dl = None if delta is None else np.asarray(delta, dtype=float).tolist()
+        if dl is not None and len(dl) != n:
+            raise InputError(f"delta has {len(dl)} samples, q has {n}", source="delta")
         for i, qi in enumerate(q.tolist()):
-            out = upd(qi)
+            out = upd(qi) if dl is None else upd(qi, dl[i])
             if out is not last:
                 last = out
                 row = (out.omega_hat, out.amplitude, out.lock, out.snr_db, out.rejected)
