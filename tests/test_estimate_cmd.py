@@ -107,3 +107,30 @@ def test_estimate_missing_file_and_bad_fs(tmp_path, capsys):
                  "--out", str(out)]) == 2
     assert not out.exists()
     assert math.isnan(float("nan"))
+
+
+def test_estimate_reference_uses_delta_column(tmp_path, capsys):
+    """``--reference arx``: the delta column as a model reference (estimator step 7), on
+    open-loop input-output data where the output-only estimate is biased."""
+    from flv_ros.bench.estimator import io_case
+
+    _, s, spec = io_case(500.0, duration=8.0, snr_db=20.0, seed=1)
+    inp, out, out0 = tmp_path / "in.csv", tmp_path / "out.csv", tmp_path / "out0.csv"
+    write_input(inp, s.t, s.q, delta=spec["delta"])
+    assert main(["estimate", str(inp), "--fs", "500", "--bands", BANDS, "--out", str(out),
+                 "--reference", "arx"]) == 0
+    assert main(["estimate", str(inp), "--fs", "500", "--bands", BANDS, "--out", str(out0)]) == 0
+    _, data = read_output(out)
+    _, data0 = read_output(out0)
+    steady = s.t >= 4.0
+    e_ref = np.sqrt(np.mean((data[steady, 1:4] / s.omega[steady] - 1) ** 2, axis=0))
+    e_out = np.sqrt(np.mean((data0[steady, 1:4] / s.omega[steady] - 1) ** 2, axis=0))
+    assert np.all(e_ref <= 0.01) and np.all(e_ref < e_out)
+    # --reference without a delta column is an input error
+    inp2 = tmp_path / "in2.csv"
+    write_input(inp2, s.t[:10], s.q[:10])
+    out2 = tmp_path / "o2.csv"
+    assert main(["estimate", str(inp2), "--fs", "500", "--bands", BANDS, "--out", str(out2),
+                 "--reference", "arx"]) == 2
+    assert "delta" in capsys.readouterr().err
+    assert not out2.exists()

@@ -234,3 +234,89 @@ def test_steady_error_beats_ipdft_on_stationary_modes(snr):
     e_sub = steady_error(rel_error(o["omega_hat"], s.omega), m)
     e_ip = steady_error(rel_error(om_ip, s.omega), m)
     assert np.all(e_sub < e_ip)
+
+
+# ---------------------------------------------------------------- input-output reference
+def test_reference_io_synthetic_matches_closed_form():
+    """Step 7 on open-loop I/O data: three known 2nd-order modes, s/(s^2 + 2 zeta w s + w^2),
+    driven by one known white input through a 20 ms delay, 20 dB per mode.  The fitted pole
+    gives the damped frequency w sqrt(1 - zeta^2) (measured 0.57 / 0.17 / 0.17 %), where the
+    output-only estimators are at 3-15 % (the broadband response of a mode driven by a white
+    input biases a one-tone model)."""
+    from flv_ros.bench.estimator import io_case, run_estimator
+    from flv_ros.core.reference_estimators import IpDFTEstimator
+
+    _, s, spec = io_case(FS, duration=8.0, snr_db=20.0, seed=1)
+    est = SubbandEstimator(BANDS, FS, reference="arx")
+    o = est.process(s.q, spec["delta"])
+    closed_form = np.array([18.0, 46.0, 94.0]) * np.sqrt(1.0 - np.array([0.005, 0.008, 0.01]) ** 2)
+    np.testing.assert_allclose(s.omega[0], closed_form)
+    e_ref = steady_error(rel_error(o["omega_hat"], s.omega), spec["steady"])
+    assert np.all(e_ref <= [0.01, 0.005, 0.005])
+    np.testing.assert_allclose(est.reference_omega, closed_form, rtol=0.01)
+    assert np.all(est.reference_sigma <= 0.01 * np.array(est.centres))
+    assert o["lock"][-1].all()
+    om_out = SubbandEstimator(BANDS, FS).process(s.q)["omega_hat"]
+    om_ip, _, _ = run_estimator(IpDFTEstimator(BANDS, FS), s.q)
+    for other in (om_out, om_ip):
+        assert np.all(e_ref < steady_error(rel_error(other, s.omega), spec["steady"]))
+    for j, b in enumerate(BANDS):
+        assert np.all((o["omega_hat"][:, j] >= b.lo) & (o["omega_hat"][:, j] <= b.hi))
+
+
+def test_reference_closed_loop():
+    """Closed loop (default scenario, mode none, pitch).  Without in-band excitation of the
+    command the output-only estimators sit on the frozen closed-loop poles (not the plant's
+    omega_j), the command is a filtered copy of the rate in every band, and the input-output
+    fit is gated off (its predicted sigma > 1 %): the output equals the output-only one.
+    With a 2 mrad RMS dither on the command, modes 2 and 3 come from the fit and beat the
+    output-only IpDFT on the same data (measured 0.77 / 0.34 % against 2.27 / 1.74 %)."""
+    from flv_ros.bench.estimator import closed_loop_dither_case, closed_loop_poles, run_estimator
+    from flv_ros.core.reference_estimators import IpDFTEstimator
+    from flv_ros.core.vehicle import load_vehicle
+
+    v = load_vehicle()
+    bands = bands_from_table(v.times, v.modal_omega("pitch"))
+    _, s, spec = closed_loop_dither_case(dither=0.0, duration=8.0)
+    st_ = spec["steady"]
+    om_out = SubbandEstimator(bands, FS).process(s.q)["omega_hat"]
+    ref = SubbandEstimator(bands, FS, reference="arx")
+    om_ref = ref.process(s.q, spec["delta"])["omega_hat"]
+    np.testing.assert_array_equal(om_ref, om_out)
+    assert np.all(ref.reference_sigma > 0.01 * np.array(ref.centres))
+    # the diagnosis: the output-only estimate is the closed-loop pole
+    ft = 60.0 + s.t  # the scenario's flight time (start 60 s, not frozen)
+    grid = np.array([60.0, 64.0, 68.0])
+    poles = closed_loop_poles(grid)
+    cl_t = np.array([np.interp(ft, grid, poles[:, j]) for j in range(3)]).T
+    assert np.all(np.abs(poles / s.omega[[0, 2000, -1]] - 1) >= 0.01)
+    e_cl = steady_error(rel_error(om_out, cl_t), st_)  # measured 1.35 / 0.32 / 0.60 %
+    e_ol = steady_error(rel_error(om_out, s.omega), st_)  # measured 2.21 / 1.74 / 1.33 %
+    assert np.all(e_cl < e_ol)
+    assert np.all(e_cl <= 0.015)
+    assert np.all(e_ol >= 0.01)
+
+    _, s, spec = closed_loop_dither_case(dither=2e-3, duration=8.0)
+    st_ = spec["steady"]
+    om_ref = SubbandEstimator(bands, FS, reference="arx").process(s.q, spec["delta"])["omega_hat"]
+    om_ip, _, _ = run_estimator(IpDFTEstimator(bands, FS), s.q)
+    e_ref = steady_error(rel_error(om_ref, s.omega), st_)
+    e_ip = steady_error(rel_error(om_ip, s.omega), st_)
+    assert np.all(e_ref[1:] < e_ip[1:])
+    assert np.all(e_ref[1:] <= 0.01)
+
+
+def test_reference_rejects_non_finite_delta_and_is_off_by_default():
+    s = modal_signal(duration=1.0, snr_db=20, seed=5)
+    a = SubbandEstimator(BANDS, FS).process(s.q)["omega_hat"]
+    b = SubbandEstimator(BANDS, FS).process(s.q, np.full_like(s.q, np.nan))["omega_hat"]
+    np.testing.assert_array_equal(a, b)  # reference=None: delta is ignored
+    est = SubbandEstimator(BANDS, FS, reference="arx")
+    d = np.zeros_like(s.q)
+    d[100] = np.inf
+    est.process(s.q, d)
+    assert est.rejected == 1
+    with pytest.raises(InputError):
+        SubbandEstimator(BANDS, FS, reference="oe")
+    with pytest.raises(InputError):
+        est.process(s.q, d[:10])

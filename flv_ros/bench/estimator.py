@@ -14,6 +14,16 @@ Metrics (DESIGN §7):
   its end), worst mode, %.
 - ``us/sample`` -- wall time of ``update`` per sample in this process.
 
+Input-output rows (``sub-band+δ ref``: :class:`SubbandEstimator` with
+``reference="arx"``, fed the rate and the command, module docstring step 7) on the signals
+that have a command: the closed-loop recording (truth: the plant's modal frequencies,
+not the closed-loop poles the output-only estimators see), the same loop with a 2 mrad
+RMS white dither added to the command (the only in-band excitation of the command not
+computed from the measured rate), and an open-loop input-output record (three unit-RMS
+modes driven by a known white input through a 20 ms delay, 20 dB per mode).  Below
+the table, the frozen closed-loop pole frequencies at the recording's flight times
+(:mod:`flv_ros.core.linear_loop`) and the output-only estimators' error against them.
+
 Below the table, the onset case over ``--seeds`` noise seeds (default 24): per mode, the
 minimum / median / maximum settle time (the T target is every mode within 1.0 s), for the
 sub-band estimator and the IpDFT.
@@ -116,7 +126,10 @@ def cases(fs: float = 500.0) -> list[tuple[str, TestSignal, dict]]:
 
 
 def closed_loop_case(duration: float = 12.0) -> tuple[str, TestSignal, dict] | None:
-    """Pitch INS rate of an offline closed-loop run (no vibration control), or None."""
+    """Pitch INS rate of an offline closed-loop run (no vibration control), or None.
+
+    The spec holds the pitch command (``"delta"``) and the flight time (``"flight_time"``).
+    """
     try:
         from flv_ros.core.closed_loop import simulate
         from flv_ros.core.scenario import load_scenario
@@ -130,7 +143,103 @@ def closed_loop_case(duration: float = 12.0) -> tuple[str, TestSignal, dict] | N
     truth = np.asarray(res.truth_omega[:, 0, :], dtype=float)
     sig = TestSignal(t=np.asarray(res.t), q=q, omega=truth, amplitude=np.zeros_like(truth),
                      sigma=float("nan"), fs=float(res.rate_hz))
-    return ("closed loop (flv-ros sim, pitch)", sig, {"steady": sig.t >= duration / 2})
+    return ("closed loop (flv-ros sim, pitch)", sig,
+            {"steady": sig.t >= duration / 2, "delta": np.asarray(res.command[:, 0], dtype=float),
+             "flight_time": np.asarray(res.flight_time, dtype=float)})
+
+
+def closed_loop_dither_case(dither: float = 2e-3, duration: float = 12.0,
+                            seed: int = 3) -> tuple[str, TestSignal, dict]:
+    """The closed-loop run of :func:`closed_loop_case` with white noise of RMS ``dither``
+    (rad) added to the pitch command (the same plant, INS and controller classes as
+    :func:`flv_ros.core.closed_loop.simulate`, with ``dither=0`` the same recording)."""
+    from flv_ros.core.controller import Controller
+    from flv_ros.core.ins import Ins
+    from flv_ros.core.plant import Plant
+    from flv_ros.core.scenario import load_scenario
+    from flv_ros.core.vehicle import load_vehicle
+
+    vehicle = load_vehicle()
+    sc = load_scenario(vehicle=vehicle)
+    rate = sc.rate_hz
+    n = int(round(duration * rate))
+    plant = Plant(vehicle, sc)
+    ins = Ins(sc.sensor, seed=sc.seed, faults=sc.faults)
+    ctrl = Controller(vehicle, sc, mode="none")
+    rng = np.random.default_rng(seed)
+    q, u_rec, truth = np.empty(n), np.empty(n), np.empty((n, 3))
+    tr = plant.truth()
+    for k in range(n):
+        y = ins.measure(tr)
+        u = np.array(ctrl.command(y, None, k=k), dtype=float)
+        u[0] += dither * rng.standard_normal()
+        q[k] = np.nan if y is None else y.rate[0]
+        u_rec[k] = u[0]
+        truth[k] = tr.omega[0]
+        tr = plant.step(u)
+    t = np.arange(n) / rate
+    sig = TestSignal(t=t, q=q, omega=truth, amplitude=np.zeros_like(truth),
+                     sigma=float("nan"), fs=float(rate))
+    return (f"closed loop + {1e3 * dither:g} mrad dither", sig,
+            {"steady": t >= duration / 2, "delta": u_rec})
+
+
+def io_case(fs: float = 500.0, duration: float = 8.0, snr_db: float = 20.0, seed: int = 1,
+            delay_s: float = 0.02) -> tuple[str, TestSignal, dict]:
+    """Open-loop input-output record: modes ``omega_j`` (18, 46, 94 rad/s, zeta 0.005,
+    0.008, 0.01), each ``s/(s^2 + 2 zeta_j omega_j s + omega_j^2)`` (zero-order hold)
+    driven by one known white input ``u`` delayed by ``delay_s``, scaled to unit RMS per
+    mode, plus white noise at ``snr_db`` per mode (SNR = 1/sigma^2).  Truth: the damped
+    frequency ``omega_j sqrt(1 - zeta_j^2)`` of the pole pair."""
+    from scipy import signal as sps
+
+    rng = np.random.default_rng(seed)
+    n = int(round(duration * fs))
+    w0 = np.array([18.0, 46.0, 94.0])
+    zeta = np.array([0.005, 0.008, 0.01])
+    u = rng.standard_normal(n)
+    nd = int(round(delay_s * fs))
+    ud = np.concatenate([np.zeros(nd), u[:n - nd]])
+    q = np.zeros(n)
+    for w, z in zip(w0, zeta, strict=True):
+        b, a, _ = sps.cont2discrete(([1.0, 0.0], [1.0, 2.0 * z * w, w * w]), 1.0 / fs,
+                                    method="zoh")
+        y = sps.lfilter(np.ravel(b), a, ud)
+        q += y / np.std(y[n // 2:])
+    q += math.sqrt(10.0 ** (-snr_db / 10.0)) * rng.standard_normal(n)
+    t = np.arange(n) / fs
+    truth = np.tile(w0 * np.sqrt(1.0 - zeta**2), (n, 1))
+    sig = TestSignal(t=t, q=q, omega=truth, amplitude=np.ones_like(truth),
+                     sigma=float("nan"), fs=fs)
+    return (f"open-loop I/O, {snr_db:g} dB", sig, {"steady": t >= duration / 2, "delta": u})
+
+
+def run_reference(bands, q: np.ndarray, delta: np.ndarray, fs: float,
+                  **kwargs) -> tuple[np.ndarray, np.ndarray, float]:
+    """The input-output estimator (step 7) over ``(q, delta)``; like :func:`run_estimator`."""
+    est = SubbandEstimator(bands, fs, reference="arx", **kwargs)
+    t0 = time.perf_counter()
+    out = est.process(q, delta)
+    dt = time.perf_counter() - t0
+    return out["omega_hat"], out["lock"], dt / max(q.size, 1) * 1e6
+
+
+def closed_loop_poles(flight_time: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Bending pole frequencies |s| of the frozen linear closed loop (mode none, pitch) at
+    each flight time, rad/s, shape (n, 3): the pole nearest to each open-loop omega_j."""
+    from flv_ros.core.linear_loop import frozen_loop
+    from flv_ros.core.vehicle import load_vehicle
+
+    vehicle = load_vehicle()
+    out = []
+    for ft in np.atleast_1d(np.asarray(flight_time, dtype=float)):
+        fl = frozen_loop(vehicle, float(ft), "none")
+        z = np.linalg.eigvals(fl.closed().A).astype(complex)
+        z = z[np.abs(z) > 1e-12]
+        s = np.log(z) * (1.0 / fl.dt)
+        s = s[s.imag > 1.0]
+        out.append([float(np.abs(s[np.argmin(np.abs(np.abs(s) - w))])) for w in fl.model.omega])
+    return np.array(out)
 
 
 def score(sig: TestSignal, spec: dict, omega: np.ndarray, lock: np.ndarray, bands) -> dict:
@@ -211,14 +320,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     fs = 500.0
     bands = default_bands()
     all_cases = cases(fs)
+    all_cases.append(io_case(fs))
     if not args.no_sim:
         try:
             cl = closed_loop_case()
+            cld = closed_loop_dither_case()
         except Exception as exc:  # the bench reports, never hides, a failing simulator
             print(f"closed-loop case skipped: {type(exc).__name__}: {exc}")
-            cl = None
+            cl = cld = None
         if cl is not None:
-            all_cases.append(cl)
+            all_cases += [cl, cld]
     print("Bending-frequency estimators, fs = 500 Hz, bands 12:30, 35:60, 75:120 rad/s")
     print("err_j: steady RMS relative error (%); settle: s to stay within 2 %; "
           "track: RMS error over the drift (%)")
@@ -226,17 +337,25 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{'err_3 %':>7} | {'settle s':>8} | {'track %':>7} | {'us/sample':>9} |")
     print(head)
     print("|" + "|".join("-" * (len(c)) for c in head.split("|")[1:-1]) + "|")
+    cl_rows: dict[str, np.ndarray] = {}
     for name, sig, spec in all_cases:
         sig_bands = bands
-        for ename, make in ESTIMATORS.items():
-            if name.startswith("closed loop"):
-                from flv_ros.core.estimator import bands_from_table
-                from flv_ros.core.vehicle import load_vehicle
+        if name.startswith("closed loop"):
+            from flv_ros.core.estimator import bands_from_table
+            from flv_ros.core.vehicle import load_vehicle
 
-                v = load_vehicle()
-                sig_bands = bands_from_table(v.times, v.modal_omega("pitch"))
-            est = make(sig_bands, sig.fs)
-            omega, lock, us = run_estimator(est, sig.q)
+            v = load_vehicle()
+            sig_bands = bands_from_table(v.times, v.modal_omega("pitch"))
+        runs = list(ESTIMATORS.items())
+        if "delta" in spec:
+            runs.append(("sub-band+δ ref", None))
+        for ename, make in runs:
+            if make is None:
+                omega, lock, us = run_reference(sig_bands, sig.q, spec["delta"], sig.fs)
+            else:
+                omega, lock, us = run_estimator(make(sig_bands, sig.fs), sig.q)
+            if "flight_time" in spec:
+                cl_rows[ename] = omega
             r = score(sig, spec, omega, lock, sig_bands)
             e = [_fmt(100 * float(x), ".3f") for x in r["err"]]
             track = _fmt(100 * r["track"], ".3f") if "track" in r else "-"
@@ -247,6 +366,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"| {name:<32} | {ename:<14} | {e[0]:>7} | {e[1]:>7} | {e[2]:>7} | "
                   f"{_fmt(r.get('settle'), '.2f'):>8} | {track:>7} | "
                   f"{us:>9.1f} |{extra}")
+    if cl_rows and cl is not None:
+        _, sig, spec = cl
+        ft = spec["flight_time"]
+        grid = np.arange(math.floor(ft[0]), math.ceil(ft[-1]) + 1e-9, 1.0)
+        poles = closed_loop_poles(grid)
+        cl_t = np.array([np.interp(ft, grid, poles[:, j]) for j in range(poles.shape[1])]).T
+        print("\nClosed-loop recording: frozen closed-loop bending poles |s| (mode none) vs the "
+              "plant's omega_j")
+        for i in range(0, grid.size, 3):
+            w = sig.omega[np.argmin(np.abs(ft - grid[i]))]
+            cells = "  ".join(f"{poles[i, j]:.3f} ({100 * (poles[i, j] / w[j] - 1):+.2f} %)"
+                              for j in range(poles.shape[1]))
+            print(f"  flight time {grid[i]:.0f} s: {cells}")
+        print("  steady RMS error against the closed-loop poles, % (against omega_j in the table):")
+        for ename, omega in cl_rows.items():
+            e = steady_error(rel_error(omega, cl_t), spec["steady"])
+            print(f"    {ename:<16} " + " / ".join(f"{100 * x:.3f}" for x in e))
     if args.seeds > 0:
         res = onset_seeds(args.seeds, fs)
         print(f"\nOnset at 1 s, 20 dB, seeds 0..{args.seeds - 1}: settle per mode, s "

@@ -268,23 +268,34 @@ Algorithm
        theta = R^{-1} r,        omega_ref = clip(omega_c + arg(a) / T, lo, hi)
 
    with ``zeta = phi`` (``"arx"``, equation error) or ``zeta = [u_b[m-d], ...,
-   u_b[m-d-n_b]]`` (``"iv"``, the delayed inputs as instruments).  The fit starts after
-   the channel's start-up products, restarts on a gap, and is used once it holds one
-   memory time constant of data; the output is ``omega_ref`` while the band is locked
-   (the lock detector of step 4 is unchanged), the last used ``omega_ref`` held after a
-   loss of lock.
+   u_b[m-d-n_b]]`` (``"iv"``, the delayed inputs as instruments); defaults ``n_b = 3``,
+   ``d = 1``, memory 2 s.  The fit starts after the channel's start-up products, restarts
+   on a gap, and is considered once it holds one memory time constant of data.  Its
+   predicted standard deviation (LS covariance ``sigma_e^2 R^-1``, the equation error
+   taken white)::
+
+       sigma_e^2 = (S_zz - Re(r^H theta)) / (W - n_par),   S_zz = sum lambda^k |z|^2,
+       W = sum lambda^k,     sigma_omega = sqrt(sigma_e^2 [R^-1]_00) / (|a| T)
+
+   gates it: ``omega_ref`` is the output while the band is locked (lock detector of step
+   4, unchanged) and ``sigma_omega <= reference_max_sigma * omega_c`` (1 %); otherwise
+   the output-only estimate of steps 1-6 is output (the last used ``omega_ref`` is held
+   after a loss of lock).  Measured, the prediction follows the actual error within a
+   factor ~2-4 (0.48 / 0.31 / 0.23 % predicted, 0.52 / 0.19 / 0.21 % actual on the
+   open-loop record below; 4-9 % predicted, 14-25 % actual in the closed loop).
 
    Identifiability (measured, docs/estimator.md): the fit separates ``a`` from the loop
    only through the part of ``u_b`` that is *not* a filtered copy of ``z``.  With the
    autopilot a static gain on the measured rate and angle and no in-band external input,
    that part is -19 / -35 / -36 dB of ``u_b``'s power in the three bands of the default
    closed-loop run (only the INS angle noise through ``k_theta``): the fit is then
-   ill-conditioned and ``omega_ref`` is wrong by 8-25 %.  With an in-band excitation of
-   the command (2 mrad RMS white dither) modes 2 and 3 are at 0.5 / 0.25 % (output-only
-   IpDFT 1.8 / 1.2 %).  On open-loop input-output data (white input, 20 ms delay,
-   20 dB per mode) the error is <= 0.6 % where steps 1-6 are at 3-7 % (a mode driven by a
-   broadband input has broadband response in its band, which biases an output-only
-   predictor).
+   ill-conditioned, ``omega_ref`` is wrong by 14-25 %, the gate rejects it in every
+   band and the output is the output-only one.  With an in-band excitation of the
+   command (2 mrad RMS white dither) modes 2 and 3 pass the gate at 0.59 / 0.22 %
+   (output-only IpDFT 1.8 / 1.2 %), mode 1 does not (predicted 2.5 %).  On open-loop
+   input-output data (white input, 20 ms delay, 20 dB per mode) the error is 0.57 /
+   0.17 / 0.17 % where steps 1-6 are at 3-7 % (a mode driven by a broadband input has
+   broadband response in its band, which biases an output-only one-tone predictor).
 
 Non-finite input samples are rejected: the sample clock advances (the sample is
 missing, not absent in time, so the demodulator phase stays aligned) but no filter,
@@ -622,6 +633,9 @@ class SubbandEstimator:
         servo put the response of ``u`` at least one decimated sample later).
     reference_memory : float
         Time constant of the forgetting factor of the input-output fit, s.
+    reference_max_sigma : float
+        Gate of the input-output estimate: its predicted standard deviation relative to
+        the band centre (step 7).
     """
 
     def __init__(
@@ -659,9 +673,10 @@ class SubbandEstimator:
         fast_agree: float = 0.22,
         fast_agree_tol: float = 0.01,
         reference: str | None = None,
-        reference_inputs: int = 2,
+        reference_inputs: int = 3,
         reference_delay: int = 1,
         reference_memory: float = 2.0,
+        reference_max_sigma: float = 0.01,
     ) -> None:
         bands = tuple(bands)
         if not bands or not all(isinstance(b, Band) for b in bands):
@@ -912,6 +927,10 @@ class SubbandEstimator:
         self._ref_min_n = max(4 * (self.reference_inputs + 1),
                               int(round(self.reference_memory * fs / self.decimation)))
         self._ref_skip0 = tuple(settles)  # channel start-up products left out
+        if not reference_max_sigma > 0:
+            raise InputError("need reference_max_sigma > 0", source="reference_max_sigma")
+        self.reference_max_sigma = float(reference_max_sigma)
+        self._ref_max_sigma = tuple(self.reference_max_sigma * c for c in self.centres)
 
         self.reset()
 
@@ -1596,6 +1615,9 @@ class SubbandEstimator:
         self._ref_r = [[0j] * (npar * npar) for _ in range(nb)]
         self._ref_v = [[0j] * npar for _ in range(nb)]
         self._ref_n = [0] * nb
+        self._ref_zz = [0.0] * nb
+        self._ref_w = [0.0] * nb
+        self._ref_sigma = [math.inf] * nb
         self._ref_skip = list(self._ref_skip0)
         self._ref_omega = [bd.nominal for bd in self.bands]
         self._ref_ok = [False] * nb
@@ -1607,6 +1629,9 @@ class SubbandEstimator:
         self._ref_r[j] = [0j] * (npar * npar)
         self._ref_v[j] = [0j] * npar
         self._ref_n[j] = 0
+        self._ref_zz[j] = 0.0
+        self._ref_w[j] = 0.0
+        self._ref_sigma[j] = math.inf
         self._ref_ok[j] = False
 
     def _reference_filter(self, dv: float) -> None:
@@ -1676,19 +1701,38 @@ class SubbandEstimator:
                 for c in range(npar):
                     rm[row + c] = lam * rm[row + c] + ic * phi[c]
                 rv[r] = lam * rv[r] + ic * z
+            self._ref_zz[j] = lam * self._ref_zz[j] + (z.real * z.real + z.imag * z.imag)
+            self._ref_w[j] = lam * self._ref_w[j] + 1.0
             self._ref_n[j] += 1
             if self._ref_n[j] < self._ref_min_n:
                 continue
             theta = _solve(rm, rv, npar)
-            if theta is None:
+            e0 = [1.0 + 0j] + [0j] * nbi
+            col = None if theta is None else _solve(rm, e0, npar)
+            if theta is None or col is None:
                 self._ref_ok[j] = False
+                self._ref_sigma[j] = math.inf
                 continue
             a = theta[0]
             band = self.bands[j]
             om = self.centres[j] + math.atan2(a.imag, a.real) / t_dec
             self._ref_omega[j] = band.lo if om < band.lo else band.hi if om > band.hi else om
-            self._ref_ok[j] = True
+            # standard deviation of omega_ref from the LS covariance sigma_e^2 R^-1
+            # (ARX: e white assumed; the channel colours e, so this is a figure of merit)
+            res = self._ref_zz[j] - sum((rv[k].conjugate() * theta[k]).real
+                                        for k in range(npar))
+            dof = self._ref_w[j] - npar
+            var_a = (max(res, 0.0) / dof) * abs(col[0].real) if dof > 0 else math.inf
+            aa = abs(a)
+            self._ref_sigma[j] = (math.sqrt(var_a) / (aa * t_dec) if aa > 0 and
+                                  math.isfinite(var_a) else math.inf)
+            self._ref_ok[j] = self._ref_sigma[j] <= self._ref_max_sigma[j]
         self._out = None
+
+    @property
+    def reference_sigma(self) -> np.ndarray:
+        """Predicted standard deviation of :attr:`reference_omega`, rad/s (inf: no fit)."""
+        return np.array(self._ref_sigma, dtype=float)
 
     @property
     def reference_omega(self) -> np.ndarray:

@@ -1,7 +1,7 @@
 """``flv-ros estimate``: bending-frequency estimates from a CSV of INS rates.
 
     flv-ros estimate INPUT.csv --fs HZ [--vehicle FILE | --bands LO:HI,LO:HI,LO:HI]
-                     --out OUT.csv [--plane pitch] [--margin 0.15]
+                     --out OUT.csv [--plane pitch] [--margin 0.15] [--reference arx|iv]
 
 INPUT has a header row with columns ``t,q`` (and optionally ``delta``).  OUT has the
 header ``t,omega_1..n,amp_1..n,lock_1..n``, one row per input sample.  Band limits are in
@@ -11,6 +11,16 @@ rad/s; with ``--bands`` the nominal value of a band is its geometric centre; wit
 an empty file are input errors (exit 2); isolated non-finite ``q`` samples are rejected
 by the estimator (the row is written with the held estimates) and counted on stderr.
 The output is written to a temporary file and renamed, so an error leaves no file.
+
+``--reference arx`` (or ``iv``) uses the ``delta`` column (the actuator command, rad) as a
+model reference: the per-band input-output fit of the estimator (module docstring of
+:mod:`flv_ros.core.estimator`, step 7) gives the plant's own modal frequencies instead
+of the closed-loop pole frequencies.  It is opt-in: on a closed-loop record whose
+command carries no in-band excitation besides the feedback of the measured rate, the
+fit is ill-conditioned and worse than the output-only estimate (docs/estimator.md).  A
+``delta`` column without ``--reference`` is read and ignored; ``--reference`` without a
+``delta`` column is an input error; with ``--reference`` a non-finite ``delta`` rejects
+its row like a non-finite ``q``.
 """
 
 from __future__ import annotations
@@ -37,6 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plane", default="pitch", choices=("pitch", "yaw"))
     parser.add_argument("--margin", type=float, default=0.15, help="band dispersion margin")
     parser.add_argument("--out", required=True, metavar="OUT.csv", help="output CSV")
+    parser.add_argument("--reference", default="none", choices=("none", "arx", "iv"),
+                        help="use the delta column as a model reference (input-output fit)")
 
 
 def parse_bands(text: str) -> tuple[Band, ...]:
@@ -125,7 +137,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"must be a positive number, got {args.fs}", source="--fs")
     bands = _bands_from_args(args)
     t, q, d = read_rates(args.input)
-    est = SubbandEstimator(bands, args.fs)
+    reference = getattr(args, "reference", "none")
+    if reference != "none" and d is None:
+        raise InputError("--reference needs a 'delta' column", source=args.input, key="delta")
+    est = SubbandEstimator(bands, args.fs, reference=None if reference == "none" else reference)
     n = len(bands)
     header = (["t"] + [f"omega_{j + 1}" for j in range(n)] + [f"amp_{j + 1}" for j in range(n)]
               + [f"lock_{j + 1}" for j in range(n)])
