@@ -316,6 +316,19 @@ def test_reference_rejects_non_finite_delta_and_is_off_by_default():
     d[100] = np.inf
     est.process(s.q, d)
     assert est.rejected == 1
+    # a sample without a command restarts the fit (no stale channel data in the sums)
+    from flv_ros.bench.estimator import io_case
+
+    _, s2, spec = io_case(FS, duration=6.0, seed=2)
+    est = SubbandEstimator(BANDS, FS, reference="arx")
+    est.process(s2.q[:2500], spec["delta"][:2500])
+    assert np.all(np.isfinite(est.reference_sigma))
+    for i in range(2500, 2500 + 2 * est.decimation):
+        est.update(s2.q[i], None)
+    n0 = 2500 + 2 * est.decimation
+    for i in range(n0, n0 + est.decimation):  # through one decimation instant
+        est.update(s2.q[i], spec["delta"][i])
+    assert np.all(np.isinf(est.reference_sigma))
     with pytest.raises(InputError):
         SubbandEstimator(BANDS, FS, reference="oe")
     with pytest.raises(InputError):

@@ -1,7 +1,7 @@
 r"""Sub-band DFT adaptive estimator of the bending frequencies (DESIGN §3).
 
 Input: the INS rate ``q[n]`` of one plane at the graph rate ``fs`` (optionally the
-actuator command ``delta[n]``, see "Rigid-body removal").  Output per mode ``j``: the
+actuator command ``delta[n]``, see "Rigid-body removal" and step 7).  Output per mode ``j``: the
 frequency estimate ``omega_hat_j`` (rad/s), the mode's amplitude in ``q`` (rad/s), a lock
 flag and the band SNR (dB).  The per-sample :meth:`SubbandEstimator.update` is the
 reference implementation; it is deterministic (no clock, no randomness) and uses plain
@@ -1163,7 +1163,8 @@ class SubbandEstimator:
         delta : float or None
             Actuator command (or deflection), rad.  Unused unless the estimator was built
             with ``reference`` (module docstring, step 7); then a non-finite value rejects
-            the sample like a non-finite ``q``, and ``None`` skips the reference update.
+            the sample like a non-finite ``q``, and ``None`` (no command for this sample)
+            restarts the input-output fit at the next decimation instant.
 
         Returns
         -------
@@ -1184,6 +1185,8 @@ class SubbandEstimator:
             dc = 0
         self._dcount = dc
         ref = self.reference is not None and delta is not None
+        if self.reference is not None and delta is None:
+            self._ref_gap = True  # a sample without delta: the fit restarts (step 7)
         if ref:
             dv = float(delta)
             if not math.isfinite(dv):
@@ -1623,6 +1626,7 @@ class SubbandEstimator:
         self._ref_ok = [False] * nb
         self._ref_last = [b.nominal for b in self.bands]
         self._ref_used = [False] * nb
+        self._ref_gap = False
 
     def _ref_restart(self, j: int) -> None:
         npar = self.reference_inputs + 1
@@ -1660,6 +1664,8 @@ class SubbandEstimator:
     def _reference_step(self, zs: list[complex], gap: bool) -> None:
         """Input-output fit of every band at a decimation instant (step 7)."""
         nb = self.n_modes
+        gap = gap or self._ref_gap
+        self._ref_gap = False
         us = list(self._ru_y)
         if self.cancel:  # the same combination as the rate's channels (step 2b)
             idx, tw, n_dft = self._idx, self._twiddle, self.n_dft
