@@ -116,8 +116,6 @@ def _upgrade_markers(bag: str | Path, names: list[str], ti: list[int], data: lis
     message of the announced stamp on each topic, the rule those bags were scored by),
     so today's consumers accept the replayed stream.  Bags whose markers already carry
     digests are left as they are.  Returns the number of markers rewritten (in place)."""
-    from types import SimpleNamespace
-
     from flv_ros.bags.reader import read_bag
     from flv_ros.ros import messages as m
 
@@ -151,7 +149,7 @@ def _upgrade_markers(bag: str | Path, names: list[str], ti: list[int], data: lis
                     p += 1
                 if p >= ks.size:
                     break
-                vec.append(SimpleNamespace(y=float(ys[p]), z=float(zs[p])))
+                vec.append((float(ys[p]), float(zs[p])))
                 pos[j] = p + 1
             if len(vec) < 2:
                 continue
