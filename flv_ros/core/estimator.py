@@ -336,6 +336,12 @@ _KEEP_TOL = 0.1
 the band width (2 % to acquire): a mode at the band edge next to a neighbour reads up to
 ~2 % of the width outside (measured 73.5 rad/s for a mode at 75 with one at 60)."""
 
+_ACQ_TOL = 0.05
+"""Edge tolerance of the coarse in-band test to acquire lock, relative to the band width,
+with the neighbour cancellation on (``cancel=False``: 2 %, what core.batch reproduces):
+a mode at 75 rad/s next to one at 60 reads 73.3-74.1 rad/s (3.7 % of the width below
+the band; phases (2, 3, 0) never locked band 3 with 2 %)."""
+
 _FAST_AGREE_COARSE = 0.25
 """Largest difference of the fast lag-L and lag-1 estimates, relative to the band width, for
 a clean fast window (a mixture of leaking neighbours gives inconsistent phase rates)."""
@@ -835,7 +841,10 @@ class SubbandEstimator:
             # band SNR of the plain channel = band SNR of the annihilated one * kappa
             kappa_tabs.append([float(v) for v in 10.0 * np.log10(noise_gain / g_ann**2)])
             gain_tables.append((float(b.lo), float(grid_w[1] - grid_w[0]), [float(v) for v in g]))
-        self._edge_tol = tuple(0.02 * (b.hi - b.lo) for b in bands)
+        # acquisition edge tolerance of the coarse in-band test (step 4); with the
+        # neighbour cancellation a mode at a band edge next to a neighbour reads up to
+        # ~3.7 % of the width outside (75 rad/s next to 60: 73.35), so 5 %
+        self._edge_tol = tuple((_ACQ_TOL if cancel else 0.02) * (b.hi - b.lo) for b in bands)
         self._fs_dec = fs / d
         self._coarse_lambda = math.exp(-d / (fs * window))
         self.lags = tuple(lags)
