@@ -149,12 +149,14 @@ Algorithm
    lies outside the band is not locked: the check uses the coarse, unambiguous
    lag-1 estimate ``omega_c + arg(R1) fs/D``, ``R1[m] = lambda R1[m-1] + z[m] conj(z[m-1])``
    (``lambda = exp(-D/(fs window))``; the lag-``L`` phase may wrap for out-of-band tones),
-   beyond ``[lo, hi]`` by more than 2 % of the band width: that is a neighbour's
+   beyond ``[lo, hi]`` by more than 2 % of the band width (5 % with ``cancel=True``): that
+   is a neighbour's
    leakage through the channel skirt (an absent mode next to a strong one), not a mode
    of this band.  With the neighbour cancellation on (``cancel=True``; with it off,
    steps 1-4 stay exactly as :mod:`flv_ros.core.batch` reproduces them) two more rules
-   hold: a locked band keeps its lock up to 10 % of the width outside (hysteresis: a mode
-   at the band edge next to a neighbour reads ~2 % outside), and the first ``settle_b``
+   hold: a locked band keeps its lock up to 10 % of the width outside, and acquires up to
+   5 % outside (a mode at the band edge next to a neighbour reads up to 3.7 % outside:
+   75 rad/s next to 60 reads 73.3-74.1), and the first ``settle_b``
    products after a reset (the decimated samples holding 99.9 % of the channel's
    impulse-response energy) are left out of the sums (zero products, and the fill count
    starts after them): the filters start from rest, and their start-up transient is not
@@ -333,8 +335,8 @@ model above the lock-window SNR (which a frequency drift lowers), dB."""
 
 _KEEP_TOL = 0.1
 """Edge tolerance of the coarse in-band test for a band that is already locked, relative to
-the band width (2 % to acquire): a mode at the band edge next to a neighbour reads up to
-~2 % of the width outside (measured 73.5 rad/s for a mode at 75 with one at 60)."""
+the band width (5 % to acquire): a mode at the band edge next to a neighbour reads up to
+3.7 % of the width outside (measured 73.3-74.1 rad/s for a mode at 75 with one at 60)."""
 
 _ACQ_TOL = 0.05
 """Edge tolerance of the coarse in-band test to acquire lock, relative to the band width,
