@@ -34,7 +34,6 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from flv_ros.core.estimator import EstimatorOutput
-from flv_ros.core.ins import InsSample
 from flv_ros.core.plant import PlantTruth
 
 PLANES = ("pitch", "yaw")
@@ -83,24 +82,8 @@ def clock_msg(ns: int) -> Clock:
     return Clock(clock=time_msg(ns))
 
 
-def _vec(values: Sequence[float]) -> Vector3:
-    return Vector3(x=float(values[0]), y=float(values[1]), z=float(values[2]))
-
-
 def _vec_yz(pitch: float, yaw: float) -> Vector3:
     return Vector3(x=0.0, y=float(pitch), z=float(yaw))
-
-
-def _arr(v: Vector3) -> np.ndarray:
-    return np.array((v.x, v.y, v.z))
-
-
-def vector3_stamped(stamp: Time, values: Sequence[float]) -> Vector3Stamped:
-    msg = Vector3Stamped()
-    msg.header.stamp = stamp
-    msg.header.frame_id = FRAME_ID
-    msg.vector = _vec(values)
-    return msg
 
 
 def planes_stamped(stamp: Time, pair: Sequence[float]) -> Vector3Stamped:
@@ -195,24 +178,6 @@ def truth_from_message(msg: Float64MultiArray | np.ndarray) -> PlantTruth:
     )
 
 
-def deflection_message(truth: PlantTruth, rate_hz: float) -> Vector3Stamped:
-    """``/flv/plant/deflection``: actual deflection, y = pitch, z = yaw (rad)."""
-    return planes_stamped(time_msg(tick_to_stamp_ns(truth.k, rate_hz)), truth.delta)
-
-
-# ------------------------------------------------------------------ INS
-def ins_messages(sample: InsSample, rate_hz: float) -> tuple[Vector3Stamped, Vector3Stamped]:
-    """(rate, angle) messages of one INS sample, stamped with the sample's time."""
-    stamp = time_msg(tick_to_stamp_ns(sample.k, rate_hz))
-    return planes_stamped(stamp, sample.rate), planes_stamped(stamp, sample.angle)
-
-
-def ins_sample_from(rate: Vector3Stamped, angle: Vector3Stamped, rate_hz: float) -> InsSample:
-    """Rebuild the :class:`InsSample` (tick and time from the rate message's stamp)."""
-    k = stamp_ns_to_tick(stamp_ns(rate), rate_hz)
-    return InsSample(k=k, t=tick_time(k, rate_hz), rate=planes_of(rate), angle=planes_of(angle))
-
-
 # ------------------------------------------------------------------ estimator
 # /flv/estimator/modes: std_msgs/Float64MultiArray.  data[0:2] = (t_k s, k) of the INS
 # sample; then a (plane, field) array, fields ESTIMATE_FIELDS.
@@ -249,21 +214,6 @@ def estimator_outputs_from(msg: Float64MultiArray | np.ndarray) -> list[Estimato
         outs.append(EstimatorOutput(a[i, 0:3], a[i, 3:6], lock, a[i, 6:9],
                                     rejected=int(a[i, 12])))
     return outs
-
-
-# ------------------------------------------------------------------ controller
-def command_message(stamp: Time, command: Sequence[float], rate_hz: float = 500.0
-                    ) -> Vector3Stamped:
-    """Deflection command, ``y = pitch, z = yaw`` (rad), stamped t_k of the tick it
-    answers, ``x`` its digest (:func:`command_digest`)."""
-    msg = planes_stamped(stamp, command)
-    k = stamp_ns_to_tick(stamp.sec * 1_000_000_000 + stamp.nanosec, rate_hz)
-    msg.vector.x = float(command_digest(k, (msg.vector.y, msg.vector.z)))
-    return msg
-
-
-def command_of(msg: Vector3Stamped) -> np.ndarray:
-    return planes_of(msg)
 
 
 # ------------------------------------------------------------------ INS tick marker
@@ -309,6 +259,7 @@ def angle_matches(digest: int, k: int, sample_k: int, msg: Stamped3) -> bool:
     return digest & _DIGEST_MASK == _crc(_TAG_ANGLE, k, sample_k, msg.y, msg.z)
 
 
+# ------------------------------------------------------------------ controller
 _TAG_COMMAND = 4
 
 
