@@ -64,9 +64,11 @@ def ins_per_tick(markers: TopicData, rate: TopicData, angle: TopicData, n: int,
                  rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
     """(rate, angle) the INS delivered at ticks 0..n-1, paired by its tick markers.
 
-    A tick's first marker is the INS's (``vector.x`` 1: delivered, 0: dropout); it
-    announces the sample's stamp tick ``vector.y``, matched with the next queued message
-    of that stamp on each topic (the graph consumers' rule); NaN where none was delivered.
+    The graph consumers' rule (:func:`flv_ros.ros.messages.pair_ins_by_markers`): a
+    tick's marker is its first one whose digest (``vector.z``) verifies, and its sample
+    the queued message of the announced stamp whose values match; bags recorded before
+    the digest (every ``vector.z`` 0) take a tick's first marker.  NaN where none was
+    delivered.
     """
     m = _m()
 
@@ -76,9 +78,12 @@ def ins_per_tick(markers: TopicData, rate: TopicData, angle: TopicData, n: int,
     def values(td: TopicData) -> np.ndarray:
         return np.column_stack([td.fields["vector.y"], td.fields["vector.z"]])
 
+    z = np.asarray(markers.fields["vector.z"], dtype=float)
+    # bags recorded before the digest carry z = 0 on every marker: first-marker rule
+    digests = z if np.any(z != 0.0) else None
     return m.pair_ins_by_markers(ticks(markers), markers.fields["vector.x"],
                                  markers.fields["vector.y"], ticks(rate), values(rate),
-                                 ticks(angle), values(angle), n)
+                                 ticks(angle), values(angle), n, marker_z=digests)
 
 
 def _by_tick(ticks: np.ndarray, values: np.ndarray, n: int, topic: str) -> np.ndarray:
@@ -135,13 +140,18 @@ def rebuild(bag: BagData, *, scenario: Scenario | None = None, mode: str | None 
     n = int(tick.max()) + 1 if tick.size else 0
     truth = _by_tick(tick, truth, n, m.TOPIC_TRUTH)
 
-    def pairs(topic: str) -> np.ndarray:
+    def pairs(topic: str, *, verify: bool = False) -> np.ndarray:
         td = bag.require(topic)
         k = np.rint(td.stamp_ns * rate / 1e9).astype(np.int64)
         v = np.column_stack([td.fields["vector.y"], td.fields["vector.z"]])
+        x = np.asarray(td.fields["vector.x"], dtype=float)
+        if verify and np.any(x != 0.0):  # the plant's rule: only commands that verify
+            ok = np.array([xi == m.command_digest(int(ki), (vi[0], vi[1]))
+                           for ki, vi, xi in zip(k, v, x, strict=True)], dtype=bool)
+            k, v = k[ok], v[ok]
         return _by_tick(k, v, n, topic)
 
-    command = pairs(m.TOPIC_COMMAND)
+    command = pairs(m.TOPIC_COMMAND, verify=True)
     markers = bag.topics.get(m.TOPIC_INS_TICK)
     if markers is not None and len(markers):
         ins_rate, ins_angle = ins_per_tick(markers, bag.require(m.TOPIC_INS_RATE),
