@@ -25,22 +25,60 @@ DESIGN §7 band-pass content after the settle time; q_T from plant truth, q_r - 
 1. bounded: its rigid rates stay below the divergence limit of the offline loop
    (10 rad/s) for the whole run (the criterion of ``simulate``, reported as
    ``bounded_fraction``);
-2. no growing bending: for every mode the q_T bending content of the last
-   ``GROWTH_WINDOW_S`` (10 s) is at most ``GROWTH_DB`` (+6 dB) above that of the 10 s
-   after the settle time.  (Windows of 5 s, the first version, flag stable modes: a mode
-   damped to zeta ~ 0.05 under random buffet has zeta omega T ~ 4 in 5 s at 17 rad/s, and
-   its 5 s content fluctuates by more than 6 dB in a few % of runs although it stays
-   3-10x below ``none``'s; measured on the 1000-run campaign.  The 5 s figure is still
-   reported, ``growing_fraction_5s``.)  This test has a false-alarm rate of its own: on a
-   perfectly stable, stationary buffet-driven mode near 21 rad/s it flags ~1 % of the
-   runs (the window RMS ratio has a spread of ~2.7 dB, set by the band-pass bandwidth and
-   the window; tests/test_montecarlo.py), so a 1000-run campaign of any controller that
-   leaves a buffet-driven residual is expected to show a few flagged runs.
+2. no negatively damped bending: for every mode j the damping estimated from the run's
+   own q_T over the post-settle window is at least ``DAMPING_MIN`` (0.001).  The estimate
+   (:func:`envelope_damping`): z(t), the analytic signal (Hilbert) of the mode-j
+   band-passed q_T (the content's filter, around the mean true omega_j), demodulated by
+   the true phase phi_j(t) = int omega_j(t) dt (the flight-time drift of omega_j over the
+   window, ~2 rad/s for mode 1, would otherwise rotate the lag products below and read as
+   damping: measured, a notch run with linearized zeta_1 = -0.005 read +0.0014), on
+   [t_settle + 0.5 s, T - 0.5 s] (the trims keep the Hilbert and band-pass edges out), and
+   the least-squares lag-tau (``DAMPING_LAG_S`` = 1 s) complex AR(1) coefficient::
+
+       rho = sum_t z(t + tau) conj(z(t)) / sum_t |z(t)|^2,
+       zeta_hat = -ln|rho| / (omega_j tau).
+
+   A mode q ~ exp((-zeta omega + i omega_d) t) has |rho| = exp(-zeta omega tau), so
+   zeta_hat is the damping of the mode as flown; a buffet-driven stable mode has a complex
+   envelope that is an Ornstein-Uhlenbeck process of decay rate zeta omega, whose
+   least-squares estimate scatters near the Cramer-Rao spread sqrt(zeta omega / T) / omega.
+   It uses every sample of the window (not two windows), and for a growing mode the late,
+   large samples dominate, so it is sharp where it matters.  It reads low for stable modes
+   (median 0.020 for zeta 0.035, 0.0068 for zeta 0.01: the band-pass's memory adds
+   correlation at lag tau) and slightly high for unstable ones (-0.0041 for -0.005); the
+   threshold is set on the same processing, so the rates below are the criterion's own.
+   Measured on buffet-driven single modes scored like the MC (500 Hz, 30 s, settle 5 s,
+   the metric's band-pass; tests/test_montecarlo.py, docs/vibration.md), zeta_hat < 0.001:
+
+   * false alarm, stationary stable mode at 21 rad/s, 2000 runs each (and 4000 of a
+     second generator): zeta 0.035: 0 (0 of 4000); zeta 0.015: 1 = 0.05 % (2 of 4000);
+     zeta 0.01: 0.65 % (0.4 % of 4000; from rest 0.5 %).  At zeta 0.01 no threshold on
+     this 25 s window gives <= 0.1 % together with >= 99 % detection of zeta -0.005 (the
+     two distributions overlap at the Cramer-Rao spread), so the stated low reference is
+     zeta 0.015, below the controller's damping targets 0.024-0.035;
+   * detection, a mode from rest at 20 rad/s, buffet-driven, 30 s, 2000 runs each:
+     zeta -0.01: 100 %; zeta -0.005: 99.3 % (the misses are sample paths whose content
+     does not grow over the 25 s: the buffet's phase opposes the mode and the last 5 s
+     hold 8-23 dB *less* than the first 5 s; no test on this window can flag them);
+     with a drift like the MC's (zeta -0.005, 24.6 rad/s +- 0.092 rad/s per s): 99.8 %
+     (97.3 % without the demodulation); stable zeta 0.015 with that drift: 0 of 1000.
+
+   On the 1000-run campaign the linearized loops (dispersed plant, nominal controller,
+   t = 60/75/90 s; docs/vibration.md) give a ground truth for the LTI modes: see there
+   for the confusion counts.  The previous test, the q_T content of the last
+   ``GROWTH_WINDOW_S`` (10 s) more than ``GROWTH_DB`` (+6 dB) above that of the 10 s after
+   settle, is still reported (``growing_fraction``, and ``growing_fraction_5s`` with 5 s
+   windows) but no longer fails a run: on a stationary stable mode it flags 1.2 % of the
+   runs at zeta 0.035 (3.5 % at 0.015; the 10 s RMS of a narrow-band process of
+   bandwidth B ~ 2 zeta omega scatters by ~1/sqrt(B T), so a two-window ratio is noisy),
+   it reads the build-up of a lightly damped mode from rest as growth, and it detects
+   zeta -0.005 in 98.1 % of runs.
 3. no sustained servo-limit cycling: in the last ``LATE_S`` (10 s) neither deflection nor
    deflection rate (pitch or yaw) comes within 1 % of its servo limit.
 
-Also reported: the fraction of runs whose servo never hit a limit, and per mode the
-fraction of runs whose bending content grew by more than 6 dB.
+Also reported: the fraction of runs whose servo never hit a limit, per mode the
+fraction of runs whose bending content grew by more than 6 dB, the fraction with
+zeta_hat < ``DAMPING_MIN`` and the distribution of zeta_hat.
 
 The loop is :func:`flv_ros.core.batch.simulate_batch` (validated against ``simulate``);
 chunks of runs go to worker processes (``concurrent.futures``), results are assembled
@@ -57,6 +95,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy import signal
 
 from flv_ros.core.batch import MODES, BatchVehicle, simulate_batch
 from flv_ros.core.estimator import bands_from_table
@@ -66,8 +105,11 @@ from flv_ros.core.vehicle import PLANES, Vehicle, load_vehicle
 
 LATE_S = 10.0  # s: the window at the end of a run checked for servo-limit cycling
 LIMIT_FRAC = 0.99  # a deflection or rate within 1 % of the servo limit counts as a hit
-GROWTH_DB = 6.0  # bending content growth (last window over the first) that fails a run
+GROWTH_DB = 6.0  # bending content growth (last window over the first), reported only
 GROWTH_WINDOW_S = 10.0  # s: the two windows compared for growth (module docstring)
+DAMPING_MIN = 0.001  # a mode whose estimated damping is below this fails a run
+DAMPING_LAG_S = 1.0  # s: lag of the envelope's AR(1) fit (module docstring)
+DAMPING_TRIM_S = 0.5  # s: cut at both ends of the post-settle window (edge effects)
 AERO_KEYS = ("Cz_alpha", "Cx0", "Cz_q", "Cm_q", "Cy_beta", "Cy_r", "Cn_r")
 MC_TAG = 0x4D43
 
@@ -160,6 +202,7 @@ def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
     content = np.full((R, M, 2, 3), np.nan)  # [run, mode, (q_T, delta), bending mode]
     growth = np.full((R, M, 3), np.nan)
     growth5 = np.full((R, M, 3), np.nan)
+    damping = np.full((R, M, 3), np.nan)
     wg = int(round(GROWTH_WINDOW_S * fs))
     late = slice(max(start, n - int(round(LATE_S * fs))), n)
     srv = vehicle.servo
@@ -179,11 +222,15 @@ def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
         yq = y[:, :, 0]  # (3, modes, n)
         growth[r, ok] = window_growth_db(yq, start, wg).T
         growth5[r, ok] = window_growth_db(yq, start, w5).T
-    growing = np.any(growth > GROWTH_DB, axis=2)
-    strict = res.stable & ~growing & ~limit_late
+        means = np.mean(om[start:], axis=0)
+        damping[r, ok] = envelope_damping(yq, means[:, None], start=start, fs=fs,
+                                          omega_true=om.T[:, None, :]).T
+    negative = np.any(damping < DAMPING_MIN, axis=2)
+    strict = res.stable & ~negative & ~limit_late
     return {"runs": list(runs), "stable": strict, "bounded": res.stable,
             "limit_late": limit_late, "clamps": res.servo_clamps,
             "content": content, "growth_db": growth, "growth_5s_db": growth5,
+            "damping": damping,
             "omega_factor": np.array([dr["omega"] for dr in draws])}
 
 
@@ -204,6 +251,28 @@ def window_growth_db(y: np.ndarray, start: int, n_win: int) -> np.ndarray:
     early = _rms(y[..., start:min(n, start + n_win)])
     last = _rms(y[..., max(start, n - n_win):])
     return 20.0 * np.log10(last / early)
+
+
+def envelope_damping(y: np.ndarray, omega: np.ndarray | float, *, start: int, fs: float,
+                     omega_true: np.ndarray | None = None, lag_s: float = DAMPING_LAG_S,
+                     trim_s: float = DAMPING_TRIM_S) -> np.ndarray:
+    """zeta_hat (...) of band-passed ``y`` (..., n) around ``omega`` (rad/s, broadcast
+    against ``y.shape[:-1]``) from sample ``start`` on: -ln|rho(tau)| / (omega tau), rho
+    the least-squares lag-tau AR(1) coefficient of the analytic signal demodulated by the
+    true phase phi(t) = int omega_true dt (``omega_true`` (..., n) broadcast against
+    ``y``; None: a constant frequency, which leaves |rho| unchanged) (module docstring)."""
+    z = signal.hilbert(np.asarray(y, dtype=float)[..., start:], axis=-1)
+    if omega_true is not None:
+        phi = np.cumsum(np.asarray(omega_true, dtype=float), axis=-1)[..., start:] / fs
+        z = z * np.exp(-1j * phi)
+    tr = int(round(trim_s * fs))
+    if tr:
+        z = z[..., tr:z.shape[-1] - tr]
+    m = int(round(lag_s * fs))
+    num = np.sum(z[..., m:] * np.conj(z[..., :-m]), axis=-1)
+    den = np.sum(np.abs(z[..., :-m]) ** 2, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return -np.log(np.abs(num) / den) / (lag_s * np.asarray(omega, dtype=float))
 
 
 def _rms(y: np.ndarray) -> np.ndarray:
@@ -237,7 +306,7 @@ def run_campaign(c: Campaign, *, workers: int = 1, vehicle_path: str | None = No
                     progress(done, c.n_runs)
     cat = {k: np.concatenate([p[k] for p in parts]) for k in
            ("stable", "bounded", "limit_late", "clamps", "content", "growth_db",
-            "growth_5s_db", "omega_factor")}
+            "growth_5s_db", "damping", "omega_factor")}
     cat["runs"] = [r for p in parts for r in p["runs"]]
     return cat
 
@@ -269,7 +338,10 @@ def summarize_campaign(c: Campaign, res: dict) -> dict:
                "growing_fraction": [float(np.mean(res["growth_db"][:, m, j] > GROWTH_DB))
                                     for j in range(3)],
                "growing_fraction_5s": [float(np.mean(res["growth_5s_db"][:, m, j] > GROWTH_DB))
-                                       for j in range(3)]}
+                                       for j in range(3)],
+               "negative_damping_fraction": [
+                   float(np.mean(res["damping"][:, m, j] < DAMPING_MIN)) for j in range(3)],
+               "damping_estimate": [_dist(res["damping"][:, m, j]) for j in range(3)]}
         if i0 is not None and name != "none":
             with np.errstate(divide="ignore", invalid="ignore"):
                 s = 20.0 * np.log10(content[:, m] / content[:, i0])
