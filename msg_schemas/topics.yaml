@@ -122,11 +122,19 @@ topics:
     rate: graph
     qos: loop
     stamp: data[0]
+    meaning: >-
+      Both planes' estimator outputs for tick k.  data[2] binds the message to its tick
+      and to its values: the controller takes, for tick k, the first estimate stamped k
+      whose digest verifies, so a foreign estimate stamped with a pending tick is never
+      used in place of the estimator's (foreign_unverified); a later one of the same
+      tick is stale.  Bags recorded before the digest have data_offset 2 (header t, k
+      only, 28 values); the bag scoring and the replay accept both layouts.
     layout:
-      data_offset: 2
+      data_offset: 3
       header:
         - {index: 0, name: t, units: s, meaning: "t_k of the tick the estimate is for (= the INS sample's time unless the sample was missing or stale)"}
         - {index: 1, name: k, units: "1", meaning: "tick k"}
+        - {index: 2, name: digest, units: "1", meaning: "digest (integer < 2**32, exact in float64; flv_ros.ros.messages.estimate_digest): the CRC-32 of (tag, k, the float64 bits of data[0] and of data[3:29] in order)"}
       dims: [{label: plane, size: 2, stride: 26}, {label: field, size: 13, stride: 13}]
       fields:
         - {index: 0, name: omega_hat1, units: rad/s, meaning: "frequency estimate, mode 1"}
@@ -174,7 +182,8 @@ topics:
       foreign_*: messages on the graph's topics that are not part of the stream and
       were dropped before the core (foreign publishers, forged stamps); unverified: an
       INS tick marker whose digest does not verify, an INS sample with the stamp of the
-      one used but other values, or (plant) a command without its digest.
+      one used but other values, (controller) an estimate without the digest of its tick
+      and values, or (plant) a command without its digest.
     fields:
       status[].name: {meaning: "'flv_ros: <node>'"}
       status[].hardware_id: {meaning: "'flv_ros'"}
@@ -182,7 +191,7 @@ topics:
       status[].values: {meaning: "key/value pairs, listed per node under values"}
     values:
       all: [ready, inputs_matched, outputs_matched, timing, rate_hz, instance (pid-start ns; a restarted node has a new one)]
-      plant: [tick, n_ticks, state (waiting|running|holding|done), commands (used), late_commands (real time: tick advanced without its command), overruns (real time: timer calls later than one period), command_clamps, servo_clamps (actuator limits), rejected_nonfinite, rejected_stale, rejected_future (commands not for the tick due), rejected_unverified (a command without its digest), restarts (restart holds completed)]
+      plant: [tick, n_ticks, state (waiting|running|holding|done), commands (used), 'late_commands (real time: tick advanced without its command)', 'overruns (real time: timer calls later than one period)', command_clamps, servo_clamps (actuator limits), rejected_nonfinite, rejected_stale, rejected_future (commands not for the tick due), rejected_unverified (a command without its digest), restarts (restart holds completed)]
       ins: [ticks, samples, dropouts, rejected_shape, rejected_nonfinite, rejected_stale, rejected_future (truth messages refused), overruns (handler longer than one period)]
       estimator: [ticks, rejected_missing, rejected_nonfinite, rejected_stale, rejected_future, rejected_shape (input guard), foreign_shape, foreign_nonfinite, foreign_stale, foreign_future, foreign_unverified, locked_pitch, locked_yaw (modes locked now), lock_acquired, lock_lost (transitions), overruns, max_tick_ms, last_tick]
-      controller: [commands, 'watchdog_ticks (real time: ticks produced with no INS marker)', rejected_missing, rejected_nonfinite, rejected_stale, rejected_future, rejected_shape (input guard), foreign_shape, foreign_nonfinite, foreign_stale, foreign_future, foreign_unverified, degraded (true while in the fallback), degraded_ticks, fade (weight of the vibration components 0..1), overruns, max_tick_ms, last_tick, vibration_control, needs_estimator]
+      controller: [commands, 'watchdog_ticks (real time: ticks produced with no INS marker)', rejected_missing, rejected_nonfinite, rejected_stale, rejected_future, rejected_shape (input guard), foreign_shape, foreign_nonfinite, foreign_stale, foreign_future, 'foreign_unverified (also estimates without their digest)', degraded (true while in the fallback), degraded_ticks, fade (weight of the vibration components 0..1), overruns, max_tick_ms, last_tick, vibration_control, needs_estimator]

@@ -1,8 +1,10 @@
 """Foreign input on the graph's topics (issue 7 item 4): a test publisher sends malformed
 messages (wrong array length, NaN, stamps from the past and the future, a burst at 10x
-the rate) on truth, INS rate, INS tick, estimate and command during a lockstep run.
-Each is rejected before it reaches the core and counted on /diagnostics by reason; the
-run goes on and still equals ``simulate()``; the recorded bag still scores.
+the rate) on truth, INS rate, INS tick, estimate and command during a lockstep run, and
+well-formed ones stamped with ticks still pending (INS samples, markers, estimates,
+commands) that lack the digest binding them to the real stream.  Each is rejected
+before it reaches the core and counted on /diagnostics by reason; the run goes on and
+still equals ``simulate()``; the recorded bag still scores.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ N_EACH = 10  # messages per kind of garbage
 BURST = 500  # past-stamped truth and future-stamped rate messages at 10x the rate
 FAR = 10**6  # a tick far in the future
 START_TICK = 300  # the plant's tick when the intruder starts publishing
-N_PENDING = 40  # rate, angle, two markers and a command stamped with a pending tick, each
+N_PENDING = 40  # rate, angle, two markers, an estimate and a command stamped with a
+# pending tick, each
 
 
 def _garbage(node, newest_tick) -> int:
@@ -101,6 +104,9 @@ def _garbage(node, newest_tick) -> int:
         pubs[m.TOPIC_INS_TICK].publish(v3(k, x=1.0, y=k, z=k))       # not the digest
         pubs[m.TOPIC_INS_TICK].publish(v3(k, x=0.0, y=-1.0, z=0.0))  # not the digest
         pubs[m.TOPIC_COMMAND].publish(v3(k - 1, y=0.1, z=0.1))       # no digest
+        est = arr(ne, k - 1, fill=1.0)  # the controller's pending tick or a later one:
+        est.data[m.ESTIMATE_DIGEST] = float(k)  # locked, plausible; not the digest
+        pubs[m.TOPIC_ESTIMATE].publish(est)
         time.sleep(0.002)
     period = 1.0 / (10 * RATE)  # the burst at 10x the graph rate
     t0 = time.perf_counter()
@@ -214,6 +220,61 @@ def test_intruder_with_pending_tick_never_paired(angle):
     assert sum(inputs.foreign.values()) == n_intruders, inputs.foreign
 
 
+def test_foreign_estimate_with_pending_tick_never_used():
+    """No graph: the controller's lockstep join (``estimate="join"``); before the
+    estimator's estimate of each pending tick arrive foreign estimates stamped with it
+    (no digest, a digest of other values, the legacy layout); every tick takes the
+    estimator's, every intruder is counted, and a second verified estimate of a tick
+    already produced is stale."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    from flv_ros.ros import messages as m
+    from flv_ros.ros.common import TickInputs
+
+    got = {}
+    inputs = TickInputs(RATE, lambda k, _r, _a, e: got.__setitem__(k, e), angle=True,
+                        estimate="join", estimate_size=m.ESTIMATE_SIZE)
+
+    def estimate(k: int, x: float) -> np.ndarray:
+        d = np.full(m.ESTIMATE_SIZE, x)
+        d[0], d[1] = m.tick_time(k, RATE), float(k)
+        d[m.ESTIMATE_DIGEST] = m.estimate_digest(k, d[0], d[m.ESTIMATE_OFFSET:])
+        return d
+
+    def feed_est(d: np.ndarray) -> None:  # serialized, as the subscription delivers it
+        if d.size == m.ESTIMATE_SIZE:
+            inputs.on_estimate(m.estimate_cdr_of(d))
+        else:
+            inputs.on_estimate(serialize_message(Float64MultiArray(data=[float(x) for x in d])))
+
+    stream = _ins_stream(30)
+    n_intruders = 0
+    for k in range(30):
+        _feed(inputs, stream[3 * k:3 * k + 3])  # the INS's tick k: waits for the estimate
+        if k % 2:
+            nodigest = estimate(k, 2.0)
+            nodigest[m.ESTIMATE_DIGEST] = float(k)
+            other = estimate(k, 3.0)
+            other[m.ESTIMATE_OFFSET] = 4.0  # a value the digest was not computed from
+            for d in (nodigest, other, np.delete(estimate(k, 5.0), m.ESTIMATE_DIGEST)):
+                feed_est(d)
+                n_intruders += 1
+            assert k not in got
+        feed_est(estimate(k, 0.5 + k))
+        assert k in got
+        if k % 5 == 4:  # a verified duplicate of the tick just produced
+            feed_est(estimate(k, 9.0))
+            n_intruders += 1
+    assert sorted(got) == list(range(30))
+    for k, e in got.items():
+        assert e.tobytes() == estimate(k, 0.5 + k).tobytes(), k
+    assert inputs.lost == 0
+    assert sum(inputs.foreign.values()) == n_intruders, inputs.foreign
+    assert (inputs.foreign["unverified"], inputs.foreign["shape"], inputs.foreign["stale"]) \
+        == (2 * 15, 15, 6)
+
+
 def test_forged_markers_cannot_stall_or_drop_a_tick():
     """Forged markers of a pending tick whose samples never come do not make the INS's
     tick be given up (MAX_PENDING counts only ticks whose marker verifies)."""
@@ -283,7 +344,7 @@ def test_foreign_input_rejected_counted_run_goes_on(ros_domain, tmp_path):
         assert [get(ctl, f"foreign_{r}") for r in ("shape", "nonfinite")] \
             == [2 * N_EACH, 2 * N_EACH]
         assert sum(get(ctl, f"foreign_{r}") for r in late) \
-            == 6 * N_EACH + BURST + 4 * N_PENDING
+            == 6 * N_EACH + BURST + 5 * N_PENDING
         assert get(plant, "rejected_nonfinite") == N_EACH
         assert sum(get(plant, f"rejected_{r}") for r in late) == 2 * N_EACH + N_PENDING
         # none of it reached the core: the run is still the offline one

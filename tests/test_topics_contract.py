@@ -46,7 +46,12 @@ def test_contract_names_types_and_code_agree():
     assert truth["data_offset"] == m.TRUTH_OFFSET
     est = names[m.TOPIC_ESTIMATE]["layout"]
     assert [f["name"] for f in est["fields"]] == list(m.ESTIMATE_FIELDS)
+    assert [h["name"] for h in est["header"]] == list(m.ESTIMATE_HEADER)
+    assert [h["index"] for h in est["header"]] == list(range(m.ESTIMATE_OFFSET))
+    assert est["header"][m.ESTIMATE_DIGEST]["name"] == "digest"
     assert est["data_offset"] == m.ESTIMATE_OFFSET
+    assert est["data_offset"] + est["dims"][0]["stride"] == m.ESTIMATE_SIZE
+    assert m.LEGACY_ESTIMATE_SIZE == m.ESTIMATE_SIZE - 1  # bags before the digest
     assert CONTRACT["qos"]["loop"]["depth"] == 1000
 
 
@@ -117,6 +122,103 @@ def test_truth_and_estimate_round_trip_bit_for_bit():
     k = 123457
     ns = m.tick_to_stamp_ns(k, 500.0)
     assert m.stamp_ns_to_tick(ns, 500.0) == k and m.tick_time(k, 500.0) == k * (1.0 / 500.0)
+
+
+def _estimates(n: int = 200) -> list[np.ndarray]:
+    """Estimate data of ``n`` ticks of the estimators on a noisy plant (current layout)."""
+    from flv_ros.core.closed_loop import make_estimators
+    from flv_ros.core.plant import Plant
+    from flv_ros.core.scenario import load_scenario
+    from flv_ros.core.vehicle import load_vehicle
+    from flv_ros.ros import messages as m
+
+    v = load_vehicle()
+    s = load_scenario(vehicle=v)
+    plant = Plant(v, s)
+    ests = make_estimators(v, s.rate_hz)
+    rng = np.random.default_rng(2)
+    out = []
+    for k in range(n):  # ticks 0..n-1
+        truth = plant.step(rng.normal(0, 1e-3, 2))
+        outs = [e.update(float(truth.rigid[i, 1]) + rng.normal(0, 1e-4))
+                for i, e in enumerate(ests)]
+        out.append(m.estimate_values(m.tick_time(k, s.rate_hz), k, outs))
+    return out
+
+
+def test_estimate_digest_binds_tick_time_and_every_value():
+    """data[2] verifies for the estimator's own message and for no change of one bit of
+    the tick, the time or any value; a legacy estimate (no digest) never verifies and is
+    upgraded to one that does, with the same outputs."""
+    from flv_ros.ros import messages as m
+
+    rows = _estimates()
+    for d in rows:
+        assert m.estimate_verifies(d)
+        assert 0 <= d[m.ESTIMATE_DIGEST] < 2**32 and d[m.ESTIMATE_DIGEST] % 1 == 0
+        assert m.estimate_verifies(m.f64_from_cdr(m.estimate_cdr_of(d)))
+    d = rows[-1]
+    bits = d.view(np.uint64)
+    for i in [0, 1, *range(m.ESTIMATE_OFFSET, m.ESTIMATE_SIZE)]:
+        for b in (0, 1, 31, 52, 63):
+            x = bits.copy()
+            x[i] ^= np.uint64(1 << b)
+            assert not m.estimate_verifies(x.view(np.float64)), (i, b)
+    other = d.copy()
+    other[m.ESTIMATE_OFFSET:] = rows[-2][m.ESTIMATE_OFFSET:]  # another tick's values
+    assert not m.estimate_verifies(other)
+    zero = d.copy()
+    zero[m.ESTIMATE_DIGEST] = 0.0  # a foreign publisher's zeros
+    assert not m.estimate_verifies(zero)
+    assert not m.estimate_verifies(d[:-1]) and not m.estimate_verifies(np.append(d, 0.0))
+    legacy = np.delete(d, m.ESTIMATE_DIGEST)
+    assert legacy.size == m.LEGACY_ESTIMATE_SIZE and not m.estimate_verifies(legacy)
+    up = m.upgraded_estimate(legacy)
+    assert up.tobytes() == d.tobytes()
+    for a, b in zip(m.estimator_outputs_from(legacy), m.estimator_outputs_from(d),
+                    strict=True):
+        for f in ("omega_hat", "amplitude", "lock", "snr_db"):
+            assert np.array_equal(getattr(a, f), getattr(b, f)), f
+        assert a.rejected == b.rejected
+    with pytest.raises(ValueError, match="values"):
+        m.estimator_outputs_from(d[:-2])
+
+
+def test_bag_scoring_reads_estimates_of_both_layouts():
+    """``bags.result.estimate_rows``: a bag of the current layout takes each tick's first
+    estimate that verifies (foreign ones of the same tick, with or without a digest of
+    other values, are left out); a bag recorded before the digest is read in the legacy
+    layout (the tick's first well-formed message)."""
+    from flv_ros.bags.reader import TopicData
+    from flv_ros.bags.result import estimate_rows
+    from flv_ros.ros import messages as m
+
+    rows = _estimates(20)
+
+    def topic(msgs: list[np.ndarray]) -> TopicData:
+        width = max(r.size for r in msgs)
+        cols = np.full((len(msgs), width), np.nan)
+        for i, r in enumerate(msgs):
+            cols[i, :r.size] = r
+        return TopicData(name=m.TOPIC_ESTIMATE, msgtype="std_msgs/msg/Float64MultiArray",
+                         log_ns=np.arange(len(msgs)),
+                         fields={f"data[{i}]": cols[:, i] for i in range(width)})
+
+    msgs = []
+    for k, r in enumerate(rows):
+        if k % 3 == 1:  # an intruder stamped with the tick, first: no valid digest
+            fake = r.copy()
+            fake[m.ESTIMATE_OFFSET:] = 1.0
+            msgs.append(fake)
+        if k % 5 == 2:  # a legacy-width intruder
+            msgs.append(np.delete(r, m.ESTIMATE_DIGEST) * 0.5)
+        msgs.append(r)
+    got, off = estimate_rows(topic(msgs))
+    assert off == m.ESTIMATE_OFFSET and np.array_equal(got, np.array(rows))
+    legacy = [np.delete(r, m.ESTIMATE_DIGEST) for r in rows]
+    got, off = estimate_rows(topic([legacy[0], *legacy[:5], np.append(legacy[5], 7.0),
+                                    *legacy[5:]]))
+    assert off == m.LEGACY_ESTIMATE_OFFSET and np.array_equal(got, np.array(legacy))
 
 
 def test_serialized_messages_are_rclpys_bit_for_bit():

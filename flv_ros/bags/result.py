@@ -9,6 +9,7 @@ same values, as ``flv-ros sim`` scores the offline loop.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,11 +39,13 @@ def _m():
     return messages
 
 
-def array_rows(td: TopicData, width: int) -> np.ndarray:
+def array_rows(td: TopicData, width: int, *,
+               verify: Callable[[np.ndarray], bool] | None = None) -> np.ndarray:
     """(n, width) values of a ``Float64MultiArray`` topic (fields ``data[i]``), keeping only
     the rows that form the tick sequence 0, 1, 2, ... (``data[1]`` = tick): well-formed,
-    finite, each the next tick.  Foreign messages on the topic (wrong length, NaN, stamps
-    out of sequence) are left out, as the graph's consumers leave them out."""
+    finite, each the next tick, and passing ``verify`` if given (the estimate's digest).
+    Foreign messages on the topic (wrong length, NaN, stamps out of sequence, no digest)
+    are left out, as the graph's consumers leave them out."""
     n = len(td)
     cols = [td.fields.get(f"data[{i}]", np.full(n, np.nan)) for i in range(width)]
     if n and not any(f"data[{i}]" in td.fields for i in range(width)):
@@ -55,9 +58,25 @@ def array_rows(td: TopicData, width: int) -> np.ndarray:
     keep = []
     for i in range(n):
         row = values[i]
-        if not too_long[i] and np.all(np.isfinite(row)) and row[1] == len(keep):
+        if not too_long[i] and np.all(np.isfinite(row)) and row[1] == len(keep) \
+                and (verify is None or verify(row)):
             keep.append(i)
     return values[keep]
+
+
+def estimate_rows(td: TopicData) -> tuple[np.ndarray, int]:
+    """(rows, data_offset) of the estimator topic, in the layout the bag was recorded
+    with: the current one (header t, k, digest; a tick's estimate is its first message
+    whose digest verifies, the controller's rule), or, for bags recorded before the
+    digest (no message of the current width verifies), the legacy one (header t, k; a
+    tick's first well-formed message)."""
+    m = _m()
+    has_new = f"data[{m.ESTIMATE_SIZE - 1}]" in td.fields
+    rows = array_rows(td, m.ESTIMATE_SIZE, verify=m.estimate_verifies) if has_new \
+        else np.zeros((0, m.ESTIMATE_SIZE))
+    if len(rows):
+        return rows, m.ESTIMATE_OFFSET
+    return array_rows(td, m.LEGACY_ESTIMATE_SIZE), m.LEGACY_ESTIMATE_OFFSET
 
 
 def ins_per_tick(markers: TopicData, rate: TopicData, angle: TopicData, n: int,
@@ -175,9 +194,9 @@ def rebuild(bag: BagData, *, scenario: Scenario | None = None, mode: str | None 
     if with_estimator is None:
         with_estimator = needs_estimator(result.mode)
     if with_estimator and est is not None and len(est):
-        rows = array_rows(est, m.ESTIMATE_OFFSET + 2 * m.NF_ESTIMATE)
+        rows, off = estimate_rows(est)
         e = _by_tick(rows[:, 1].astype(np.int64), rows, n, m.TOPIC_ESTIMATE)
-        e = e[:, m.ESTIMATE_OFFSET:].reshape(n, 2, m.NF_ESTIMATE)
+        e = e[:, off:].reshape(n, 2, m.NF_ESTIMATE)
         result.omega_hat, result.amplitude = e[:, :, 0:3].copy(), e[:, :, 3:6].copy()
         result.lock = e[:, :, 9:12] > 0.5
     q_r = result.rigid[:, :, 1]

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -126,12 +126,15 @@ class Capture(FlvNode):
                 out[k] = (r[1], r[2])
         return out
 
-    def sequence(self, topic: str, size: int) -> np.ndarray:
+    def sequence(self, topic: str, size: int, *,
+                 verify: Callable[[np.ndarray], bool] | None = None) -> np.ndarray:
         """Rows of an array topic that form the tick sequence 0, 1, 2, ... (well-formed,
-        finite, each the next tick): foreign messages on the topic are left out."""
+        finite, each the next tick, and passing ``verify`` if given: the estimate's
+        digest): foreign messages on the topic are left out."""
         rows = []
         for r in self.data.get(topic, []):
-            if r.size == size and np.all(np.isfinite(r)) and r[1] == len(rows):
+            if r.size == size and np.all(np.isfinite(r)) and r[1] == len(rows) \
+                    and (verify is None or verify(r)):
                 rows.append(r)
         return np.array(rows).reshape(-1, size)
 
@@ -187,7 +190,8 @@ class Capture(FlvNode):
         )
         res.counters.update(self.run_counters())
         if self.data.get(m.TOPIC_ESTIMATE):
-            est = self.sequence(m.TOPIC_ESTIMATE, m.ESTIMATE_OFFSET + 2 * m.NF_ESTIMATE)
+            est = self.sequence(m.TOPIC_ESTIMATE, m.ESTIMATE_SIZE,
+                                verify=m.estimate_verifies)  # the controller's rule
             est = est[:n, m.ESTIMATE_OFFSET:]
             est = est.reshape(-1, 2, m.NF_ESTIMATE)
             if est.shape[0] == n:

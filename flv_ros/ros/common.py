@@ -280,20 +280,24 @@ class TickInputs:
     Foreign input cannot take the INS's place: a foreign marker or sample only becomes
     part of tick k if it reproduces the INS's digest, so a message stamped with a tick
     that is still pending waits beside the INS's and is dropped when the tick is
-    produced.  Messages that cannot belong to the INS's stream are dropped and counted
-    in :attr:`foreign` by reason (``shape``, ``nonfinite``, ``stale``, ``future``,
-    ``unverified``: a marker whose digest does not verify, or a sample with the stamp
-    of the one used but other values): marker ticks must be newer than the newest tick
-    taken and at most ``FUTURE_TICKS`` + 1 beyond the newest marker held; sample stamps
-    must not be older than the last sample used nor more than one second of ticks ahead
-    of the tick due; a queued message found ahead of the one used is dropped when its
-    tick is processed.  A tick none of whose markers has verified while ``MAX_PENDING``
-    later ticks have one that does is given up (produced with no sample, counted in
-    :attr:`lost`), so a forged marker cannot stall the stream.  A real sample with NaN
-    (the ``ins_nonfinite`` fault) is announced by its marker and reaches the core's input
-    guard, which rejects it exactly as offline.
+    produced.  Messages that cannot belong to the INS's stream are dropped and counted in
+    :attr:`foreign` by reason (``shape``, ``nonfinite``, ``stale``, ``future``,
+    ``unverified``: a marker whose digest does not verify, a sample with the stamp of
+    the one used but other values, or an estimate without its digest): marker ticks must
+    be newer than the newest tick taken and at most ``FUTURE_TICKS`` + 1 beyond the
+    newest marker held; sample stamps must not be older than the last sample used nor
+    more than one second of ticks ahead of the tick due; a queued message found ahead of
+    the one used is dropped when its tick is processed.  A tick none of whose markers has
+    verified while ``MAX_PENDING`` later ticks have one that does is given up (produced
+    with no sample, counted in :attr:`lost`), so a forged marker cannot stall the
+    stream.  A real sample with NaN (the ``ins_nonfinite`` fault) is announced by its
+    marker and reaches the core's input guard, which rejects it exactly as offline.
 
-    ``estimate="latest"`` (real time): the newest well-formed estimate received is used,
+    An estimate is taken only if it carries the digest of its own tick and values
+    (:func:`flv_ros.ros.messages.estimate_verifies`; ``unverified`` otherwise), so a
+    foreign estimate stamped with a pending tick never takes the estimator's place; of
+    the estimates of one tick the first that verifies is used, later ones are ``stale``.
+    ``estimate="latest"`` (real time): the newest verified estimate received is used,
     the controller never waits for the estimator.  ``now`` (real time) gives steady
     seconds, so that after a gap the tick due advances with the wall clock.
     """
@@ -413,6 +417,9 @@ class TickInputs:
             return
         if self.last_marker >= 0 and k > self._due():
             self._reject("future")
+            return
+        if not m.estimate_verifies(msg):  # not the estimator's: no digest of its values
+            self._reject("unverified")
             return
         if self._estimate == "latest":
             self.latest_estimate, self._latest_k = msg, k

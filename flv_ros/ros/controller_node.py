@@ -13,15 +13,16 @@ Clocking (see :class:`flv_ros.ros.common.TickInputs`): tick k is produced when t
 marker ``/flv/ins/tick`` of tick k is held together with the ``/flv/ins/rate`` and
 ``/flv/ins/angle`` messages it announces (none in a dropout) and, when the
 vibration-control mode needs the estimator, in lockstep the ``/flv/estimator/modes``
-message of tick k.  In real time the controller never waits for the estimator (it uses
-the newest estimate it holds, normally that of tick k - 1) and it keeps its own tick:
-it follows the plant's ``/clock`` (published every tick in both modes): when no INS
-marker has arrived for ``WATCHDOG_GRACE_S`` (20 ms, steady clock) while the plant is at
-tick c, every tick up to c - ``WATCHDOG_GRACE_TICKS`` not yet produced is produced with
-no sample (counted in ``watchdog_ticks``).  A dead or silent INS thus drives the
-controller into its fallback within about 40 ms (grace + 10 missing ticks) of its last
-sample, and the plant keeps receiving commands; a merely late but flowing INS (CPU
-load) does not trigger it.
+message of tick k: the first one that carries the digest of its tick and values
+(data[2]; an estimate without it is foreign, ``foreign_unverified``).  In real time the
+controller never waits for the estimator (it uses the newest estimate it holds, normally
+that of tick k - 1) and it keeps its own tick: it follows the plant's ``/clock``
+(published every tick in both modes): when no INS marker has arrived for
+``WATCHDOG_GRACE_S`` (20 ms, steady clock) while the plant is at tick c, every tick up
+to c - ``WATCHDOG_GRACE_TICKS`` not yet produced is produced with no sample (counted in
+``watchdog_ticks``).  A dead or silent INS thus drives the controller into its fallback
+within about 40 ms (grace + 10 missing ticks) of its last sample, and the plant keeps
+receiving commands; a merely late but flowing INS (CPU load) does not trigger it.
 """
 
 from __future__ import annotations
@@ -70,7 +71,7 @@ class ControllerNode(FlvNode):
             policy = "join" if self.lockstep else "latest"
         now = None if self.lockstep else self._now
         self.inputs = TickInputs(self.rate_hz, self._on_tick, angle=True, estimate=policy,
-                                 estimate_size=m.ESTIMATE_OFFSET + 2 * m.NF_ESTIMATE, now=now)
+                                 estimate_size=m.ESTIMATE_SIZE, now=now)
         subs = [
             self.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, self.inputs.on_rate, qos,
                                      raw=True),

@@ -8,7 +8,8 @@ None in a dropout (see :class:`flv_ros.ros.common.TickInputs`).  A non-finite, s
 (stuck sensor) or missing sample is rejected by the guard, adaptation freezes and the
 estimates are held until samples return, as offline.  Both planes' outputs (omega_hat,
 amplitude, band SNR, lock, rejected count) go out in one ``/flv/estimator/modes``
-message stamped with tick k.
+message stamped with tick k and carrying the digest of its tick and values (data[2],
+:func:`flv_ros.ros.messages.estimate_digest`), which the controller checks.
 
 Health (``/diagnostics``): ``rejected_<reason>`` of the guard (missing, nonfinite,
 stale, future, shape), ``foreign_<reason>`` (messages that are not the INS's), locked

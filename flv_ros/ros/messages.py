@@ -15,7 +15,8 @@ Axis conventions (REP 103): a per-plane scalar pair travels in a ``Vector3`` as
 ``y = pitch``, ``z = yaw`` (``x`` = roll, unused, 0).  The two bundles that carry many
 values per tick (plant truth, estimator output) are ``std_msgs/Float64MultiArray``
 with a (plane, field) layout; their first ``layout.data_offset`` values are the sample
-header (time t_k in s and tick k as float64, exact below 2**53).  One message per hop
+header (time t_k in s and tick k as float64, exact below 2**53; the estimate also its
+digest, :func:`estimate_digest`).  One message per hop
 and tick keeps the multi-process loop fast (each message costs tens of microseconds).
 """
 
@@ -179,16 +180,72 @@ def truth_from_message(msg: Float64MultiArray | np.ndarray) -> PlantTruth:
 
 
 # ------------------------------------------------------------------ estimator
-# /flv/estimator/modes: std_msgs/Float64MultiArray.  data[0:2] = (t_k s, k) of the INS
-# sample; then a (plane, field) array, fields ESTIMATE_FIELDS.
-ESTIMATE_HEADER = ("t", "k")
+# /flv/estimator/modes: std_msgs/Float64MultiArray.  data[0:3] = (t_k s, k, digest) of
+# the tick; then a (plane, field) array, fields ESTIMATE_FIELDS.  The digest
+# (:func:`estimate_digest`) binds the message to its tick and to its values, so the
+# controller tells the estimator's estimate from a foreign message stamped with the
+# same tick.  Bags recorded before the digest carry the legacy layout: data[0:2] =
+# (t_k, k), then the same array (``LEGACY_ESTIMATE_*``).
+ESTIMATE_HEADER = ("t", "k", "digest")
 ESTIMATE_FIELDS = (
     "omega_hat1", "omega_hat2", "omega_hat3", "amplitude1", "amplitude2", "amplitude3",
     "snr_db1", "snr_db2", "snr_db3", "lock1", "lock2", "lock3", "rejected",
 )
 ESTIMATE_OFFSET = len(ESTIMATE_HEADER)
 NF_ESTIMATE = len(ESTIMATE_FIELDS)
+ESTIMATE_SIZE = ESTIMATE_OFFSET + 2 * NF_ESTIMATE
+ESTIMATE_DIGEST = 2  # index of the digest in data
+LEGACY_ESTIMATE_OFFSET = 2  # bags recorded before the digest: data[0:2] = (t_k, k)
+LEGACY_ESTIMATE_SIZE = LEGACY_ESTIMATE_OFFSET + 2 * NF_ESTIMATE
 _ESTIMATE_LAYOUT = _layout(ESTIMATE_OFFSET, NF_ESTIMATE)
+_TAG_ESTIMATE = 5
+_ESTIMATE_HEAD = struct.Struct("<Bqd")
+
+
+def estimate_digest(k: int, t: float, values: np.ndarray) -> int:
+    """``data[2]`` of the estimate of tick ``k``: the CRC-32 (an integer < 2**32, exact in
+    float64) of (tag, k, the float64 bits of ``t`` and of the 2 x 13 values in their
+    order), so a message verifies only if its tick, its time and every value are those
+    the digest was computed from, bit for bit."""
+    head = _ESTIMATE_HEAD.pack(_TAG_ESTIMATE, k, t)
+    return zlib.crc32(np.ascontiguousarray(values, dtype="<f8").tobytes(), zlib.crc32(head))
+
+
+def estimate_verifies(msg: Float64MultiArray | np.ndarray) -> bool:
+    """Whether an estimate (message or data) has the current layout and carries the
+    digest of its own tick, time and values (the controller's rule for taking it)."""
+    d = _data(msg)
+    if d.size != ESTIMATE_SIZE:
+        return False
+    k = d[1]
+    if not (math.isfinite(k) and k == math.floor(k) and 0 <= k < 2**62):
+        return False
+    return float(d[ESTIMATE_DIGEST]) == estimate_digest(int(k), float(d[0]),
+                                                        d[ESTIMATE_OFFSET:])
+
+
+def estimate_offset(size: int) -> int:
+    """``data_offset`` of an estimate of ``size`` values: the current or the legacy layout
+    (ValueError for any other size)."""
+    if size == ESTIMATE_SIZE:
+        return ESTIMATE_OFFSET
+    if size == LEGACY_ESTIMATE_SIZE:
+        return LEGACY_ESTIMATE_OFFSET
+    raise ValueError(f"estimate message has {size} values, expected {ESTIMATE_SIZE} "
+                     f"(or {LEGACY_ESTIMATE_SIZE} before the digest)")
+
+
+def upgraded_estimate(d: np.ndarray) -> np.ndarray:
+    """A legacy estimate's data (no digest) in the current layout, with its digest."""
+    d = np.asarray(d, dtype=float)
+    if d.size != LEGACY_ESTIMATE_SIZE:
+        raise ValueError(f"legacy estimate has {d.size} values, expected "
+                         f"{LEGACY_ESTIMATE_SIZE}")
+    out = np.empty(ESTIMATE_SIZE)
+    out[0:2] = d[0:2]
+    out[ESTIMATE_OFFSET:] = d[LEGACY_ESTIMATE_OFFSET:]
+    out[ESTIMATE_DIGEST] = estimate_digest(int(d[1]), float(d[0]), out[ESTIMATE_OFFSET:])
+    return out
 
 
 def estimate_message(sample_t: float, k: int, outs: Sequence[EstimatorOutput]) -> Float64MultiArray:
@@ -198,15 +255,14 @@ def estimate_message(sample_t: float, k: int, outs: Sequence[EstimatorOutput]) -
 
 
 def estimator_outputs_from(msg: Float64MultiArray | np.ndarray) -> list[EstimatorOutput]:
-    """Rebuild both planes' :class:`EstimatorOutput` (read-only arrays), bit for bit."""
+    """Rebuild both planes' :class:`EstimatorOutput` (read-only arrays), bit for bit, from
+    an estimate of the current layout (or the legacy one, without the digest)."""
     d = _data(msg)
-    if d.size != ESTIMATE_OFFSET + 2 * NF_ESTIMATE:
-        raise ValueError(f"estimate message has {d.size} values, expected "
-                         f"{ESTIMATE_OFFSET + 2 * NF_ESTIMATE}")
+    off = estimate_offset(d.size)
     if d.flags.writeable:  # a message's own buffer: copy (a decoded one is read-only)
         d = d.copy()
         d.flags.writeable = False
-    a = d[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
+    a = d[off:].reshape(2, NF_ESTIMATE)
     outs = []
     for i in (0, 1):
         lock = a[i, 9:12] > 0.5
@@ -466,7 +522,7 @@ def f64_from_cdr(raw: bytes) -> np.ndarray | None:
 
 
 _TRUTH_CODEC = _ArrayCodec(_TRUTH_LAYOUT, TRUTH_OFFSET + 2 * NF_TRUTH)
-_ESTIMATE_CODEC = _ArrayCodec(_ESTIMATE_LAYOUT, ESTIMATE_OFFSET + 2 * NF_ESTIMATE)
+_ESTIMATE_CODEC = _ArrayCodec(_ESTIMATE_LAYOUT, ESTIMATE_SIZE)
 
 
 def truth_values(truth: PlantTruth) -> np.ndarray:
@@ -491,8 +547,9 @@ def truth_cdr(truth: PlantTruth) -> bytes:
 
 
 def estimate_values(sample_t: float, k: int, outs: Sequence[EstimatorOutput]) -> np.ndarray:
-    """The ``/flv/estimator/modes`` data of both planes' outputs at tick ``k``."""
-    out = np.empty(ESTIMATE_OFFSET + 2 * NF_ESTIMATE)
+    """The ``/flv/estimator/modes`` data of both planes' outputs at tick ``k`` (with the
+    digest, :func:`estimate_digest`)."""
+    out = np.empty(ESTIMATE_SIZE)
     out[0], out[1] = float(sample_t), float(k)
     a = out[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
     for i, o in enumerate(outs):
@@ -501,9 +558,17 @@ def estimate_values(sample_t: float, k: int, outs: Sequence[EstimatorOutput]) ->
         a[i, 6:9] = o.snr_db
         a[i, 9:12] = o.lock
         a[i, 12] = o.rejected
+    out[ESTIMATE_DIGEST] = estimate_digest(int(k), out[0], out[ESTIMATE_OFFSET:])
     return out
 
 
 def estimate_cdr(sample_t: float, k: int, outs: Sequence[EstimatorOutput]) -> bytes:
     """Serialized ``/flv/estimator/modes`` message at tick ``k``."""
     return _ESTIMATE_CODEC.encode(estimate_values(sample_t, k, outs))
+
+
+def estimate_cdr_of(values: np.ndarray) -> bytes:
+    """Serialized ``/flv/estimator/modes`` message of ready data (current layout)."""
+    if np.size(values) != ESTIMATE_SIZE:
+        raise ValueError(f"estimate has {np.size(values)} values, expected {ESTIMATE_SIZE}")
+    return _ESTIMATE_CODEC.encode(values)

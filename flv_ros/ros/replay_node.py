@@ -13,7 +13,9 @@ Two pacings:
 
 A bag recorded before the INS tick marker carried its digest gets the digests computed
 from its own INS messages (:func:`_upgrade_markers`), so today's estimator and
-controller accept its stream.
+controller accept its stream; likewise its estimator messages, recorded before the
+estimate carried a digest, are republished in the current layout with their digests
+(:func:`_upgrade_estimates`).
 
 Before the first message the replayer waits until every publisher is matched and the
 nodes named in ``wait_for`` report ready on ``/diagnostics`` (as the plant does).
@@ -99,6 +101,7 @@ def load_recorded(bag: str | Path, topics: Sequence[str] | None, rate_hz: float 
     finally:
         reader.close()
     _upgrade_markers(bag, names, ti, data, rate)
+    _upgrade_estimates(names, ti, data)
     tick_a = np.asarray(tick, dtype=np.int64)
     for i in range(1, len(tick_a)):  # untimed messages go with the tick before them
         if tick_a[i] < 0:
@@ -161,6 +164,33 @@ def _upgrade_markers(bag: str | Path, names: list[str], ti: list[int], data: lis
         new[i] = types.serialize(mk, msgtype)
     if not legacy:
         return 0
+    for i, raw in new.items():
+        data[i] = raw
+    return len(new)
+
+
+def _upgrade_estimates(names: list[str], ti: list[int], data: list[bytes]) -> int:
+    """Bags recorded before the estimate carried its digest (data[0:2] = (t_k, k), then
+    the values): rewrite the estimator's messages (those forming the tick sequence 0, 1,
+    2, ..., the rule those bags were scored by) in the current layout with their digest,
+    so today's controller accepts them; other messages on the topic are left as they
+    are (foreign input then as now).  Bags with a message of the current layout that
+    verifies are left as they are.  Returns the number of messages rewritten (in place)."""
+    from flv_ros.ros import messages as m
+
+    if m.TOPIC_ESTIMATE not in names:
+        return 0
+    i_est = names.index(m.TOPIC_ESTIMATE)
+    new: dict[int, bytes] = {}
+    for i in (j for j, t in enumerate(ti) if t == i_est):
+        d = m.f64_from_cdr(data[i])
+        if d is None:
+            continue
+        if m.estimate_verifies(d):
+            return 0
+        if d.size == m.LEGACY_ESTIMATE_SIZE and not m.array_problem(d, d.size) \
+                and int(d[1]) == len(new):
+            new[i] = m.estimate_cdr_of(m.upgraded_estimate(d))
     for i, raw in new.items():
         data[i] = raw
     return len(new)
