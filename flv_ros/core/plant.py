@@ -43,30 +43,86 @@ from flv_ros.core.vehicle import PlaneModel, Servo, Vehicle, VehicleState
 
 NX = 11  # states per plane
 NW = 4  # exogenous inputs per plane: alpha_w, d1, d2, d3
-NOISE_BLOCK = 1024  # buffet noise is drawn in blocks of this many ticks
+NOISE_BLOCK = 1024  # buffet and turbulence noise are drawn in blocks of this many ticks
 I_Q, I_THETA, I_G, I_GDOT, I_DELTA, I_DRATE = 1, 2, slice(3, 6), slice(6, 9), 9, 10
+NS = 2 * NX  # states, both planes
+# inputs after the states in the stepped vector [x; v]: u[k-n-1] (2), u[k-n] (2), then per
+# plane [alpha_w, d1, d2, d3]
+O_OLD, O_NEW, O_W = NS, NS + 2, NS + 4
+O_WIND = (O_W, O_W + NW)
 
 
-@dataclass(slots=True)
 class PlantTruth:
     """Truth at one tick, both planes (index 0 = pitch, 1 = yaw).
 
     ``rigid[p] = (alpha, q, theta)`` (rad, rad/s, rad); ``g``, ``g_dot`` modal coordinates
     (m, m/s); ``delta`` actual deflection (rad); ``omega`` true modal frequencies (rad/s);
     ``sigma`` mode slopes at the INS (rad/m); ``wind`` wind angle (rad).
+
+    The state fields are views of one snapshot ``state`` (2, NX) in the plant's layout
+    that nothing changes afterwards; they are made when read, because the plant takes a
+    truth every tick and most consumers read only a few fields.
     """
 
-    k: int
-    t: float
-    flight_time: float
-    rigid: np.ndarray  # (2, 3)
-    g: np.ndarray  # (2, 3)
-    g_dot: np.ndarray  # (2, 3)
-    delta: np.ndarray  # (2,)
-    delta_rate: np.ndarray  # (2,)
-    omega: np.ndarray  # (2, 3)
-    sigma: np.ndarray  # (2, 3)
-    wind: np.ndarray  # (2,)
+    __slots__ = ("k", "t", "flight_time", "_x", "omega", "sigma", "_wind")
+
+    def __init__(
+        self, k: int, t: float, flight_time: float, rigid: np.ndarray, g: np.ndarray,
+        g_dot: np.ndarray, delta: np.ndarray, delta_rate: np.ndarray, omega: np.ndarray,
+        sigma: np.ndarray, wind: np.ndarray,
+    ):
+        x = np.empty((2, NX))
+        x[:, 0:3] = rigid
+        x[:, I_G] = g
+        x[:, I_GDOT] = g_dot
+        x[:, I_DELTA] = delta
+        x[:, I_DRATE] = delta_rate
+        self.k, self.t, self.flight_time = k, t, flight_time
+        self._x = x.reshape(2 * NX)
+        self.omega, self.sigma, self._wind = omega, sigma, wind
+
+    @classmethod
+    def from_state(
+        cls, k: int, t: float, flight_time: float, x: np.ndarray, omega: np.ndarray,
+        sigma: np.ndarray, wind: tuple[float, float] | np.ndarray,
+    ) -> PlantTruth:
+        """Wrap the state ``x`` (22,), which the caller never changes again (no copy)."""
+        obj = object.__new__(cls)
+        obj.k, obj.t, obj.flight_time = k, t, flight_time
+        obj._x, obj.omega, obj.sigma, obj._wind = x, omega, sigma, wind
+        return obj
+
+    @property
+    def state(self) -> np.ndarray:
+        """The state (2, NX): pitch row, yaw row, columns as :data:`NX` documents."""
+        return self._x.reshape(2, NX)
+
+    @property
+    def rigid(self) -> np.ndarray:  # (2, 3)
+        return self._x.reshape(2, NX)[:, 0:3]
+
+    @property
+    def g(self) -> np.ndarray:  # (2, 3)
+        return self._x.reshape(2, NX)[:, I_G]
+
+    @property
+    def g_dot(self) -> np.ndarray:  # (2, 3)
+        return self._x.reshape(2, NX)[:, I_GDOT]
+
+    @property
+    def delta(self) -> np.ndarray:  # (2,)
+        return self._x.reshape(2, NX)[:, I_DELTA]
+
+    @property
+    def delta_rate(self) -> np.ndarray:  # (2,)
+        return self._x.reshape(2, NX)[:, I_DRATE]
+
+    @property
+    def wind(self) -> np.ndarray:  # (2,)
+        w = self._wind
+        if not isinstance(w, np.ndarray):  # the plant hands over plain floats
+            w = self._wind = np.array(w)
+        return w
 
     @property
     def q_r(self) -> np.ndarray:
@@ -78,25 +134,30 @@ class PlantTruth:
         """Rigid attitude angles (pitch, yaw), rad."""
         return self.rigid[:, 2]
 
+    def __repr__(self) -> str:
+        return f"PlantTruth(k={self.k}, t={self.t!r}, state={self.state!r})"
+
+
+_ONES = ((I_THETA, 3, 4, 5, I_DELTA), (I_Q, 6, 7, 8, I_DRATE))  # theta' = q, g' , delta'
+_GDOT_ROWS, _G_COLS, _GDOT_COLS = (6, 7, 8), (3, 4, 5), (6, 7, 8)
+
 
 def plane_matrices(model: PlaneModel, servo: Servo) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Continuous (A, b_u, E_w) of one plane: x' = A x + b_u u + E_w [alpha_w, d1..d3]."""
     A = np.zeros((NX, NX))
     A[0:2, 0:2] = model.A
     A[0:2, I_DELTA] = model.B
-    A[I_THETA, I_Q] = 1.0
-    A[I_G, I_GDOT] = np.eye(3)
-    A[I_GDOT, I_G] = -np.diag(model.omega**2)
-    A[I_GDOT, I_GDOT] = -np.diag(2.0 * model.zeta * model.omega)
+    A[_ONES] = 1.0
+    A[_GDOT_ROWS, _G_COLS] = -(model.omega**2)
+    A[_GDOT_ROWS, _GDOT_COLS] = -(2.0 * model.zeta * model.omega)
     A[I_GDOT, I_DELTA] = model.kf
-    A[I_DELTA, I_DRATE] = 1.0
     A[I_DRATE, I_DELTA] = -servo.omega_n**2
     A[I_DRATE, I_DRATE] = -2.0 * servo.zeta * servo.omega_n
     b_u = np.zeros(NX)
     b_u[I_DRATE] = servo.omega_n**2
     E = np.zeros((NX, NW))
     E[0:2, 0] = model.E_wind
-    E[I_GDOT, 1:4] = np.eye(3)
+    E[_GDOT_ROWS, (1, 2, 3)] = 1.0
     return A, b_u, E
 
 
@@ -120,6 +181,8 @@ class Discretization:
     omega: np.ndarray  # (2, 3)
     sigma: np.ndarray  # (2, 3)
     modal: np.ndarray  # (2, 2, 3) = [plane][omega, sigma][mode]
+    steps: tuple[np.ndarray, ...] = ()  # step[i] as separate arrays (no indexing per tick)
+    sigma_list: tuple[float, ...] = ()  # sigma as 6 floats (pitch modes, yaw modes)
 
 
 def discretize(
@@ -127,35 +190,42 @@ def discretize(
 ) -> Discretization:
     """Exact sub-step matrices at one frozen flight time (see module docstring)."""
     h = dt / substeps
-    phi = np.zeros((2 * NX, 2 * NX))
-    g_old = np.zeros((substeps, 2 * NX, 2))
-    g_new = np.zeros((substeps, 2 * NX, 2))
-    g_w = np.zeros((2 * NX, 2 * NW))
+    # both planes' augmented matrices [[A, b_u, E], [0, 0, 0]] in one batched expm (scipy
+    # exponentiates each slice exactly as it would alone)
+    aug = np.zeros((2, NX + 1 + NW, NX + 1 + NW))
+    planes = []
     for p, model in enumerate((state.pitch, state.yaw)):
         A, b_u, E = plane_matrices(model, state.servo)
+        planes.append((A, b_u))
+        aug[p, :NX, :NX] = A
+        aug[p, :NX, NX] = b_u
+        aug[p, :NX, NX + 1:] = E
+    ex = expm(aug * h)
+    step = np.zeros((substeps, NS, NS + 4 + 2 * NW))
+    for p, (A, b_u) in enumerate(planes):
         sl = slice(p * NX, (p + 1) * NX)
-        ph, gw = zoh_integral(A, np.column_stack([b_u, E]), h)
-        phi[sl, sl] = ph
-        g_w[sl, p * NW:(p + 1) * NW] = gw[:, 1:]
+        ph, g_u = ex[p, :NX, :NX], ex[p, :NX, NX]
+        step[:, sl, sl] = ph
+        step[:, sl, O_W + p * NW:O_W + (p + 1) * NW] = ex[p, :NX, NX + 1:]
         for i in range(substeps):
             a, b = i * h, (i + 1) * h
             # old input on [a, split), new input on [split, b)
             split = min(max(delay_frac, a), b)
             if split <= a:
-                g_new[i, sl, p] = gw[:, 0]
+                step[i, sl, O_NEW + p] = g_u
             elif split >= b:
-                g_old[i, sl, p] = gw[:, 0]
+                step[i, sl, O_OLD + p] = g_u
             else:
                 ph_after, g_after = zoh_integral(A, b_u[:, None], b - split)
                 _, g_before = zoh_integral(A, b_u[:, None], split - a)
-                g_old[i, sl, p] = (ph_after @ g_before)[:, 0]
-                g_new[i, sl, p] = g_after[:, 0]
-    omega = np.stack([state.pitch.omega, state.yaw.omega])
-    sigma = np.stack([state.pitch.sigma, state.yaw.sigma])
-    gamma = np.concatenate([g_old, g_new, np.broadcast_to(g_w, (substeps, *g_w.shape))], axis=2)
-    step = np.concatenate([np.broadcast_to(phi, (substeps, *phi.shape)), gamma], axis=2)
-    modal = np.stack([omega, sigma], axis=1)
-    return Discretization(phi, gamma, np.ascontiguousarray(step), modal[:, 0], modal[:, 1], modal)
+                step[i, sl, O_OLD + p] = (ph_after @ g_before)[:, 0]
+                step[i, sl, O_NEW + p] = g_after[:, 0]
+    modal = np.array([[state.pitch.omega, state.pitch.sigma], [state.yaw.omega, state.yaw.sigma]])
+    return Discretization(
+        phi=step[0, :, :NS], gamma=step[:, :, NS:], step=step, omega=modal[:, 0],
+        sigma=modal[:, 1], modal=modal, steps=tuple(step[i] for i in range(substeps)),
+        sigma_list=tuple(modal[:, 1].ravel().tolist()),
+    )
 
 
 def apply_plant_faults(
@@ -222,6 +292,7 @@ class Plant:
         }
         self.max_deflection = servo.max_deflection_rad
         self.max_rate = servo.max_rate_rad_s
+        self._step_lim = self.max_rate * self.dt / self.substeps  # delta increment per sub-step
         self._has_buffet = bool(np.any(scenario.modal_excitation > 0.0))
         self._turb_decay = math.exp(-self.dt / scenario.turbulence_tau_s)
         self._turb_gain = scenario.turbulence_rad * math.sqrt(1.0 - self._turb_decay**2)
@@ -232,24 +303,37 @@ class Plant:
         seed = self.scenario.seed
         self._rng_buffet = np.random.default_rng([seed, 1])
         self._rng_turb = np.random.default_rng([seed, 3])
-        self._buffet_block = np.zeros((0, 6))
+        self._buffet_block = np.zeros((0, 2 * NW))
         self._buffet_i = 0
-        self._turb = np.zeros(2)
+        self._turb_block: list[list[float]] = []
+        self._turb_i = 0
+        self._turb = (0.0, 0.0)
         self.command_clamps = 0
         self.servo_clamps = 0
         self.k = 0
         # state and inputs side by side: x[k+1] = [phi | gamma] @ [x; v] in one product
-        self._xv = np.zeros(2 * NX + 4 + 2 * NW)
-        self._x_next = np.zeros(2 * NX)
+        self._xv = np.zeros(NS + 4 + 2 * NW)
+        self._scratch = np.zeros(NS)
+        # the state at tick k: a fresh array per tick (truths wrap it without a copy) and,
+        # when the limits are on, the same values as floats (the clamps read them)
+        self._snap = np.zeros(NS)
+        self._xl: list[float] | None = [0.0] * NS
         self._commands: deque[tuple[float, float]] = deque(
             [(0.0, 0.0)] * (self.delay_ticks + 2), maxlen=self.delay_ticks + 2
         )
         self._disc: Discretization | None = None
         self._refresh()
-        self._wind_now = self.wind(0.0)
+        self._wind_now = self._wind_at(0.0)
 
     def _refresh(self) -> None:
-        t = self.k * self.dt
+        k = self.k
+        # the next tick where the model changes: a periodic update (flight time moves) or
+        # the start or end of a plant fault
+        ahead = [f for f in self._fault_ticks if f > k]
+        if not self.scenario.frozen_time:
+            ahead.append((k // self.update_every + 1) * self.update_every)
+        self._next_refresh = min(ahead, default=-1)
+        t = k * self.dt
         state = apply_plant_faults(self.vehicle.at(self.scenario.flight_time(t)),
                                    self.scenario.faults, t)
         limits = [f.limit_rad for f in fault_schedule.active(self.scenario.faults,
@@ -262,14 +346,26 @@ class Plant:
     @property
     def x(self) -> np.ndarray:
         """The state vector (22,): pitch block then yaw block (read-only view)."""
-        view = self._xv[: 2 * NX]
+        view = self._xv[:NS]
         view.flags.writeable = False
         return view
 
     @property
     def state_view(self) -> np.ndarray:
         """The state as (2, NX) (a view: copy it to keep it across steps)."""
-        return self._xv[: 2 * NX].reshape(2, NX)
+        return self._xv[:NS].reshape(2, NX)
+
+    @property
+    def snapshot(self) -> np.ndarray:
+        """The state (22,) at the current tick, an array the plant never writes again."""
+        return self._snap
+
+    @property
+    def state_list(self) -> list[float]:
+        """The state at the current tick as 22 Python floats (do not modify)."""
+        if self._xl is None:
+            self._xl = self._snap.tolist()
+        return self._xl
 
     @property
     def modal_view(self) -> np.ndarray:
@@ -277,53 +373,66 @@ class Plant:
         return self._disc.modal
 
     @property
+    def sigma_list(self) -> tuple[float, ...]:
+        """Mode slopes at the INS of the model in use, 6 floats (pitch modes, yaw modes)."""
+        return self._disc.sigma_list
+
+    @property
     def t(self) -> float:
         return self.k * self.dt
 
     def wind(self, t: float) -> np.ndarray:
         """Wind angle (pitch, yaw) at scenario time ``t``: gusts plus turbulence (rad)."""
-        w = self._turb.copy()
-        if not self.scenario.gusts:
-            return w
+        return np.array(self._wind_at(t))
+
+    def _wind_at(self, t: float) -> tuple[float, float]:
+        w = list(self._turb)
         for gust in self.scenario.gusts:
             tau = t - gust.start_s
             if 0.0 <= tau <= gust.duration_s:
                 p = 0 if gust.plane == "pitch" else 1
                 phase = 2.0 * math.pi * tau / gust.duration_s
                 w[p] += 0.5 * gust.amplitude_rad * (1.0 - math.cos(phase))
-        return w
+        return w[0], w[1]
 
     def truth(self) -> PlantTruth:
-        """The state at the current tick (views of a copy: later steps never change it)."""
-        xs = self._xv[: 2 * NX].copy().reshape(2, NX)
+        """The state at the current tick (views of a snapshot: later steps never change it)."""
         d = self._disc
         t = self.k * self.dt
-        return PlantTruth(
-            k=self.k,
-            t=t,
-            flight_time=self.scenario.flight_time(t),
-            rigid=xs[:, 0:3],
-            g=xs[:, I_G],
-            g_dot=xs[:, I_GDOT],
-            delta=xs[:, I_DELTA],
-            delta_rate=xs[:, I_DRATE],
-            omega=d.omega,
-            sigma=d.sigma,
-            wind=self._wind_now,
-        )
+        return PlantTruth.from_state(self.k, t, self.scenario.flight_time(t), self._snap,
+                                     d.omega, d.sigma, self._wind_now)
 
     def _buffet(self) -> np.ndarray:
-        """Next white modal force sample (6,), drawn in blocks from its own generator."""
+        """Next white modal force sample, laid out as the exogenous inputs (8,) with the
+        wind slots zero; drawn in blocks of 6 per tick from its own generator."""
         if self._buffet_i >= self._buffet_block.shape[0]:
-            self._buffet_block = self._rng_buffet.standard_normal((NOISE_BLOCK, 6)) * np.tile(
+            draw = self._rng_buffet.standard_normal((NOISE_BLOCK, 6)) * np.tile(
                 self.scenario.modal_excitation, 2)
+            block = np.zeros((NOISE_BLOCK, 2 * NW))
+            block[:, 1:NW] = draw[:, :3]
+            block[:, NW + 1:] = draw[:, 3:]
+            self._buffet_block = block
             self._buffet_i = 0
         row = self._buffet_block[self._buffet_i]
         self._buffet_i += 1
         return row
 
+    def _turbulence_noise(self) -> list[float]:
+        """Next pair of unit normals of the turbulence (blocks: the same sequence)."""
+        if self._turb_i >= len(self._turb_block):
+            self._turb_block = self._rng_turb.standard_normal((NOISE_BLOCK, 2)).tolist()
+            self._turb_i = 0
+        row = self._turb_block[self._turb_i]
+        self._turb_i += 1
+        return row
+
     def step(self, command: np.ndarray) -> PlantTruth:
         """Apply the deflection command (pitch, yaw; rad) for one tick and advance."""
+        self.advance(command)
+        return self.truth()
+
+    def advance(self, command: np.ndarray) -> None:
+        """:meth:`step` without building the truth (the offline loop reads the snapshot)."""
         u0, u1 = float(command[0]), float(command[1])
         if not (math.isfinite(u0) and math.isfinite(u1)):
             u0 = u0 if math.isfinite(u0) else 0.0  # a non-finite command is treated as 0
@@ -336,52 +445,75 @@ class Plant:
         cmds = self._commands
         cmds.append((u0, u1))
         xv = self._xv
-        o = 2 * NX  # inputs start here
-        (xv[o], xv[o + 1]), (xv[o + 2], xv[o + 3]) = cmds[0], cmds[1]
-        xv[o + 4], xv[o + 4 + NW] = self._wind_now
         if self._has_buffet:
-            b = self._buffet()
-            xv[o + 5:o + 8] = b[:3]
-            xv[o + 5 + NW:o + 8 + NW] = b[3:]
-        d = self._disc
-        nxt = self._x_next
-        for i in range(self.substeps):
-            prev = (float(xv[I_DELTA]), float(xv[NX + I_DELTA]))
-            np.dot(d.step[i], xv, out=nxt)
-            xv[:o] = nxt
-            if self.limits:
-                self._clamp_servo(xv, prev)
-        sc = self.scenario
-        if sc.turbulence_rad > 0.0:
-            kick = self._turb_gain * self._rng_turb.standard_normal(2)
-            self._turb = self._turb_decay * self._turb + kick
-        self.k += 1
-        if (self.k % self.update_every == 0 and not self.scenario.frozen_time) or (
-            self.k in self._fault_ticks
-        ):
+            xv[O_W:] = self._buffet()
+        (xv[O_OLD], xv[O_OLD + 1]), (xv[O_NEW], xv[O_NEW + 1]) = cmds[0], cmds[1]
+        xv[O_W], xv[O_W + NW] = self._wind_now
+        steps = self._disc.steps
+        last = len(steps) - 1
+        if not self.limits and last == 0:  # linear analysis: one product per tick
+            nxt = np.dot(steps[0], xv)
+            xv[:NS] = nxt
+            xl = None
+        elif self.limits:
+            xl = self._xl
+            for i, m in enumerate(steps):
+                prev = (xl[I_DELTA], xl[NX + I_DELTA])
+                nxt = np.dot(m, xv) if i == last else np.dot(m, xv, self._scratch)
+                xl = nxt.tolist()
+                self._limit(nxt, xl, prev)
+                xv[:NS] = nxt
+        else:
+            for i, m in enumerate(steps):
+                nxt = np.dot(m, xv) if i == last else np.dot(m, xv, self._scratch)
+                xv[:NS] = nxt
+            xl = None
+        self._snap, self._xl = nxt, xl  # nxt is fresh: the plant never writes it again
+        if self._turb_gain > 0.0:
+            n0, n1 = self._turbulence_noise()
+            t0, t1 = self._turb
+            self._turb = (self._turb_decay * t0 + self._turb_gain * n0,
+                          self._turb_decay * t1 + self._turb_gain * n1)
+        k = self.k = self.k + 1
+        if k == self._next_refresh:
             self._refresh()
-        self._wind_now = self.wind(self.k * self.dt)
-        return self.truth()
+        self._wind_now = self._wind_at(k * self.dt) if self.scenario.gusts else self._turb
 
-    def _clamp_servo(self, x: np.ndarray, prev: tuple[float, float]) -> None:
-        """Rate limit (on delta' and on the sub-step's increment), then deflection limit."""
+    def _limit(self, x: np.ndarray, xl: list[float], prev: tuple[float, float]) -> None:
+        """Servo limits after a sub-step; the common case (none hit) tested first."""
+        step_lim, rate_lim, lim = self._step_lim, self.max_rate, self.max_deflection
+        d0, d1 = xl[I_DELTA], xl[NX + I_DELTA]
+        r0, r1 = xl[I_DRATE], xl[NX + I_DRATE]
+        if (-step_lim <= d0 - prev[0] <= step_lim and -step_lim <= d1 - prev[1] <= step_lim
+                and -rate_lim <= r0 <= rate_lim and -rate_lim <= r1 <= rate_lim
+                and -lim <= d0 <= lim and -lim <= d1 <= lim):
+            return
+        self._clamp_servo(x, xl, prev)
+
+    def _clamp_servo(self, x: np.ndarray, xl: list[float], prev: tuple[float, float]) -> None:
+        """Rate limit (on delta' and on the sub-step's increment), then deflection limit.
+
+        Writes the clamped values into both the array ``x`` and its float copy ``xl``.
+        """
         rate_lim, lim = self.max_rate, self.max_deflection
         step_lim = rate_lim * self.dt / self.substeps
         for p in (0, 1):
             i_d, i_r = p * NX + I_DELTA, p * NX + I_DRATE
             clamped = False
-            rate, defl = float(x[i_r]), float(x[i_d])
+            rate, defl = xl[i_r], xl[i_d]
             inc = defl - prev[p]
             if inc > step_lim or inc < -step_lim:
-                x[i_d] = defl = prev[p] + (step_lim if inc > 0.0 else -step_lim)
+                defl = prev[p] + (step_lim if inc > 0.0 else -step_lim)
                 clamped = True
             if rate > rate_lim or rate < -rate_lim:
-                x[i_r] = rate = rate_lim if rate > 0.0 else -rate_lim
+                rate = rate_lim if rate > 0.0 else -rate_lim
                 clamped = True
             if defl > lim or defl < -lim:
-                x[i_d] = defl = lim if defl > 0.0 else -lim
+                defl = lim if defl > 0.0 else -lim
                 if rate * defl > 0.0:
-                    x[i_r] = 0.0
+                    rate = 0.0
                 clamped = True
             if clamped:
+                x[i_d] = xl[i_d] = defl
+                x[i_r] = xl[i_r] = rate
                 self.servo_clamps += 1

@@ -27,13 +27,15 @@ a4 = Z_alpha M_q - Z_q M_alpha (DESIGN §2).  Bending, Eq. (5), per plane and mo
 
     g_j'' + 2 zeta_j omega_j g_j' + omega_j^2 g_j = K_j f_j delta
 
-All coefficients are tabulated over flight time and interpolated linearly.  The wind
+All coefficients are tabulated over flight time and interpolated linearly (the same
+values as ``numpy.interp``, all columns in one vectorized step).  The wind
 angle of attack alpha_w enters the aerodynamic terms only: it adds
 rho U0 S (Cz_alpha - Cx0)/(2 m) alpha_w to alpha' and M_alpha alpha_w to q'.
 """
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -195,6 +197,13 @@ class Vehicle:
         ap = top.child("autopilot", {})
         self.crossover_rad_s = ap.number("crossover_rad_s", 2.5, positive=True)
         self.phase_margin_deg = ap.number("phase_margin_deg", 40.0, minimum=5.0, maximum=85.0)
+        # every tabulated column side by side: at() interpolates them in one vectorized step
+        # (it runs at each model refresh of the plant and the controller)
+        cols = [self.rigid[k] for k in RIGID_KEYS]
+        for plane in PLANES:
+            cols += [self.modes[plane][k][:, j] for k in MODE_KEYS for j in range(N_MODES)]
+        self._table = np.column_stack(cols)  # (n_times, 18 + 2 * 5 * 3)
+        self._times_list = self.times.tolist()
 
     @staticmethod
     def _column(
@@ -219,33 +228,50 @@ class Vehicle:
         """Modal frequencies tabulated over flight time, shape (n_times, 3), rad/s."""
         return self.modes[plane]["omega"].copy()
 
-    def _interp(self, column: np.ndarray, t: float) -> np.ndarray | float:
-        if column.ndim == 1:
-            return float(np.interp(t, self.times, column))
-        return np.array([np.interp(t, self.times, column[:, j]) for j in range(column.shape[1])])
+    def _row(self, t: float) -> np.ndarray:
+        """All table columns at ``t`` (inside the table), as ``numpy.interp`` computes them:
+        ``slope (t - t_j) + y_j`` with ``slope = (y_j+1 - y_j) / (t_j+1 - t_j)``, the
+        tabulated value itself at a table point, and numpy's NaN fallbacks."""
+        xs, tab = self._times_list, self._table
+        j = bisect.bisect_right(xs, t) - 1
+        if j >= len(xs) - 1 or xs[j] == t:
+            return tab[j].copy()  # a fresh row: the models built from it own their arrays
+        y0, y1 = tab[j], tab[j + 1]
+        slope = (y1 - y0) / (xs[j + 1] - xs[j])
+        row = slope * (t - xs[j]) + y0
+        bad = np.isnan(row)
+        if bad.any():  # numpy.interp: try the other end, then a flat segment
+            row[bad] = (slope * (t - xs[j + 1]) + y1)[bad]
+            flat = np.isnan(row) & (y0 == y1)
+            row[flat] = y0[flat]
+        return row
 
     def at(self, t: float) -> VehicleState:
         """Frozen-time model at flight time ``t`` (s), clamped to the table."""
         t = float(min(max(t, self.t_start), self.t_end))
-        c = {k: self._interp(v, t) for k, v in self.rigid.items()}
-        return VehicleState(
-            t=t,
-            pitch=self._plane(c, "pitch", t),
-            yaw=self._plane(c, "yaw", t),
-            servo=self.servo,
-        )
+        row = self._row(t)
+        values = row.tolist()
+        nr = len(RIGID_KEYS)
+        c = dict(zip(RIGID_KEYS, values[:nr], strict=True))
+        per_plane = len(MODE_KEYS) * N_MODES
+        planes = []
+        for p, plane in enumerate(PLANES):
+            o = nr + p * per_plane
+            md = {k: row[o + i * N_MODES:o + (i + 1) * N_MODES] for i, k in enumerate(MODE_KEYS)}
+            planes.append(self._plane(c, plane, md))
+        return VehicleState(t=t, pitch=planes[0], yaw=planes[1], servo=self.servo)
 
-    def _plane(self, c: dict, plane: str, t: float) -> PlaneModel:
+    @staticmethod
+    def _plane(c: dict, plane: str, md: dict[str, np.ndarray]) -> PlaneModel:
         z_a, z_q, m_a, m_q, b_a, b_q, z_aero = rigid_coefficients(c, plane)
-        md = self.modes[plane]
         return PlaneModel(
             A=np.array([[z_a, z_q], [m_a, m_q]]),
             B=np.array([b_a, b_q]),
             E_wind=np.array([z_aero, m_a]),
-            omega=self._interp(md["omega"], t),
-            zeta=self._interp(md["zeta"], t),
-            sigma=self._interp(md["sigma"], t),
-            kf=self._interp(md["K"], t) * self._interp(md["f"], t),
+            omega=md["omega"],  # views of the fresh row of this call
+            zeta=md["zeta"],
+            sigma=md["sigma"],
+            kf=md["K"] * md["f"],
         )
 
 
