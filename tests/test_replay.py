@@ -30,6 +30,10 @@ TOL = {"/flv/estimator/modes": 1e-12, "/flv/controller/command": 2e-2}
 
 
 def _by_tick(td, rate=500.0) -> dict[int, np.ndarray]:
+    """Values per tick; estimates without their digest (data[2], checked), so a bag of
+    the current layout compares with one recorded before the digest."""
+    from flv_ros.ros import messages as m
+
     if td.stamp_ns is not None:
         ticks = np.rint(td.stamp_ns * rate / 1e9).astype(int)
         vals = np.column_stack([td.fields["vector.y"], td.fields["vector.z"]])
@@ -37,7 +41,32 @@ def _by_tick(td, rate=500.0) -> dict[int, np.ndarray]:
         cols = sorted(td.fields, key=lambda c: int(c[5:-1]))
         vals = np.column_stack([td.fields[c] for c in cols])
         ticks = vals[:, 1].astype(int)
+        if td.name == m.TOPIC_ESTIMATE and vals.shape[1] == m.ESTIMATE_SIZE:
+            assert all(m.estimate_verifies(v) for v in vals), "estimate without its digest"
+            vals = np.delete(vals, m.ESTIMATE_DIGEST, axis=1)
     return {int(k): v for k, v in zip(ticks, vals, strict=True)}
+
+
+def test_legacy_estimates_republished_with_their_digest():
+    """No graph: a bag recorded before the estimate digest (the golden bags) is
+    republished in the current layout, each estimate with its digest and the recorded
+    values, so today's controller takes it."""
+    from flv_ros.ros import messages as m
+    from flv_ros.ros.replay_node import load_recorded
+
+    mode = "proposed" if golden_path("proposed").exists() else "none"
+    golden = golden_path(mode)
+    old = read_bag(golden).topics[m.TOPIC_ESTIMATE]
+    width = len([c for c in old.fields if c.startswith("data[")])
+    rec = load_recorded(golden, [m.TOPIC_ESTIMATE])
+    got = np.array([m.f64_from_cdr(raw) for raw in rec.data])
+    assert got.shape == (len(old), m.ESTIMATE_SIZE)
+    assert all(m.estimate_verifies(d) for d in got)
+    assert np.array_equal(rec.tick, got[:, 1].astype(int))
+    want = np.column_stack([old.fields[f"data[{i}]"] for i in range(width)])
+    if width == m.LEGACY_ESTIMATE_SIZE:
+        got = np.delete(got, m.ESTIMATE_DIGEST, axis=1)
+    assert got.tobytes() == want.tobytes()
 
 
 @pytest.mark.parametrize("lockstep", [True, False], ids=["lockstep", "original-timing"])

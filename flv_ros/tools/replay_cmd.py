@@ -10,6 +10,11 @@
   or with ``--graph`` through the node graph in lockstep, and compare every recorded
   series and summary metric; exit 0 if identical (within ``--rtol``), 1 naming what
   moved and by how much.
+
+Bags recorded before the INS marker digest or the estimate digest are accepted: the
+republished markers and estimator messages get their digests
+(:func:`flv_ros.ros.replay_node.load_recorded`), and ``--rerun`` scores the bag in the
+layout it was recorded with (:func:`flv_ros.bags.result.estimate_rows`).
 """
 
 from __future__ import annotations
