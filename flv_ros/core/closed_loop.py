@@ -24,7 +24,7 @@ from flv_ros.core.errors import UnstableRunError
 from flv_ros.core.estimation import EstimationStage
 from flv_ros.core.ins import Ins
 from flv_ros.core.metrics import plant_rate
-from flv_ros.core.plant import I_DELTA, I_G, I_GDOT, NX, Plant
+from flv_ros.core.plant import I_DELTA, I_G, I_GDOT, I_Q, NX, Plant
 from flv_ros.core.scenario import Scenario
 from flv_ros.core.vehicle import Vehicle
 
@@ -88,21 +88,28 @@ def simulate(
     use_est = ctrl.needs_estimator if with_estimator is None else with_estimator
     stage = EstimationStage(vehicle, rate) if use_est else None
 
-    # per tick only a few whole-row copies; the named series are sliced out afterwards
-    states = np.empty((n, 2, NX))  # plant state: alpha, q, theta, g, g', delta, delta'
-    modal = np.empty((n, 2, 2, 3))  # true omega and sigma of the model in use
+    # recorded into preallocated arrays, a whole row per tick; the named series are sliced
+    # out afterwards.  The plant state is read as the snapshot of each tick, the INS takes
+    # it as floats (the same arithmetic as Ins.measure on a truth, which the graph uses).
+    states = np.empty((n, 2 * NX))  # plant state: alpha, q, theta, g, g', delta, delta'
     meas = np.empty((n, 4))  # INS rate (2) and angle (2); NaN when not delivered
     command = np.empty((n, 2))
     if use_est:
         omega_hat = np.empty((n, 2, 3))
         amp = np.empty((n, 2, 3))
         lock = np.empty((n, 2, 3), dtype=bool)
-    nan4 = np.full(4, np.nan)
+    # the model (true omega, sigma) changes only at a refresh: kept per change, filled in
+    modal_changes: list[tuple[int, np.ndarray]] = []
+    modal_now = None
+    nan4 = (np.nan,) * 4
     stable = True
-    truth = plant.truth()
     every = max(1, n // 100)
     for k in range(n):
-        y = ins.measure(truth)
+        if plant.modal_view is not modal_now:
+            modal_now = plant.modal_view
+            modal_changes.append((k, modal_now))
+        x = plant.state_list
+        y = ins.measure_state(k, plant.t, x, plant.sigma_list)
         est = None
         if use_est:
             est = stage.update(y, k=k)
@@ -111,27 +118,31 @@ def simulate(
                 amp[k, p] = est[p].amplitude
                 lock[k, p] = est[p].lock
         u = ctrl.command(y, est, k=k)
-        states[k] = plant.state_view
-        modal[k] = plant.modal_view
-        meas[k] = nan4 if y is None else (y.rate[0], y.rate[1], y.angle[0], y.angle[1])
+        states[k] = plant.snapshot
+        meas[k] = nan4 if y is None else y.floats()
         command[k] = u
-        if not (abs(truth.rigid[0, 1]) < DIVERGED_RATE and abs(truth.rigid[1, 1]) < DIVERGED_RATE):
+        if not (abs(x[I_Q]) < DIVERGED_RATE and abs(x[NX + I_Q]) < DIVERGED_RATE):
             stable = False
             n = k + 1
             break
-        truth = plant.step(u)
+        plant.advance(u)
         if progress is not None and k % every == 0:
             progress(k / max(n, 1))
+    states = states.reshape(-1, 2, NX)
+    modal = np.empty((n, 2, 2, 3))
+    for i, (k0, m) in enumerate(modal_changes):
+        k1 = modal_changes[i + 1][0] if i + 1 < len(modal_changes) else n
+        modal[k0:k1] = m
     sl = slice(0, n)
-    states, modal = states[sl], modal[sl]
+    states = states[sl]
     t = np.arange(n) / rate
     g_dot = states[:, :, I_GDOT]
     result = SimResult(
         mode=mode, rate_hz=rate, t=t,
-        flight_time=np.array([scenario.flight_time(x) for x in t]),
+        flight_time=scenario.flight_times(t),
         rigid=states[:, :, 0:3], g=states[:, :, I_G], g_dot=g_dot,
         delta=states[:, :, I_DELTA], command=command[sl],
-        theta_cmd=np.array([scenario.attitude_command(x) for x in t]).reshape(n, 2),
+        theta_cmd=scenario.attitude_commands(t),
         ins_rate=meas[sl, 0:2], ins_angle=meas[sl, 2:4],
         q_b=np.einsum("npj,npj->np", modal[:, :, 1, :], g_dot),
         truth_omega=modal[:, :, 0, :], stable=stable,

@@ -172,12 +172,17 @@ class Controller:
         self.vibration = make_vibration_control(mode, vehicle, scenario, rate_hz=self.rate_hz)
         self.mode = mode
         self.gains: tuple[AutopilotGains, AutopilotGains] | None = None
+        self._gain_floats: tuple[tuple[float, float], ...] = ()  # (K_theta, K_q) per plane
         self._block = -1
+        # mode none: feedback passes through, no component, no gain correction; the
+        # command is then the rigid law alone, computed without the per-plane hooks
+        self._passive = type(self.vibration) is VibrationControl
         self.guard = InputGuard(n_values=4)
         self.timeout_ticks = max(1, int(round(STALE_TIMEOUT_S * self.rate_hz)))
         self._fade_step = self.dt / FADE_S
         self.fade = 1.0  # weight of the vibration components, 0..1
         self._last: InsSample | None = None
+        self._last_values: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         self._since_accept = 0  # ticks since the last accepted sample
         self.stale_ticks = 0  # ticks spent degraded
 
@@ -202,6 +207,7 @@ class Controller:
                          phase_margin_deg=v.phase_margin_deg)
             for p in ("pitch", "yaw")
         )
+        self._gain_floats = tuple((g.k_theta, g.k_q) for g in self.gains)
         self.vibration.update_model(state, self.gains)
 
     def accept(self, sample: InsSample | None, k: int) -> InsSample | None:
@@ -210,15 +216,15 @@ class Controller:
             self.guard.rejected["missing"] += 1
             ok = False
         else:
-            values = [float(sample.rate[0]), float(sample.rate[1]),
-                      float(sample.angle[0]), float(sample.angle[1])]
+            values = sample.floats()
             ok = self.guard.check(sample.k, values, k_expected=k) == ""
         if ok:
             self._last = sample
+            self._last_values = values
             self._since_accept = 0
         else:
             self._since_accept += 1
-        if self.degraded:
+        if self._since_accept > self.timeout_ticks:  # degraded
             self.stale_ticks += 1
             self.fade = max(0.0, self.fade - self._fade_step)
         elif self.fade < 1.0:
@@ -245,11 +251,17 @@ class Controller:
         if use is None:
             return np.zeros(2)
         theta_c = self.scenario.attitude_command(k * self.dt)
+        r0, r1, a0, a1 = self._last_values
+        if self._passive:
+            # the general law below with dK = 0 and u_v = 0: the same floating-point result
+            (kt0, kq0), (kt1, kq1) = self._gain_floats
+            return np.array(((kt0 * (theta_c[0] - a0) - kq0 * r0) + 0.0,
+                             (kt1 * (theta_c[1] - a1) - kq1 * r1) + 0.0))
         out = np.empty(2)
         vib = self.vibration
         fade = self.fade
         for p in (0, 1):
-            rate, angle = float(use.rate[p]), float(use.angle[p])
+            rate, angle = (r0, a0) if p == 0 else (r1, a1)
             g = self.gains[p]
             est = estimates[p] if estimates is not None else None
             vib.observe(p, est)

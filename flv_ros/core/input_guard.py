@@ -40,12 +40,17 @@ class InputGuard:
         reason = ""
         if len(values) != self.n_values:
             reason = "shape"
-        elif not all(math.isfinite(v) for v in values):
-            reason = "nonfinite"
-        elif k <= self.last_k:
-            reason = "stale"
-        elif k_expected is not None and k > k_expected + self.future_ticks:
-            reason = "future"
+        else:
+            isfinite = math.isfinite
+            for v in values:  # a plain loop: cheaper than all() over a generator per tick
+                if not isfinite(v):
+                    reason = "nonfinite"
+                    break
+            else:
+                if k <= self.last_k:
+                    reason = "stale"
+                elif k_expected is not None and k > k_expected + self.future_ticks:
+                    reason = "future"
         if reason:
             self.rejected[reason] += 1
             return reason

@@ -12,29 +12,49 @@ tick k was taken at tick k - L; the first L ticks repeat the first sample).
 
 from __future__ import annotations
 
+import math
 from collections import deque
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from flv_ros.core import faults as fault_schedule
-from flv_ros.core.plant import PlantTruth
+from flv_ros.core.plant import I_G, I_GDOT, I_Q, I_THETA, NX, PlantTruth
 from flv_ros.core.scenario import SensorSpec
 
 NOISE_BLOCK = 1024  # noise is drawn in blocks; the sequence does not depend on the block
 
+# indices into the plant state (22: pitch block then yaw block) that Eq. (3) reads
+_Q = (I_Q, NX + I_Q)
+_THETA = (I_THETA, NX + I_THETA)
+_G0, _GD0 = I_G.start, I_GDOT.start
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, slots=True)
 class InsSample:
     """One INS sample: ``rate`` (q_T, r_T) in rad/s, ``angle`` (theta_T, psi_T) in rad.
 
     ``t`` is the scenario time (s) at which the sample was taken, ``k`` its tick.
+    ``values`` optionally carries (rate0, rate1, angle0, angle1) as Python floats, the
+    same numbers as the arrays (the INS model fills it so consumers need not convert);
+    read them with :meth:`floats`.
     """
 
     k: int
     t: float
     rate: np.ndarray
     angle: np.ndarray
+    values: tuple[float, float, float, float] | None = field(
+        default=None, compare=False, repr=False)
+
+    def floats(self) -> tuple[float, float, float, float]:
+        """(rate0, rate1, angle0, angle1) as Python floats."""
+        v = self.values
+        if v is None:
+            r, a = self.rate, self.angle
+            v = (float(r[0]), float(r[1]), float(a[0]), float(a[1]))
+        return v
 
 
 def bending_rate(truth: PlantTruth) -> np.ndarray:
@@ -45,6 +65,16 @@ def bending_rate(truth: PlantTruth) -> np.ndarray:
 def bending_angle(truth: PlantTruth) -> np.ndarray:
     """theta_b = sum_j sigma_j g_j per plane (rad)."""
     return (truth.sigma * truth.g).sum(axis=1)
+
+
+def _sum3(s: Sequence[float], x: Sequence[float], o: int) -> float:
+    """sum_j s_j x_(o+j) over the three modes, in this order (both measure paths use it)."""
+    return s[0] * x[o] + s[1] * x[o + 1] + s[2] * x[o + 2]
+
+
+def _quantize(v: float, q: float) -> float:
+    """Round to the nearest multiple of q, ties to even (as numpy.round); NaN, Inf kept."""
+    return float(round(v / q)) * q if math.isfinite(v / q) else v / q * q
 
 
 class Ins:
@@ -64,13 +94,14 @@ class Ins:
         self._burst_rng = np.random.default_rng([seed, 4])
         self._last: InsSample | None = None
         self._rng = np.random.default_rng([seed, 2])
-        self._noise = np.zeros((0, 4))
+        self._noise: list[list[float]] = []
         self._i = 0
-        self._queue: deque[InsSample] = deque()
+        # the sample published at tick k is the one taken at k - L (the oldest kept)
+        self._queue: deque[InsSample] = deque(maxlen=sensor.latency_samples + 1)
 
-    def _next_noise(self) -> np.ndarray:
-        if self._i >= self._noise.shape[0]:
-            self._noise = self._rng.standard_normal((NOISE_BLOCK, 4))
+    def _next_noise(self) -> list[float]:
+        if self._i >= len(self._noise):
+            self._noise = self._rng.standard_normal((NOISE_BLOCK, 4)).tolist()
             self._i = 0
         n = self._noise[self._i]
         self._i += 1
@@ -91,30 +122,49 @@ class Ins:
         With INS faults scheduled (:mod:`flv_ros.core.faults`): ``None`` during a dropout,
         non-finite values, the previous sample repeated (stuck), or extra noise.
         """
+        x = truth.state.ravel().tolist()
+        return self.measure_state(truth.k, truth.t, x, truth.sigma.ravel().tolist())
+
+    def measure_state(
+        self, k: int, t: float, x: Sequence[float], sigma: Sequence[float]
+    ) -> InsSample | None:
+        """:meth:`measure` of the plant state ``x`` (22 floats, the plant's layout) with
+        the mode slopes ``sigma`` (6: pitch modes, yaw modes) at tick ``k``, time ``t``.
+
+        The same floating-point operations as :meth:`measure` (which calls it), so the
+        offline loop and the INS node, which rebuilds the truth from its message, agree
+        bit for bit.
+        """
         s = self.sensor
-        n = self._next_noise()
-        rate = truth.q_r - bending_rate(truth) + (s.rate_bias_rad_s + s.rate_noise_rad_s * n[0:2])
-        angle = truth.theta_r - bending_angle(truth) + s.angle_noise_rad * n[2:4]
+        n0, n1, n2, n3 = self._next_noise()
+        sp, sy = sigma[0:3], sigma[3:6]
+        bias, rn, an = s.rate_bias_rad_s, s.rate_noise_rad_s, s.angle_noise_rad
+        r0 = x[_Q[0]] - _sum3(sp, x, _GD0) + (bias + rn * n0)
+        r1 = x[_Q[1]] - _sum3(sy, x, NX + _GD0) + (bias + rn * n1)
+        a0 = x[_THETA[0]] - _sum3(sp, x, _G0) + an * n2
+        a1 = x[_THETA[1]] - _sum3(sy, x, NX + _G0) + an * n3
         if self._faults:
-            return self._faulty(truth, rate, angle)
-        if s.quantization_rad_s > 0.0:
-            rate = np.round(rate / s.quantization_rad_s) * s.quantization_rad_s
-        return self._delayed(InsSample(k=truth.k, t=truth.t, rate=rate, angle=angle))
+            return self._faulty(k, t, r0, r1, a0, a1)
+        q = s.quantization_rad_s
+        if q > 0.0:
+            r0, r1 = _quantize(r0, q), _quantize(r1, q)
+        return self._delayed(_sample(k, t, r0, r1, a0, a1))
 
     def _delayed(self, sample: InsSample) -> InsSample:
-        self._queue.append(sample)
-        while len(self._queue) > self.sensor.latency_samples + 1:
-            self._queue.popleft()
-        return self._queue[0]
+        queue = self._queue
+        queue.append(sample)
+        return queue[0]
 
-    def _faulty(self, truth: PlantTruth, rate: np.ndarray, angle: np.ndarray) -> InsSample | None:
-        t = truth.t
+    def _faulty(
+        self, k: int, t: float, r0: float, r1: float, a0: float, a1: float
+    ) -> InsSample | None:
         for f in fault_schedule.active(self._faults, "ins_noise_burst", t):
-            rate = rate + f.rate_noise_rad_s * self._burst_rng.standard_normal(2)
-        if self.sensor.quantization_rad_s > 0.0:
-            q = self.sensor.quantization_rad_s
-            rate = np.round(rate / q) * q
-        sample = self._delayed(InsSample(k=truth.k, t=t, rate=rate, angle=angle))
+            b0, b1 = self._burst_rng.standard_normal(2).tolist()
+            r0, r1 = r0 + f.rate_noise_rad_s * b0, r1 + f.rate_noise_rad_s * b1
+        q = self.sensor.quantization_rad_s
+        if q > 0.0:
+            r0, r1 = _quantize(r0, q), _quantize(r1, q)
+        sample = self._delayed(_sample(k, t, r0, r1, a0, a1))
         if fault_schedule.active(self._faults, "ins_stuck", t) and self._last is not None:
             return self._last
         nonfinite = fault_schedule.active(self._faults, "ins_nonfinite", t)
@@ -125,3 +175,7 @@ class Ins:
             return None
         self._last = sample
         return sample
+
+
+def _sample(k: int, t: float, r0: float, r1: float, a0: float, a1: float) -> InsSample:
+    return InsSample(k, t, np.array((r0, r1)), np.array((a0, a1)), (r0, r1, a0, a1))

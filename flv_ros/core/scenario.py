@@ -85,6 +85,23 @@ class Scenario:
         w = (t - t0) / (t1 - t0)
         return p0 + w * (p1 - p0), y0 + w * (y1 - y0)
 
+    def attitude_commands(self, t: np.ndarray) -> np.ndarray:
+        """:meth:`attitude_command` at each of the times ``t`` (n,), as (n, 2): the same
+        arithmetic element by element, so the recorded program equals what was flown."""
+        t = np.asarray(t, dtype=float)
+        ts = np.asarray(self._program_times)
+        vals = np.asarray(self._program_values, dtype=float).reshape(-1, 2)
+        out = np.empty((t.size, 2))
+        lo = t <= ts[0]
+        hi = (t >= ts[-1]) & ~lo
+        mid = ~(lo | hi)
+        i = np.searchsorted(ts, t[mid], side="right") - 1
+        w = (t[mid] - ts[i]) / (ts[i + 1] - ts[i])
+        out[mid] = vals[i] + w[:, None] * (vals[i + 1] - vals[i])
+        out[lo] = vals[0]
+        out[hi] = vals[-1]
+        return out
+
     def __post_init__(self) -> None:
         # plain-Python copies for the per-tick interpolation (frozen dataclass)
         object.__setattr__(self, "_program_times", [float(x) for x in self.program_t_s])
@@ -95,6 +112,13 @@ class Scenario:
     def flight_time(self, t: float) -> float:
         """Flight time (s) of scenario time ``t``; constant when ``frozen_time``."""
         return self.flight_time_start_s if self.frozen_time else self.flight_time_start_s + t
+
+    def flight_times(self, t: np.ndarray) -> np.ndarray:
+        """:meth:`flight_time` at each of the times ``t`` (array in, array out)."""
+        t = np.asarray(t, dtype=float)
+        if self.frozen_time:
+            return np.full(t.shape, self.flight_time_start_s)
+        return self.flight_time_start_s + t
 
     def with_overrides(self, **changes) -> Scenario:
         from dataclasses import replace
