@@ -274,6 +274,20 @@ def test_foreign_estimate_with_pending_tick_never_used():
     assert (inputs.foreign["unverified"], inputs.foreign["shape"], inputs.foreign["stale"]) \
         == (2 * 15, 15, 6)
 
+    # real time (estimate="latest"): the newest estimate that verifies is the one used
+    got.clear()
+    inputs = TickInputs(RATE, lambda k, _r, _a, e: got.__setitem__(k, e), angle=True,
+                        estimate="latest", estimate_size=m.ESTIMATE_SIZE)
+    for k in range(10):
+        feed_est(estimate(k, 0.5 + k))
+        fake = estimate(k + 1, 2.0)
+        fake[m.ESTIMATE_DIGEST] += 1.0
+        feed_est(fake)
+        _feed(inputs, stream[3 * k:3 * k + 3])
+    assert [got[k].tobytes() for k in range(10)] == \
+        [estimate(k, 0.5 + k).tobytes() for k in range(10)]
+    assert inputs.foreign["unverified"] == 10
+
 
 def test_forged_markers_cannot_stall_or_drop_a_tick():
     """Forged markers of a pending tick whose samples never come do not make the INS's
