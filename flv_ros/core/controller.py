@@ -247,7 +247,8 @@ class Controller:
                 raise ValueError("command() needs the tick k when there is no sample")
             k = sample.k
         use = self.accept(sample, k)
-        self.schedule(k)
+        if k // self.update_every != self._block:
+            self.schedule(k)
         if use is None:
             return np.zeros(2)
         theta_c = self.scenario.attitude_command(k * self.dt)

@@ -26,9 +26,10 @@ from flv_ros.core.scenario import SensorSpec
 NOISE_BLOCK = 1024  # noise is drawn in blocks; the sequence does not depend on the block
 
 # indices into the plant state (22: pitch block then yaw block) that Eq. (3) reads
-_Q = (I_Q, NX + I_Q)
-_THETA = (I_THETA, NX + I_THETA)
-_G0, _GD0 = I_G.start, I_GDOT.start
+_Q0, _Q1 = I_Q, NX + I_Q
+_TH0, _TH1 = I_THETA, NX + I_THETA
+_G0, _G1 = I_G.start, NX + I_G.start
+_GD0, _GD1 = I_GDOT.start, NX + I_GDOT.start
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,11 +66,6 @@ def bending_rate(truth: PlantTruth) -> np.ndarray:
 def bending_angle(truth: PlantTruth) -> np.ndarray:
     """theta_b = sum_j sigma_j g_j per plane (rad)."""
     return (truth.sigma * truth.g).sum(axis=1)
-
-
-def _sum3(s: Sequence[float], x: Sequence[float], o: int) -> float:
-    """sum_j s_j x_(o+j) over the three modes, in this order (both measure paths use it)."""
-    return s[0] * x[o] + s[1] * x[o + 1] + s[2] * x[o + 2]
 
 
 def _quantize(v: float, q: float) -> float:
@@ -137,12 +133,13 @@ class Ins:
         """
         s = self.sensor
         n0, n1, n2, n3 = self._next_noise()
-        sp, sy = sigma[0:3], sigma[3:6]
+        s0, s1, s2, s3, s4, s5 = sigma
         bias, rn, an = s.rate_bias_rad_s, s.rate_noise_rad_s, s.angle_noise_rad
-        r0 = x[_Q[0]] - _sum3(sp, x, _GD0) + (bias + rn * n0)
-        r1 = x[_Q[1]] - _sum3(sy, x, NX + _GD0) + (bias + rn * n1)
-        a0 = x[_THETA[0]] - _sum3(sp, x, _G0) + an * n2
-        a1 = x[_THETA[1]] - _sum3(sy, x, NX + _G0) + an * n3
+        # q_b, theta_b = sum_j sigma_j g_j', sum_j sigma_j g_j, summed in mode order
+        r0 = x[_Q0] - (s0 * x[_GD0] + s1 * x[_GD0 + 1] + s2 * x[_GD0 + 2]) + (bias + rn * n0)
+        r1 = x[_Q1] - (s3 * x[_GD1] + s4 * x[_GD1 + 1] + s5 * x[_GD1 + 2]) + (bias + rn * n1)
+        a0 = x[_TH0] - (s0 * x[_G0] + s1 * x[_G0 + 1] + s2 * x[_G0 + 2]) + an * n2
+        a1 = x[_TH1] - (s3 * x[_G1] + s4 * x[_G1 + 1] + s5 * x[_G1 + 2]) + an * n3
         if self._faults:
             return self._faulty(k, t, r0, r1, a0, a1)
         q = s.quantization_rad_s

@@ -30,6 +30,7 @@ modal-frequency shift or jump).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass, replace
@@ -161,6 +162,35 @@ def plane_matrices(model: PlaneModel, servo: Servo) -> tuple[np.ndarray, np.ndar
     return A, b_u, E
 
 
+_NA = NX + 1 + NW  # augmented size: states, u, exogenous inputs
+# entries of the augmented matrix [[A, b_u, E], [0, 0, 0]] that depend on the plane model
+# (row-major flat indices, in the order of _model_entries); the rest depends on the servo
+_MODEL_ENTRIES = np.ravel_multi_index((
+    np.array([0, 0, 1, 1, 0, 1, 6, 7, 8, 6, 7, 8, 6, 7, 8, 0, 1]),
+    np.array([0, 1, 0, 1, I_DELTA, I_DELTA, 3, 4, 5, 6, 7, 8, I_DELTA, I_DELTA, I_DELTA,
+              NX + 1, NX + 1]),
+), (_NA, _NA))
+
+
+def _model_entries(model: PlaneModel) -> np.ndarray:
+    """The model-dependent entries, the same values plane_matrices() puts there."""
+    return np.concatenate((model.A.ravel(), model.B, -(model.omega**2),
+                           -(2.0 * model.zeta * model.omega), model.kf, model.E_wind))
+
+
+@functools.lru_cache(maxsize=16)
+def _augmented_template(servo: Servo) -> np.ndarray:
+    """[[A, b_u, E], [0, 0, 0]] (flat) with the model-dependent entries zero."""
+    z2, z3 = np.zeros(2), np.zeros(3)
+    zero = PlaneModel(A=np.zeros((2, 2)), B=z2, E_wind=z2, omega=z3, zeta=z3, sigma=z3, kf=z3)
+    A, b_u, E = plane_matrices(zero, servo)
+    M = np.zeros((_NA, _NA))
+    M[:NX, :NX], M[:NX, NX], M[:NX, NX + 1:] = A, b_u, E
+    M.flat[_MODEL_ENTRIES] = 0.0
+    M.flags.writeable = False
+    return M.ravel()
+
+
 def zoh_integral(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """(e^{A h}, int_0^h e^{A s} ds B) from one matrix exponential."""
     n, m = A.shape[0], B.shape[1]
@@ -190,19 +220,18 @@ def discretize(
 ) -> Discretization:
     """Exact sub-step matrices at one frozen flight time (see module docstring)."""
     h = dt / substeps
-    # both planes' augmented matrices [[A, b_u, E], [0, 0, 0]] in one batched expm (scipy
-    # exponentiates each slice exactly as it would alone)
-    aug = np.zeros((2, NX + 1 + NW, NX + 1 + NW))
-    planes = []
-    for p, model in enumerate((state.pitch, state.yaw)):
-        A, b_u, E = plane_matrices(model, state.servo)
-        planes.append((A, b_u))
-        aug[p, :NX, :NX] = A
-        aug[p, :NX, NX] = b_u
-        aug[p, :NX, NX + 1:] = E
+    # both planes' augmented matrices [[A, b_u, E], [0, 0, 0]] (plane_matrices(), built
+    # from a per-servo template) in one batched expm: scipy exponentiates each slice
+    # exactly as it would alone
+    aug = np.empty((2, _NA * _NA))
+    aug[:] = _augmented_template(state.servo)
+    aug[0, _MODEL_ENTRIES] = _model_entries(state.pitch)
+    aug[1, _MODEL_ENTRIES] = _model_entries(state.yaw)
+    aug = aug.reshape(2, _NA, _NA)
     ex = expm(aug * h)
     step = np.zeros((substeps, NS, NS + 4 + 2 * NW))
-    for p, (A, b_u) in enumerate(planes):
+    for p in (0, 1):
+        A, b_u = aug[p, :NX, :NX], aug[p, :NX, NX]
         sl = slice(p * NX, (p + 1) * NX)
         ph, g_u = ex[p, :NX, :NX], ex[p, :NX, NX]
         step[:, sl, sl] = ph

@@ -204,6 +204,7 @@ class Vehicle:
             cols += [self.modes[plane][k][:, j] for k in MODE_KEYS for j in range(N_MODES)]
         self._table = np.column_stack(cols)  # (n_times, 18 + 2 * 5 * 3)
         self._times_list = self.times.tolist()
+        self._last_at: VehicleState | None = None
 
     @staticmethod
     def _column(
@@ -247,8 +248,19 @@ class Vehicle:
         return row
 
     def at(self, t: float) -> VehicleState:
-        """Frozen-time model at flight time ``t`` (s), clamped to the table."""
+        """Frozen-time model at flight time ``t`` (s), clamped to the table.
+
+        Treat the result as read-only: the last one is kept and returned again for the
+        same ``t`` (the plant and the controller refresh at the same flight times).
+        """
         t = float(min(max(t, self.t_start), self.t_end))
+        last = self._last_at
+        if last is not None and last.t == t:
+            return last
+        self._last_at = last = self._at(t)
+        return last
+
+    def _at(self, t: float) -> VehicleState:
         row = self._row(t)
         values = row.tolist()
         nr = len(RIGID_KEYS)
