@@ -32,7 +32,7 @@ _G0, _G1 = I_G.start, NX + I_G.start
 _GD0, _GD1 = I_GDOT.start, NX + I_GDOT.start
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, init=False)
 class InsSample:
     """One INS sample: ``rate`` (q_T, r_T) in rad/s, ``angle`` (theta_T, psi_T) in rad.
 
@@ -49,6 +49,18 @@ class InsSample:
     values: tuple[float, float, float, float] | None = field(
         default=None, compare=False, repr=False)
 
+    def __init__(
+        self, k: int, t: float, rate: np.ndarray, angle: np.ndarray,
+        values: tuple[float, float, float, float] | None = None,
+    ):
+        # the generated frozen __init__ goes through object.__setattr__ per field; the
+        # slot descriptors set the same fields at half the cost (one sample per tick)
+        _SET_K(self, k)
+        _SET_T(self, t)
+        _SET_RATE(self, rate)
+        _SET_ANGLE(self, angle)
+        _SET_VALUES(self, values)
+
     def floats(self) -> tuple[float, float, float, float]:
         """(rate0, rate1, angle0, angle1) as Python floats."""
         v = self.values
@@ -56,6 +68,10 @@ class InsSample:
             r, a = self.rate, self.angle
             v = (float(r[0]), float(r[1]), float(a[0]), float(a[1]))
         return v
+
+
+_SET_K, _SET_T, _SET_RATE, _SET_ANGLE, _SET_VALUES = (
+    InsSample.__dict__[f].__set__ for f in ("k", "t", "rate", "angle", "values"))
 
 
 def bending_rate(truth: PlantTruth) -> np.ndarray:

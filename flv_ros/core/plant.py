@@ -50,7 +50,7 @@ NS = 2 * NX  # states, both planes
 # inputs after the states in the stepped vector [x; v]: u[k-n-1] (2), u[k-n] (2), then per
 # plane [alpha_w, d1, d2, d3]
 O_OLD, O_NEW, O_W = NS, NS + 2, NS + 4
-O_WIND = (O_W, O_W + NW)
+TWO_PI = 2.0 * math.pi
 
 
 class PlantTruth:
@@ -249,7 +249,8 @@ def discretize(
                 _, g_before = zoh_integral(A, b_u[:, None], split - a)
                 step[i, sl, O_OLD + p] = (ph_after @ g_before)[:, 0]
                 step[i, sl, O_NEW + p] = g_after[:, 0]
-    modal = np.array([[state.pitch.omega, state.pitch.sigma], [state.yaw.omega, state.yaw.sigma]])
+    modal = np.concatenate((state.pitch.omega, state.pitch.sigma, state.yaw.omega,
+                            state.yaw.sigma)).reshape(2, 2, 3)
     return Discretization(
         phi=step[0, :, :NS], gamma=step[:, :, NS:], step=step, omega=modal[:, 0],
         sigma=modal[:, 1], modal=modal, steps=tuple(step[i] for i in range(substeps)),
@@ -323,6 +324,9 @@ class Plant:
         self.max_rate = servo.max_rate_rad_s
         self._step_lim = self.max_rate * self.dt / self.substeps  # delta increment per sub-step
         self._has_buffet = bool(np.any(scenario.modal_excitation > 0.0))
+        # (start, duration, plane index, amplitude / 2) of each (1 - cos) gust
+        self._gusts = tuple((g.start_s, g.duration_s, 0 if g.plane == "pitch" else 1,
+                             0.5 * g.amplitude_rad) for g in scenario.gusts)
         self._turb_decay = math.exp(-self.dt / scenario.turbulence_tau_s)
         self._turb_gain = scenario.turbulence_rad * math.sqrt(1.0 - self._turb_decay**2)
         self.reset()
@@ -416,12 +420,11 @@ class Plant:
 
     def _wind_at(self, t: float) -> tuple[float, float]:
         w = list(self._turb)
-        for gust in self.scenario.gusts:
-            tau = t - gust.start_s
-            if 0.0 <= tau <= gust.duration_s:
-                p = 0 if gust.plane == "pitch" else 1
-                phase = 2.0 * math.pi * tau / gust.duration_s
-                w[p] += 0.5 * gust.amplitude_rad * (1.0 - math.cos(phase))
+        for start, duration, p, half_amplitude in self._gusts:
+            tau = t - start
+            if 0.0 <= tau <= duration:
+                phase = TWO_PI * tau / duration
+                w[p] += half_amplitude * (1.0 - math.cos(phase))
         return w[0], w[1]
 
     def truth(self) -> PlantTruth:
@@ -458,7 +461,10 @@ class Plant:
     def step(self, command: np.ndarray) -> PlantTruth:
         """Apply the deflection command (pitch, yaw; rad) for one tick and advance."""
         self.advance(command)
-        return self.truth()
+        d = self._disc  # truth() inlined: one call less per tick
+        t = self.k * self.dt
+        return PlantTruth.from_state(self.k, t, self.scenario.flight_time(t), self._snap,
+                                     d.omega, d.sigma, self._wind_now)
 
     def advance(self, command: np.ndarray) -> None:
         """:meth:`step` without building the truth (the offline loop reads the snapshot)."""
@@ -506,7 +512,7 @@ class Plant:
         k = self.k = self.k + 1
         if k == self._next_refresh:
             self._refresh()
-        self._wind_now = self._wind_at(k * self.dt) if self.scenario.gusts else self._turb
+        self._wind_now = self._wind_at(k * self.dt) if self._gusts else self._turb
 
     def _limit(self, x: np.ndarray, xl: list[float], prev: tuple[float, float]) -> None:
         """Servo limits after a sub-step; the common case (none hit) tested first."""
