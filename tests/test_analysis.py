@@ -149,11 +149,11 @@ def test_records_have_the_json_fields(records):
 
 
 @pytest.mark.xfail(reason="T not met at the measured bound L = (9.5, 4.5, 2.5) % (max "
-                   "|eps_used| after 10 s over 100 runs 8.72/3.78/2.04 %): exact frozen-error "
-                   "small gain sup ||(K(w_hat) - K(w)) S||_L1 = 1.28/1.26/1.25/1.20/1.18/1.06/"
-                   "0.96/0.90/1.04 at t = 0/20/40/60/72/90/110/130/150 s (margin -0.28 ... "
-                   "+0.10, positive only at 110 and 130 s); the exact frozen loops on the grid "
-                   "are all stable", strict=True)
+                   "|eps_used| after 10 s over 100 runs 8.72/3.78/2.04 %) at t = 150 s only: "
+                   "exact frozen-error small gain sup ||(K(w_hat) - K(w)) S||_L1 = 0.994/0.979/"
+                   "0.977/0.944/0.935/0.883/0.818/0.849/1.058 at t = 0/20/40/60/72/90/110/130/"
+                   "150 s (beta = (0.5, 0.5, 1.0); margin +0.006 ... +0.182, -0.058 at 150 s); "
+                   "the exact frozen loops on the grid are all stable", strict=True)
 def test_l1_margin_positive_across_envelope(records):
     """T: L1 margin > 0 at every flight-time point with the stated bound L."""
     for r in records:
@@ -163,21 +163,24 @@ def test_l1_margin_positive_across_envelope(records):
 
 
 def test_l1_margin_positive_where_met(records):
-    """The part of T that holds at L = (9.5, 4.5, 2.5) %: t = 110 and 130 s (measured
-    margins +0.041 / +0.105)."""
-    met = [r for r in records if r["mode"] == "proposed" and r["t"] in (110.0, 130.0)]
-    assert len(met) == 2
+    """The part of T that holds at L = (9.5, 4.5, 2.5) %: t = 0 ... 130 s (measured
+    margins +0.006/+0.021/+0.023/+0.056/+0.065/+0.118/+0.182/+0.151 at t = 0/20/40/60/72/
+    90/110/130 s with beta = (0.5, 0.5, 1.0); with beta_3 = 0.5 only 110 and 130 s held,
+    +0.041/+0.105)."""
+    met = [r for r in records if r["mode"] == "proposed" and r["t"] <= 130.0]
+    assert len(met) == 8
     for r in met:
         assert r["l1_margin"] > 0, (r["t"], r["l1_norm"])
 
 
 def test_l1_certified_mode1_error_at_liftoff(vehicle):
     """What the exact check certifies at t = 0 with modes 2/3 at 4.5/2.5 %: a mode-1 error
-    between 6 % (margin +0.047) and 7 % (margin -0.042); the controller's measured mode-1
-    error after 10 s reaches 6.35 % at t = 0 and 8.72 % at t = 20 s (100 runs)."""
+    between 9.5 % (margin +0.006) and 10 % (margin -0.034); the controller's measured
+    mode-1 error after 10 s reaches 6.35 % at t = 0 and 8.72 % at t = 20 s (100 runs).
+    (beta_3 = 0.5 before: between 6 % and 7 %.)"""
     fl = frozen_loop(vehicle, 0.0, "proposed")
-    assert exact_l1(fl, (0.06, 0.045, 0.025)).margin > 0
-    assert exact_l1(fl, (0.07, 0.045, 0.025)).margin < 0
+    assert exact_l1(fl, (0.095, 0.045, 0.025)).margin > 0
+    assert exact_l1(fl, (0.10, 0.045, 0.025)).margin < 0
 
 
 def test_exact_frozen_loops_stable_at_the_bound(records):
@@ -196,11 +199,13 @@ def test_l1_margin_implies_exact_frozen_loops_stable(records):
             assert r["l1_grid_spectral_radius"] < 1.0, r["t"]
 
 
-@pytest.mark.parametrize("eps", [(-0.2, 0.0, 0.0), (0.0, 0.2, 0.0), (0.0, 0.0, -0.2)])
+@pytest.mark.parametrize("eps", [(-0.2, 0.0, 0.0), (0.0, 0.25, 0.0), (0.0, 0.0, -0.25)])
 def test_unstable_frozen_loop_has_loop_gain_above_one(vehicle, eps):
     """The other side of the theorem: an exact frozen loop that is unstable (measured at
-    t = 0: rho 1.0004 / 1.0006 / 1.0024) must have ||H_eps||_L1 >= 1 (measured 1.99 / 1.77 /
-    2.29); a smaller value would mean the loop H or its norm is wrong."""
+    t = 0: rho 1.000076 / 1.00034 / 1.00012) must have ||H_eps||_L1 >= 1 (measured 1.52 /
+    1.85 / 1.75); a smaller value would mean the loop H or its norm is wrong.  (With
+    beta = (0.5, 0.5, 1.0) the loops at +20 % on mode 2 and -20 % on mode 3 are stable,
+    rho 0.99957 / 0.99894.)"""
     fl = frozen_loop(vehicle, 0.0, "proposed")
     rho = spectral_radius(closed_loop(fl.plant, controller_at(fl, eps)).A)
     assert rho > 1.0
@@ -234,10 +239,12 @@ def test_factored_loop_norm_matches_series_norm(vehicle):
         assert norm >= ref - tail  # an upper bound
 
 
-@pytest.mark.xfail(reason="first order, unscaled (max row sum, D = I) with L = 3 % is not "
-                   "met: ||G||_L1 27.4-38.3 (margin -0.15 at t = 0)", strict=True)
 def test_first_order_unscaled_margin_positive(records):
-    assert all(r["l1_first_order_margin_3pct"] > 0 for r in records if r["mode"] == "proposed")
+    """First order, unscaled (max row sum, D = I) with L = 3 %: met with beta = (0.5, 0.5,
+    1.0), margins +0.09 (150 s) ... +0.21 (measured; beta_3 = 0.5: ||G||_L1 27.4-38.3,
+    margin -0.15 at t = 0, xfail)."""
+    m = [r["l1_first_order_margin_3pct"] for r in records if r["mode"] == "proposed"]
+    assert len(m) == 9 and min(m) > 0.05, m
 
 
 def test_structured_l1_is_the_perron_root_and_scaling_equalizes_rows():
@@ -264,8 +271,9 @@ def test_structured_l1_records(records):
         assert r["l1_structured_margin_20db"] > 0
 
 
-@pytest.mark.xfail(reason="first order with the bound L: rho(diag(L) N) = 1.30-1.69 > 1 "
-                   "(the three channels' norms add; the exact loop gain is 0.90-1.28)",
+@pytest.mark.xfail(reason="first order with the bound L: rho(diag(L) N) = 1.16-1.33 > 1 "
+                   "(the three channels' norms add; the exact loop gain is 0.82-1.06; "
+                   "beta_3 = 0.5: 1.30-1.69 and 0.90-1.28)",
                    strict=True)
 def test_first_order_structured_margin_positive_at_closed_loop_bound(records):
     assert all(r["l1_structured_margin_cl"] > 0 for r in records if r["mode"] == "proposed")

@@ -108,8 +108,10 @@ def test_joint_gains_meet_first_order_damping_target(t):
 
 def test_ridge_bounds_the_gains_of_two_close_estimates():
     """Modes 2 and 3 estimated at 61.6 / 66.0 rad/s (MC: omega_2 x 1.3, omega_3 x 0.7):
-    the exact joint solve asks |c| = 36 and leaks |T(j omega_c)| = 1.3 into the crossover;
-    the ridge keeps |c| < 8 and the leak < 0.3 (module docstring)."""
+    the exact joint solve asks |c| = 11.8 and leaks |T(j omega_c)| = 0.59 into the
+    crossover; the ridge keeps |c| < 8 and the leak < 0.3 (measured 7.38, 0.289) (module
+    docstring).  (With the narrower mode-3 sub-band beta_3 = 0.5, before: exact 36 / 1.26,
+    ridge 5.27 / 0.18.)"""
     from dataclasses import replace
 
     from flv_ros.core.vibration import ModelArrays, plane_gains_v
@@ -123,7 +125,7 @@ def test_ridge_bounds_the_gains_of_two_close_estimates():
     exact = plane_gains_v(ModelArrays.one(m, g), st.servo, om, act, DT,
                           replace(DEFAULT_DESIGN, gain_ridge=0.0), 2.5)
     ridge = plane_gains_v(ModelArrays.one(m, g), st.servo, om, act, DT, DEFAULT_DESIGN, 2.5)
-    assert np.max(np.abs(exact[0])) > 30.0 and np.max(np.abs(exact[2])) > 1.0
+    assert np.max(np.abs(exact[0])) > 10.0 and np.max(np.abs(exact[2])) > 0.5
     assert np.max(np.abs(ridge[0])) < 8.0 and np.max(np.abs(ridge[2])) < 0.3
 
 
@@ -209,9 +211,9 @@ def _content(run, sc, signal_name):
 
 def test_proposed_suppression_default_scenario(default_runs):
     """>= 20 dB on every mode of q_T (plant truth) and delta (DESIGN §7).  Measured,
-    zeta_t = (0.035, 0.035, 0.024): q [-27.1, -26.5, -20.4], delta [-23.6, -24.1, -20.7] dB;
-    mode 3 sits 0.4 dB inside: the full-information front of that band allows -21.8 dB on
-    both (docs/vibration.md)."""
+    zeta_t = (0.035, 0.035, 0.024), beta = (0.5, 0.5, 1.0): q [-28.1, -26.5, -20.8],
+    delta [-24.5, -24.2, -21.2] dB (beta_3 = 0.5: mode 3 -20.4 / -20.7); the
+    full-information front of the mode-3 band allows -21.8 dB on both (docs/vibration.md)."""
     sc, runs = default_runs
     assert all(r.stable for r in runs.values())
     q = 20 * np.log10(_content(runs["proposed"], sc, "q") / _content(runs["none"], sc, "q"))
@@ -242,8 +244,9 @@ def _frozen_runs(t: float) -> tuple[np.ndarray, np.ndarray, dict]:
 @pytest.mark.parametrize("t", [60.0, 72.0])
 def test_frozen_time_max_q_suppression_20db(t):
     """Frozen at t = 60 / 72 s: >= 20 dB on every mode of q_T and delta.  Measured
-    (zeta_t = (0.035, 0.035, 0.024)): t = 60 q 26.9/32.9/27.5, delta 23.9/30.5/27.7;
-    t = 72 q 24.5/22.8/20.3, delta 20.6/20.6/20.8 (front of mode 3 at 72 s: 21.7)."""
+    (zeta_t = (0.035, 0.035, 0.024), beta = (0.5, 0.5, 1.0)): t = 60 q 27.9/33.0/28.0,
+    delta 24.7/30.7/28.2; t = 72 q 26.1/22.8/20.8, delta 22.1/20.7/21.3 (beta_3 = 0.5:
+    t = 72 q 24.5/22.8/20.3, delta 20.6/20.6/20.8; front of mode 3 at 72 s: 21.7)."""
     q, d, _ = _frozen_runs(t)
     assert np.all(q <= -20.0), q
     assert np.all(d <= -20.0), d

@@ -46,8 +46,12 @@ so an error in omega_hat rotates the injected damping by a few degrees, plus the
 phase n atan(d omega / b_j): with beta = b_j/omega = 0.5 and n = 2 a 5 % error costs
 ~11 deg from the band-pass alone (full frozen loop, mode 1 at t = 70 s on a dispersed
 plant: the damping at omega_hat off by -4 / +4 % is 0.83 / 1.11 of that at the exact
-omega).  A Bodson-type integral AFC, by contrast, needs the phase of P_j(j omega_hat)
-itself, which swings by 180 deg within +-zeta omega.
+omega).  Mode 3 uses beta_3 = 1.0: its band-pass phase at the edge of the +-15 % metric band,
+2 atan(0.15/beta), drops from 33 to 17 deg, which keeps the injected damping in phase over
+the band (measured, docs/vibration.md: frozen/default suppression margin 0.37 -> 0.74 dB,
+exact L1 margin at L = (9.5, 4.5, 2.5) % positive at t = 0 ... 130 s instead of only at
+110/130 s; 150 s -0.042 -> -0.058).  A Bodson-type integral AFC, by contrast, needs the
+phase of P_j(j omega_hat) itself, which swings by 180 deg within +-zeta omega.
 
 Rigid crossover: T_j(j omega_c) with omega_c ~ 2.5 rad/s is attenuated by the band-pass
 (|LP(j(omega_c - omega_j))| ~ (b_j/(omega_j - omega_c))^n) and by the high-pass
@@ -173,7 +177,8 @@ class ProposedDesign:
     # the q_T / delta balance of the buffet-driven bands (docs/vibration.md, "The q_T /
     # delta trade"): 0.05/0.04/0.022 met q_T but not delta at 72 s and q_T mode 3 by 0.03 dB
     target_zeta: tuple[float, float, float] = (0.035, 0.035, 0.024)
-    bandwidth_ratio: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    # beta_3 = 1.0: mode 3's band-pass phase over the metric band (module docstring)
+    bandwidth_ratio: tuple[float, float, float] = (0.5, 0.5, 1.0)
     lp_order: int = 2
     highpass_rad_s: float = 8.0
     fade_s: float = 0.5
