@@ -434,20 +434,16 @@ class Plant:
         return PlantTruth.from_state(self.k, t, self.scenario.flight_time(t), self._snap,
                                      d.omega, d.sigma, self._wind_now)
 
-    def _buffet(self) -> np.ndarray:
-        """Next white modal force sample, laid out as the exogenous inputs (8,) with the
-        wind slots zero; drawn in blocks of 6 per tick from its own generator."""
-        if self._buffet_i >= self._buffet_block.shape[0]:
-            draw = self._rng_buffet.standard_normal((NOISE_BLOCK, 6)) * np.tile(
-                self.scenario.modal_excitation, 2)
-            block = np.zeros((NOISE_BLOCK, 2 * NW))
-            block[:, 1:NW] = draw[:, :3]
-            block[:, NW + 1:] = draw[:, 3:]
-            self._buffet_block = block
-            self._buffet_i = 0
-        row = self._buffet_block[self._buffet_i]
-        self._buffet_i += 1
-        return row
+    def _new_buffet_block(self) -> None:
+        """Next NOISE_BLOCK white modal force samples, from their own generator (6 per
+        tick), laid out as the exogenous inputs (8 per tick) with the wind slots zero."""
+        draw = self._rng_buffet.standard_normal((NOISE_BLOCK, 6)) * np.tile(
+            self.scenario.modal_excitation, 2)
+        block = np.zeros((NOISE_BLOCK, 2 * NW))
+        block[:, 1:NW] = draw[:, :3]
+        block[:, NW + 1:] = draw[:, 3:]
+        self._buffet_block = block
+        self._buffet_i = 0
 
     def _turbulence_noise(self) -> list[float]:
         """Next pair of unit normals of the turbulence (blocks: the same sequence)."""
@@ -481,7 +477,12 @@ class Plant:
         cmds.append((u0, u1))
         xv = self._xv
         if self._has_buffet:
-            xv[O_W:] = self._buffet()
+            i = self._buffet_i
+            if i >= self._buffet_block.shape[0]:
+                self._new_buffet_block()
+                i = 0
+            xv[O_W:] = self._buffet_block[i]  # modal forces in place, wind slots 0 (set next)
+            self._buffet_i = i + 1
         (xv[O_OLD], xv[O_OLD + 1]), (xv[O_NEW], xv[O_NEW + 1]) = cmds[0], cmds[1]
         xv[O_W], xv[O_W + NW] = self._wind_now
         steps = self._disc.steps
@@ -492,11 +493,18 @@ class Plant:
             xl = None
         elif self.limits:
             xl = self._xl
+            step_lim, rate_lim, lim = self._step_lim, self.max_rate, self.max_deflection
             for i, m in enumerate(steps):
-                prev = (xl[I_DELTA], xl[NX + I_DELTA])
+                p0, p1 = xl[I_DELTA], xl[NX + I_DELTA]
                 nxt = np.dot(m, xv) if i == last else np.dot(m, xv, self._scratch)
                 xl = nxt.tolist()
-                self._limit(nxt, xl, prev)
+                d0, d1 = xl[I_DELTA], xl[NX + I_DELTA]
+                r0, r1 = xl[I_DRATE], xl[NX + I_DRATE]
+                # the common case, no limit reached, tested first on plain floats
+                if not (-step_lim <= d0 - p0 <= step_lim and -step_lim <= d1 - p1 <= step_lim
+                        and -rate_lim <= r0 <= rate_lim and -rate_lim <= r1 <= rate_lim
+                        and -lim <= d0 <= lim and -lim <= d1 <= lim):
+                    self._clamp_servo(nxt, xl, (p0, p1))
                 xv[:NS] = nxt
         else:
             for i, m in enumerate(steps):
@@ -513,17 +521,6 @@ class Plant:
         if k == self._next_refresh:
             self._refresh()
         self._wind_now = self._wind_at(k * self.dt) if self._gusts else self._turb
-
-    def _limit(self, x: np.ndarray, xl: list[float], prev: tuple[float, float]) -> None:
-        """Servo limits after a sub-step; the common case (none hit) tested first."""
-        step_lim, rate_lim, lim = self._step_lim, self.max_rate, self.max_deflection
-        d0, d1 = xl[I_DELTA], xl[NX + I_DELTA]
-        r0, r1 = xl[I_DRATE], xl[NX + I_DRATE]
-        if (-step_lim <= d0 - prev[0] <= step_lim and -step_lim <= d1 - prev[1] <= step_lim
-                and -rate_lim <= r0 <= rate_lim and -rate_lim <= r1 <= rate_lim
-                and -lim <= d0 <= lim and -lim <= d1 <= lim):
-            return
-        self._clamp_servo(x, xl, prev)
 
     def _clamp_servo(self, x: np.ndarray, xl: list[float], prev: tuple[float, float]) -> None:
         """Rate limit (on delta' and on the sub-step's increment), then deflection limit.
