@@ -354,15 +354,18 @@ def summarize_campaign(c: Campaign, res: dict) -> dict:
 
 def fmt_table(summary: dict) -> str:
     """Markdown table of a campaign summary."""
-    lines = ["| mode | stable | q_T supp. median [p95] dB (modes 1/2/3) | "
-             "δ supp. median [p95] dB |", "|---|---|---|---|"]
+    lines = ["| mode | stable | ζ̂ < 0.001 (modes 1/2/3) | servo limit in last 10 s | "
+             "q_T supp. median [p95] dB (modes 1/2/3) | δ supp. median [p95] dB |",
+             "|---|---|---|---|---|---|"]
     for name, rec in summary["modes"].items():
         def col(key: str, rec: dict = rec) -> str:
             if key not in rec:
                 return "–"
             return " / ".join(f"{d['median']:.1f} [{d['p95']:.1f}]" if d.get("n") else "–"
                               for d in rec[key])
-        lines.append(f"| {name} | {100 * rec['stable_fraction']:.1f} % | "
+        neg = " / ".join(f"{100 * x:.1f}" for x in rec.get("negative_damping_fraction", []))
+        lines.append(f"| {name} | {100 * rec['stable_fraction']:.1f} % | {neg} % | "
+                     f"{100 * rec['servo_limit_late_fraction']:.1f} % | "
                      f"{col('suppression_q_T_db')} | {col('suppression_delta_db')} |")
     return "\n".join(lines)
 
