@@ -354,7 +354,7 @@ def summarize_campaign(c: Campaign, res: dict) -> dict:
 
 def fmt_table(summary: dict) -> str:
     """Markdown table of a campaign summary."""
-    lines = ["| mode | stable | ζ̂ < 0.001 (modes 1/2/3) | servo limit in last 10 s | "
+    lines = [f"| mode | stable | ζ̂ < {DAMPING_MIN:g} (modes 1/2/3) | servo limit in last 10 s | "
              "q_T supp. median [p95] dB (modes 1/2/3) | δ supp. median [p95] dB |",
              "|---|---|---|---|---|---|"]
     for name, rec in summary["modes"].items():
