@@ -139,26 +139,24 @@ class PlantTruth:
         return f"PlantTruth(k={self.k}, t={self.t!r}, state={self.state!r})"
 
 
-_ONES = ((I_THETA, 3, 4, 5, I_DELTA), (I_Q, 6, 7, 8, I_DRATE))  # theta' = q, g' , delta'
-_GDOT_ROWS, _G_COLS, _GDOT_COLS = (6, 7, 8), (3, 4, 5), (6, 7, 8)
-
-
 def plane_matrices(model: PlaneModel, servo: Servo) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Continuous (A, b_u, E_w) of one plane: x' = A x + b_u u + E_w [alpha_w, d1..d3]."""
     A = np.zeros((NX, NX))
     A[0:2, 0:2] = model.A
     A[0:2, I_DELTA] = model.B
-    A[_ONES] = 1.0
-    A[_GDOT_ROWS, _G_COLS] = -(model.omega**2)
-    A[_GDOT_ROWS, _GDOT_COLS] = -(2.0 * model.zeta * model.omega)
+    A[I_THETA, I_Q] = 1.0
+    A[I_G, I_GDOT] = np.eye(3)
+    A[I_GDOT, I_G] = -np.diag(model.omega**2)
+    A[I_GDOT, I_GDOT] = -np.diag(2.0 * model.zeta * model.omega)
     A[I_GDOT, I_DELTA] = model.kf
+    A[I_DELTA, I_DRATE] = 1.0
     A[I_DRATE, I_DELTA] = -servo.omega_n**2
     A[I_DRATE, I_DRATE] = -2.0 * servo.zeta * servo.omega_n
     b_u = np.zeros(NX)
     b_u[I_DRATE] = servo.omega_n**2
     E = np.zeros((NX, NW))
     E[0:2, 0] = model.E_wind
-    E[_GDOT_ROWS, (1, 2, 3)] = 1.0
+    E[I_GDOT, 1:4] = np.eye(3)
     return A, b_u, E
 
 
