@@ -82,3 +82,12 @@ def test_unknown_mode_is_refused(tmp_path):
     res = run_cli("sim", "--mode", "magic", "--out", str(tmp_path / "x"))
     assert res.returncode == 2 and "--mode" in res.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_recorded_program_and_flight_time_are_what_was_flown(default_run):
+    scenario, r = default_run
+    for k in range(0, len(r.t), 97):
+        assert tuple(r.theta_cmd[k]) == scenario.attitude_command(r.t[k])
+        assert r.flight_time[k] == scenario.flight_time(r.t[k])
+    frozen = scenario.with_overrides(frozen_time=True)
+    assert np.all(frozen.flight_times(r.t[:10]) == scenario.flight_time_start_s)

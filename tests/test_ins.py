@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from flv_ros.core.ins import Ins
+from flv_ros.core.ins import Ins, InsSample
 from flv_ros.core.plant import PlantTruth
 from flv_ros.core.scenario import SensorSpec
 
@@ -56,3 +56,24 @@ def test_quantization_and_latency():
     assert [s.k for s in out] == [0, 0, 0, 0, 1, 2, 3, 4, 5, 6]
     for s in out:
         np.testing.assert_allclose(s.rate / 1e-3, np.round(s.rate / 1e-3), atol=1e-9)
+
+
+def test_measure_state_equals_measure_bit_for_bit():
+    """The offline loop's float path and the graph's truth path give the same samples."""
+    rng = np.random.default_rng(2)
+    spec = SensorSpec(rate_noise_rad_s=1e-3, angle_noise_rad=1e-4, rate_bias_rad_s=2e-3,
+                      quantization_rad_s=1e-5, latency_samples=2)
+    a, b = Ins(spec, seed=3), Ins(spec, seed=3)
+    for k in range(50):
+        tr = truth(k, rng)
+        ya = a.measure(tr)
+        yb = b.measure_state(tr.k, tr.t, tr.state.ravel().tolist(), tr.sigma.ravel().tolist())
+        assert (ya.k, ya.t) == (yb.k, yb.t)
+        assert np.array_equal(ya.rate, yb.rate) and np.array_equal(ya.angle, yb.angle)
+        assert ya.floats() == yb.floats() == (*ya.rate.tolist(), *ya.angle.tolist())
+
+
+def test_sample_floats_without_values():
+    s = InsSample(k=1, t=0.002, rate=np.array([1.0, 2.0]), angle=np.array([3.0, 4.0]))
+    assert s.values is None and s.floats() == (1.0, 2.0, 3.0, 4.0)
+    assert all(type(v) is float for v in s.floats())

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from flv_ros.core.plant import NX, Plant, plane_matrices
+from flv_ros.core.plant import NX, Plant, PlantTruth, plane_matrices
 from flv_ros.core.scenario import parse_scenario
 from flv_ros.core.vehicle import Vehicle
 from tests.helpers_core import scenario_dict, vehicle_dict
@@ -83,3 +83,41 @@ def test_plant_is_deterministic():
         plant = Plant(vehicle, sc)
         runs.append(np.array([plant.step(np.array([0.001, 0.0])).g.copy() for _ in range(300)]))
     assert np.array_equal(runs[0], runs[1]) and np.any(runs[0] != 0)
+
+
+def test_truth_is_a_snapshot_and_step_equals_advance():
+    vehicle, scenario = frozen_setup(0.0212)
+    sc = scenario.with_overrides(modal_excitation=np.array([0.01, 0.01, 0.01]),
+                                 turbulence_rad=0.003)
+    a, b = Plant(vehicle, sc), Plant(vehicle, sc)
+    rng = np.random.default_rng(4)
+    first = a.truth()
+    kept, copies = [], []
+    for k in range(120):
+        u = 0.05 * rng.standard_normal(2)  # beyond the limits now and then
+        tr = a.step(u)
+        b.advance(u)
+        kept.append(tr)
+        copies.append(tr.state.copy())
+        assert np.array_equal(b.snapshot, tr.state.ravel()) and b.k == tr.k == k + 1
+        assert b.state_list == tr.state.ravel().tolist() == a.x.tolist()
+        assert np.array_equal(tr.wind, b.wind(tr.t)) and tr.flight_time == sc.flight_time(tr.t)
+    assert np.all(first.state == 0.0)
+    for tr, c in zip(kept, copies, strict=True):  # later steps never change a truth
+        assert np.array_equal(tr.state, c)
+        assert np.array_equal(tr.rigid, c[:, 0:3]) and np.array_equal(tr.g_dot, c[:, 6:9])
+        assert np.array_equal(tr.delta, c[:, 9]) and np.array_equal(tr.delta_rate, c[:, 10])
+    assert a.servo_clamps == b.servo_clamps > 0 and a.command_clamps == b.command_clamps > 0
+
+
+def test_truth_from_fields_round_trips():
+    vehicle, scenario = frozen_setup(0.02)
+    plant = Plant(vehicle, scenario)
+    for _ in range(30):
+        tr = plant.step(np.array([0.01, -0.004]))
+    again = PlantTruth(k=tr.k, t=tr.t, flight_time=tr.flight_time, rigid=tr.rigid, g=tr.g,
+                       g_dot=tr.g_dot, delta=tr.delta, delta_rate=tr.delta_rate,
+                       omega=tr.omega, sigma=tr.sigma, wind=tr.wind)
+    assert np.array_equal(again.state, tr.state) and np.array_equal(again.wind, tr.wind)
+    assert np.array_equal(again.q_r, tr.rigid[:, 1])
+    assert np.array_equal(again.theta_r, tr.rigid[:, 2])
