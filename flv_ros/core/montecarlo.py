@@ -64,15 +64,17 @@ DESIGN §7 band-pass content after the settle time; q_T from plant truth, q_r - 
      (97.3 % without the demodulation); stable zeta 0.015 with that drift: 0 of 1000.
 
    On the 1000-run campaign the linearized loops (dispersed plant, nominal controller,
-   t = 60/75/90 s; docs/vibration.md) give a ground truth for the LTI modes: see there
-   for the confusion counts.  The previous test, the q_T content of the last
-   ``GROWTH_WINDOW_S`` (10 s) more than ``GROWTH_DB`` (+6 dB) above that of the 10 s after
-   settle, is still reported (``growing_fraction``, and ``growing_fraction_5s`` with 5 s
-   windows) but no longer fails a run: on a stationary stable mode it flags 1.2 % of the
-   runs at zeta 0.035 (3.5 % at 0.015; the 10 s RMS of a narrow-band process of
-   bandwidth B ~ 2 zeta omega scatters by ~1/sqrt(B T), so a two-window ratio is noisy),
-   it reads the build-up of a lightly damped mode from rest as growth, and it detects
-   zeta -0.005 in 98.1 % of runs.
+   t = 60/75/90 s; docs/vibration.md) give a ground truth: in runs without servo clamps,
+   linearized zeta < -0.005 flagged 112/112, -0.005 ... -0.002 251/259, zeta >= 0.01
+   1/1449 (baselines) and 0/2958 (proposed, whose linearized zeta >= 0.015 and
+   zeta_hat >= 0.0055 everywhere); |zeta| < ~0.005 cannot be decided in 25 s.
+   The previous test, the q_T content of the last ``GROWTH_WINDOW_S`` (10 s) more than
+   ``GROWTH_DB`` (+6 dB) above that of the 10 s after settle, is still reported
+   (``growing_fraction``, and ``growing_fraction_5s`` with 5 s windows) but no longer fails
+   a run: on a stationary stable mode it flags 1.2 % of the runs at zeta 0.035 (3.5 % at
+   0.015; the 10 s RMS of a narrow-band process of bandwidth B ~ 2 zeta omega scatters by
+   ~1/sqrt(B T), so a two-window ratio is noisy), it reads the build-up of a lightly damped
+   mode from rest as growth, and it detects zeta -0.005 in 98.1 % of runs.
 3. no sustained servo-limit cycling: in the last ``LATE_S`` (10 s) neither deflection nor
    deflection rate (pitch or yaw) comes within 1 % of its servo limit.
 
