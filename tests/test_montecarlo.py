@@ -170,7 +170,7 @@ def test_old_growth_criterion_flags_a_perfectly_stable_mode_in_some_runs():
 
 @pytest.mark.slow
 def test_100_runs_of_30s_proposed_all_stable():
-    """Seed 3 (the 1000-run campaign, seed 1: 100 %, min zeta_hat 0.0053; docs/vibration.md).
+    """Seed 3 (the 1000-run campaign, seed 1: 100 %, min zeta_hat 0.0055; docs/vibration.md).
     With the old growth test run 70 was flagged (+6.2 dB) although its linearized loop
     damps mode 1 to zeta 0.049-0.050: a false alarm of that test, now measured."""
     c = Campaign(n_runs=100, seed=3)
