@@ -4,33 +4,36 @@ rosbag2_bagfile_information:
   custom_data:
     flv_ros.duration_s: '6.0'
     flv_ros.format: '1'
-    flv_ros.git_commit: 8d0528ab63d2cf917df79991b4d267f55796d84e+dirty
+    flv_ros.git_commit: 899783304bb5ee8241f5f82af2c63d362969dee8+dirty
     flv_ros.graph_diagnostics: '{"controller": {"commands": "3000", "degraded": "false",
       "degraded_ticks": "0", "fade": "1.0", "foreign_future": "0", "foreign_nonfinite":
-      "0", "foreign_shape": "0", "foreign_stale": "0", "inputs_matched": "false",
-      "instance": "18304-7460015439668", "last_tick": "2999", "matched:/flv/controller/command":
-      "1", "max_tick_ms": "2.675", "mean_tick_us": "620.9", "needs_estimator": "true",
-      "outputs_matched": "true", "overruns": "7", "rate_hz": "500.0", "ready": "false",
-      "rejected_future": "0", "rejected_missing": "0", "rejected_nonfinite": "0",
-      "rejected_shape": "0", "rejected_stale": "0", "timing": "lockstep", "vibration_control":
-      "proposed", "watchdog_ticks": "0"}, "estimator": {"foreign_future": "0", "foreign_nonfinite":
-      "0", "foreign_shape": "0", "foreign_stale": "0", "inputs_matched": "false",
-      "instance": "18306-7460197269152", "last_tick": "2999", "lock_acquired": "8",
-      "lock_lost": "3", "locked_pitch": "2", "locked_yaw": "3", "matched:/flv/estimator/modes":
-      "2", "max_tick_ms": "3.353", "mean_tick_us": "312.0", "outputs_matched": "true",
-      "overruns": "2", "rate_hz": "500.0", "ready": "false", "rejected_future": "0",
+      "0", "foreign_shape": "0", "foreign_stale": "0", "foreign_unverified": "0",
+      "inputs_matched": "false", "instance": "25385-16503496535411", "last_tick":
+      "2999", "matched:/flv/controller/command": "1", "max_tick_ms": "4.792", "mean_tick_us":
+      "656.8", "needs_estimator": "true", "outputs_matched": "true", "overruns": "42",
+      "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
+      "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0",
+      "timing": "lockstep", "vibration_control": "proposed", "watchdog_ticks": "0"},
+      "estimator": {"foreign_future": "0", "foreign_nonfinite": "0", "foreign_shape":
+      "0", "foreign_stale": "0", "foreign_unverified": "0", "inputs_matched": "false",
+      "instance": "25387-16503619316374", "last_tick": "2999", "lock_acquired": "6",
+      "lock_lost": "2", "locked_pitch": "2", "locked_yaw": "2", "matched:/flv/estimator/modes":
+      "2", "max_tick_ms": "5.682", "mean_tick_us": "348.0", "outputs_matched": "true",
+      "overruns": "16", "rate_hz": "500.0", "ready": "false", "rejected_future": "0",
       "rejected_missing": "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale":
       "0", "ticks": "3000", "timing": "lockstep"}, "ins": {"dropouts": "0", "inputs_matched":
-      "false", "instance": "18308-7460026724989", "matched:/flv/ins/angle": "2", "matched:/flv/ins/rate":
-      "3", "matched:/flv/ins/tick": "3", "max_tick_ms": "2.617", "mean_tick_us": "642.9",
-      "outputs_matched": "true", "overruns": "9", "rate_hz": "500.0", "ready": "false",
-      "rejected_future": "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale":
-      "0", "samples": "3000", "ticks": "3000", "timing": "lockstep"}, "plant": {"command_clamps":
-      "0", "commands": "3000", "inputs_matched": "true", "instance": "18310-7460175150190",
-      "late_commands": "0", "matched:/flv/plant/truth": "2", "n_ticks": "3000", "outputs_matched":
+      "false", "instance": "25389-16503450161298", "matched:/flv/ins/angle": "2",
+      "matched:/flv/ins/rate": "3", "matched:/flv/ins/tick": "3", "max_tick_ms": "5.124",
+      "mean_tick_us": "618.8", "outputs_matched": "true", "overruns": "114", "rate_hz":
+      "500.0", "ready": "false", "rejected_future": "0", "rejected_nonfinite": "0",
+      "rejected_shape": "0", "rejected_stale": "0", "samples": "3000", "ticks": "3000",
+      "timing": "lockstep"}, "plant": {"command_clamps": "0", "commands": "3000",
+      "inputs_matched": "true", "instance": "25391-16503447781667", "late_commands":
+      "0", "matched:/flv/plant/truth": "2", "n_ticks": "3000", "outputs_matched":
       "true", "overruns": "0", "rate_hz": "500.0", "ready": "true", "rejected_future":
-      "0", "rejected_nonfinite": "0", "rejected_stale": "0", "restarts": "0", "servo_clamps":
-      "0", "state": "done", "tick": "2999", "timing": "lockstep"}}'
+      "0", "rejected_nonfinite": "0", "rejected_stale": "0", "rejected_unverified":
+      "0", "restarts": "0", "servo_clamps": "0", "state": "done", "tick": "2999",
+      "timing": "lockstep"}}'
     flv_ros.parameters: "# file: /work/main/config/flv_ros.yaml\n# Default parameters
       of the flv_ros nodes (ROS 2 parameter file layout).\n#   ros2 run flv_ros plant
       --ros-args --params-file config/flv_ros.yaml\n#   flv-ros node plant --ros-args
@@ -136,11 +139,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 5998000000
-    message_count: 24064
+    message_count: 24063
     path: golden_proposed.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 24064
+  message_count: 24063
   relative_file_paths:
   - golden_proposed.mcap
   ros_distro: rosbags
@@ -171,7 +174,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 63
+  - message_count: 62
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
@@ -371,29 +374,6 @@ rosbag2_bagfile_information:
         RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
   - message_count: 3000
     topic_metadata:
-      name: /flv/estimator/modes
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: std_msgs/msg/Float64MultiArray
-      type_description_hash: 
-        RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
-  - message_count: 3000
-    topic_metadata:
       name: /flv/ins/tick
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
@@ -415,6 +395,29 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/Vector3Stamped
       type_description_hash: 
         RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
+  - message_count: 3000
+    topic_metadata:
+      name: /flv/estimator/modes
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: std_msgs/msg/Float64MultiArray
+      type_description_hash: 
+        RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
   - message_count: 3000
     topic_metadata:
       name: /flv/controller/command
