@@ -148,28 +148,17 @@ def test_records_have_the_json_fields(records):
             assert r["eps_check_spectral_radius"] < 1.0
 
 
-@pytest.mark.xfail(reason="T not met at the measured bound L = (9.5, 4.5, 2.5) % (max "
-                   "|eps_used| after 10 s over 100 runs 8.72/3.78/2.04 %) at t = 150 s only: "
-                   "exact frozen-error small gain sup ||(K(w_hat) - K(w)) S||_L1 = 0.994/0.979/"
-                   "0.977/0.944/0.935/0.883/0.818/0.849/1.058 at t = 0/20/40/60/72/90/110/130/"
-                   "150 s (beta = (0.5, 0.5, 1.0); margin +0.006 ... +0.182, -0.058 at 150 s); "
-                   "the exact frozen loops on the grid are all stable", strict=True)
 def test_l1_margin_positive_across_envelope(records):
-    """T: L1 margin > 0 at every flight-time point with the stated bound L."""
-    for r in records:
-        if r["mode"] == "proposed":
-            assert r["l1_bound"] == list(FREQ_ERROR_BOUND_CL)
-            assert r["l1_margin"] > 0, (r["t"], r["l1_norm"])
-
-
-def test_l1_margin_positive_where_met(records):
-    """The part of T that holds at L = (9.5, 4.5, 2.5) %: t = 0 ... 130 s (measured
-    margins +0.006/+0.021/+0.023/+0.056/+0.065/+0.118/+0.182/+0.151 at t = 0/20/40/60/72/
-    90/110/130 s with beta = (0.5, 0.5, 1.0); with beta_3 = 0.5 only 110 and 130 s held,
-    +0.041/+0.105)."""
-    met = [r for r in records if r["mode"] == "proposed" and r["t"] <= 130.0]
-    assert len(met) == 8
-    for r in met:
+    """T: L1 margin > 0 at every flight-time point with the stated bound L = (9.5, 4.5,
+    2.5) % (max |eps_used| after 10 s over 100 runs 8.72/3.78/2.04 %).  Measured, exact
+    frozen-error small gain sup ||(K(w_hat) - K(w)) S||_L1 with beta = (0.5, 0.5, 1.0) and
+    the damping schedule zeta_t = target_zeta - max(zeta_0, 0): 0.994/0.979/0.977/0.941/
+    0.936/0.845/0.766/0.732/0.902 at t = 0/20/40/60/72/90/110/130/150 s (margins +0.006 ...
+    +0.268; the fixed target gave -0.058 at 150 s)."""
+    prop = [r for r in records if r["mode"] == "proposed"]
+    assert len(prop) == 9
+    for r in prop:
+        assert r["l1_bound"] == list(FREQ_ERROR_BOUND_CL)
         assert r["l1_margin"] > 0, (r["t"], r["l1_norm"])
 
 
@@ -241,8 +230,9 @@ def test_factored_loop_norm_matches_series_norm(vehicle):
 
 def test_first_order_unscaled_margin_positive(records):
     """First order, unscaled (max row sum, D = I) with L = 3 %: met with beta = (0.5, 0.5,
-    1.0), margins +0.09 (150 s) ... +0.21 (measured; beta_3 = 0.5: ||G||_L1 27.4-38.3,
-    margin -0.15 at t = 0, xfail)."""
+    1.0) and the damping schedule, margins +0.20 (40 s) ... +0.27 (130 s), +0.23 at 150 s
+    (measured; fixed target: +0.09 at 150 s; beta_3 = 0.5: ||G||_L1 27.4-38.3, margin
+    -0.15 at t = 0, xfail)."""
     m = [r["l1_first_order_margin_3pct"] for r in records if r["mode"] == "proposed"]
     assert len(m) == 9 and min(m) > 0.05, m
 
@@ -271,9 +261,10 @@ def test_structured_l1_records(records):
         assert r["l1_structured_margin_20db"] > 0
 
 
-@pytest.mark.xfail(reason="first order with the bound L: rho(diag(L) N) = 1.16-1.33 > 1 "
-                   "(the three channels' norms add; the exact loop gain is 0.82-1.06; "
-                   "beta_3 = 0.5: 1.30-1.69 and 0.90-1.28)",
+@pytest.mark.xfail(reason="first order with the bound L: rho(diag(L) N) = 1.03-1.29 > 1 "
+                   "(the three channels' norms add; the exact loop gain is 0.73-0.99; "
+                   "fixed target: 1.16-1.33 and 0.82-1.06; beta_3 = 0.5: 1.30-1.69 and "
+                   "0.90-1.28)",
                    strict=True)
 def test_first_order_structured_margin_positive_at_closed_loop_bound(records):
     assert all(r["l1_structured_margin_cl"] > 0 for r in records if r["mode"] == "proposed")

@@ -17,14 +17,38 @@ from flv_ros.core.scenario import load_scenario
 from flv_ros.core.vehicle import load_vehicle
 from flv_ros.core.vibration import (
     DEFAULT_DESIGN,
+    ModelArrays,
+    ProposedDesign,
     butter_highpass2,
     component_response,
     fixed_frame_realization,
+    target_zeta_v,
     zoh_servo_response,
 )
 
 FS = 500.0
 DT = 1.0 / FS
+
+
+def _scheduled_target(t: float, design: ProposedDesign = DEFAULT_DESIGN) -> np.ndarray:
+    """zeta_t of the pitch plane at flight time t and the exact frequencies (the schedule
+    zeta_t = target_zeta - kappa max(zeta_0, 0), :func:`target_zeta_v`)."""
+    st = load_vehicle().at(t)
+    g = design_gains(st.pitch, st.servo, crossover_rad_s=2.5, phase_margin_deg=40.0)
+    return target_zeta_v(ModelArrays.one(st.pitch, g), st.servo,
+                         np.asarray(st.pitch.omega, dtype=float), DT, design)
+
+
+def test_damping_schedule_credits_the_autopilot_only_where_it_damps():
+    """zeta_t = target_zeta where the autopilot-only loop leaves the mode undamped (0-60 s:
+    zeta_0 < 0 on every mode), lowered by zeta_0 where it damps it (measured at 150 s:
+    zeta_0 = 0.0041/0.0019/0.0088, zeta_t = 0.0309/0.0331/0.0152)."""
+    floor = np.array(DEFAULT_DESIGN.target_zeta)
+    for t in (0.0, 20.0, 40.0, 60.0):
+        np.testing.assert_array_equal(_scheduled_target(t), floor)
+    z150 = _scheduled_target(150.0)
+    np.testing.assert_allclose(z150, [0.0309, 0.0331, 0.0152], atol=2e-4)
+    assert np.all(z150 < floor) and np.all(z150 > 0.0)
 
 
 def test_highpass_matches_scipy_butter():
@@ -103,7 +127,7 @@ def test_joint_gains_meet_first_order_damping_target(t):
             h = zoh_servo_response(st.servo, w, DT)
             f_eff = f / (1 - f * h * (a1 * s + a2) / (s * s + a3 * s + a4))
             zeta = m.zeta[j] + (m.sigma[j] * m.kf[j] * h * f_eff).real / (2 * w)
-            assert zeta == pytest.approx(design.target_zeta[j], rel=rel)
+            assert zeta == pytest.approx(_scheduled_target(t, design)[j], rel=rel)
 
 
 def test_ridge_bounds_the_gains_of_two_close_estimates():
@@ -155,10 +179,11 @@ def test_mode_without_lock_contributes_nothing_until_first_lock():
 
 @pytest.mark.parametrize("t", [0.0, 20.0, 40.0, 60.0, 72.0, 90.0, 110.0, 130.0, 150.0])
 def test_full_loop_eigenvalues_damp_every_mode(t):
-    """Eigenvalues of the full discrete loop: none destabilises, proposed damps >= 0.9 target."""
+    """Eigenvalues of the full discrete loop: none destabilises, proposed damps >= 0.9 of the
+    scheduled target."""
     v = load_vehicle()
     z = modal_damping(frozen_loop(v, t, "proposed"))
-    assert np.all(z >= 0.9 * np.array(DEFAULT_DESIGN.target_zeta))
+    assert np.all(z >= 0.9 * _scheduled_target(t))
     if 20.0 <= t <= 90.0:
         assert np.min(modal_damping(frozen_loop(v, t, "none"))) < 0.0
 
@@ -170,7 +195,7 @@ def test_frozen_frequency_error_keeps_modes_damped(t, eps):
     v = load_vehicle()
     w = v.at(t).pitch.omega * (1 + eps)
     z = modal_damping(frozen_loop(v, t, "proposed", omega_hat=w))
-    floor = 0.4 * np.array(DEFAULT_DESIGN.target_zeta) if abs(eps) <= 0.03 else 0.0
+    floor = 0.4 * _scheduled_target(t) if abs(eps) <= 0.03 else 0.0
     assert np.all(z > floor)
 
 

@@ -50,8 +50,36 @@ omega).  Mode 3 uses beta_3 = 1.0: its band-pass phase at the edge of the +-15 %
 2 atan(0.15/beta), drops from 33 to 17 deg, which keeps the injected damping in phase over
 the band (measured, docs/vibration.md: frozen/default suppression margin 0.37 -> 0.74 dB,
 exact L1 margin at L = (9.5, 4.5, 2.5) % positive at t = 0 ... 130 s instead of only at
-110/130 s; 150 s -0.042 -> -0.058).  A Bodson-type integral AFC, by contrast, needs the
-phase of P_j(j omega_hat) itself, which swings by 180 deg within +-zeta omega.
+110/130 s; 150 s -0.042 -> -0.058, +0.098 with the damping schedule below).  A
+Bodson-type integral AFC, by contrast, needs the phase of P_j(j omega_hat) itself, which
+swings by 180 deg within +-zeta omega.
+
+Damping target where the autopilot already damps the mode.  With the rigid law alone
+(mode ``none``) the first-order modal damping is (:func:`autopilot_damping_v`, computed
+from the same model, servo and gains as c_j, at the frequency in use omega_hat_j)::
+
+    zeta_0,j = zeta_j + Re{sigma K f H F0_eff} / (2 omega),  F0 = -C/s,  F0_eff = F0/(1 - F0 G_r)
+
+Early in the flight zeta_0 < 0 on every mode (0-60 s; the autopilot destabilises the
+bending) and the fixed target zeta_t = (0.035, 0.035, 0.024) is what sets the q_T / delta
+balance (docs/vibration.md).  Late in the flight zeta_0 > 0 (mode 3 from ~72 s, all modes
+at 150 s): the suppression against ``none`` is then bounded by the buffet front (docs/
+vibration.md, frozen-time table: 90-150 s are beyond any controller), none's delta is only
+the autopilot's small reaction, and every extra unit of injected damping costs delta
+content and frequency-error sensitivity (the component's gain grows with
+omega_hat (zeta_t - zeta), and its error term Delta_eps = K(omega_hat) - K(omega) with it).
+The target is therefore credited with the damping the autopilot already supplies::
+
+    zeta_t,j = zeta_t,j^0 - kappa max(zeta_0,j, 0),     kappa = 1   (``zeta_credit``)
+
+continuous at zeta_0 = 0, identical to the fixed target wherever ``none`` is undamped, and
+never below zeta_0 while zeta_0 <= zeta_t^0 / 2 (150 s: zeta_0 = 0.0041/0.0019/0.0088,
+zeta_t = 0.0309/0.0331/0.0152).  Measured (docs/robustness.md): at 150 s the exact L1
+loop gain sup ||Delta_eps S||_L1 at L = (9.5, 4.5, 2.5) % is driven by the mode-1 error
+(single-mode corners 0.70/0.45/0.21 for eps_1/eps_2/eps_3, worst corner +9.5/-4.5/-2.5 %)
+through mode 1's injected damping (zeta_t,1 0.035 -> 0.025 alone: 1.002 -> 0.848; beta_1
+0.35 ... 0.7: 1.001 ... 0.975); with the schedule the corner maximum is 0.858 at 150 s,
+0.691 at 130 s, unchanged at 0-60 s.
 
 Rigid crossover: T_j(j omega_c) with omega_c ~ 2.5 rad/s is attenuated by the band-pass
 (|LP(j(omega_c - omega_j))| ~ (b_j/(omega_j - omega_c))^n) and by the high-pass
@@ -153,6 +181,10 @@ class ProposedDesign:
         once acquired).
     zeta_gain : float
         Damping schedule: zeta_t = max(target_zeta, zeta_gain |zeta_0|) (0: off).
+    zeta_credit : float
+        kappa of the late-flight schedule (:func:`target_zeta_v`, module docstring
+        "Damping target where the autopilot already damps the mode"):
+        zeta_t = target_zeta - kappa max(zeta_0, 0) (0: off).
     ratio_tau_s : float
         Time constant of the frequency-ratio filter (s).
     snr_gate_db : float
@@ -184,6 +216,7 @@ class ProposedDesign:
     fade_s: float = 0.5
     hold_s: float = math.inf
     zeta_gain: float = 0.0
+    zeta_credit: float = 1.0
     ratio_tau_s: float = 2.0
     snr_gate_db: float = 20.0
     match_slope: bool = False
@@ -518,15 +551,23 @@ def autopilot_damping_v(ma: ModelArrays, servo: Servo, omega: np.ndarray, dt: fl
 
 def target_zeta_v(ma: ModelArrays, servo: Servo, omega: np.ndarray, dt: float,
                   design: ProposedDesign) -> np.ndarray:
-    """Scheduled target damping per mode (module docstring)::
+    """Scheduled target damping per mode (module docstring, "Damping target where the
+    autopilot already damps the mode")::
 
-        zeta_t = max(zeta_floor, zeta_gain * zeta_0)   (zeta_0: autopilot-only damping)
+        zeta_t = zeta_floor - kappa max(zeta_0, 0)     (kappa = ``zeta_credit``)
+        zeta_t = max(zeta_t, zeta_gain * zeta_0)       (only if zeta_gain > 0)
+
+    zeta_floor = ``target_zeta``, zeta_0 the autopilot-only damping
+    (:func:`autopilot_damping_v`) at ``omega``.
     """
     floor = np.asarray(design.target_zeta, dtype=float)
-    if design.zeta_gain <= 0.0:
+    if design.zeta_gain <= 0.0 and design.zeta_credit <= 0.0:
         return np.broadcast_to(floor, np.shape(omega)).copy()
     z0 = autopilot_damping_v(ma, servo, omega, dt)
-    return np.maximum(floor, design.zeta_gain * z0)
+    zt = floor - design.zeta_credit * np.maximum(z0, 0.0)
+    if design.zeta_gain > 0.0:
+        zt = np.maximum(zt, design.zeta_gain * z0)
+    return zt
 
 
 def _lp(a: np.ndarray, n: int, z: np.ndarray) -> np.ndarray:
