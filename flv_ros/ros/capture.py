@@ -69,7 +69,8 @@ class Capture(FlvNode):
             subs.append(self.create_subscription(
                 kind, topic, self._make_cb(topic, kind), loop_qos(qos_depth)))
         self.track_inputs(subs)
-        self.health: dict[str, dict[str, str]] = {}
+        self.health: dict[str, dict[str, str]] = {}  # latest report per node
+        self.health_log: dict[str, list[dict[str, str]]] = {}  # every report, in order
         self.create_subscription(DiagnosticArray, m.TOPIC_DIAGNOSTICS, self._on_diag,
                                  diagnostics_qos())
         self.start_health()
@@ -77,7 +78,9 @@ class Capture(FlvNode):
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
             if st.name.startswith("flv_ros: "):
-                self.health[st.name[len("flv_ros: "):]] = diagnostic_values(st)
+                node, values = st.name[len("flv_ros: "):], diagnostic_values(st)
+                self.health[node] = values
+                self.health_log.setdefault(node, []).append(values)
 
     def configure(self) -> None:  # configured in __init__ (not started by run_node)
         pass
