@@ -113,10 +113,12 @@ FREQ_ERROR_BOUND_20DB = 0.005  # the verified steady bound at 20 dB band SNR (is
 # closed-loop steady bound of the controller's frequency per mode, measured with the
 # zeta_t = (0.05, 0.04, 0.022) design (docs/vibration.md): kept for comparison
 FREQ_ERROR_BOUND_CL_OLD = (0.07, 0.045, 0.025)
-# L of the L1 check: max |eps_used| of the current design after 10 s of 20 s runs, over
-# the frozen table and the default scenario with 10 seeds (100 runs): 8.72 / 3.78 / 2.04 %,
-# rounded up to the next half percent at least 0.4 points above (docs/robustness.md)
-FREQ_ERROR_BOUND_CL = (0.095, 0.045, 0.025)
+# L of the L1 check: max |eps_used| of the current design (beta_3 = 1, late-flight damping
+# schedule) after 10 s of 20 s runs, over the frozen table and the default scenario with
+# 10 seeds (100 runs): 13.43 / 3.90 / 2.06 % (mode 1: frozen 40 s; the FLL's wander),
+# rounded up to the next half percent at least 0.4 points above (docs/robustness.md).
+# The design at 8b8a1ea measured 8.72 / 3.78 / 2.04 % -> (9.5, 4.5, 2.5) %.
+FREQ_ERROR_BOUND_CL = (0.14, 0.045, 0.025)
 L1_GRID = 5  # points per axis of the eps box
 L1_TAIL_REL = 1e-6
 
