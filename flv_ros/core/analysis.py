@@ -192,6 +192,23 @@ def modal_damping(fl: FrozenLoop) -> np.ndarray:
     return np.array(out)
 
 
+def _impulse_blocks(A: np.ndarray, B: np.ndarray,
+                    block: int) -> tuple[np.ndarray, np.ndarray, int, float]:
+    """Blocks of the impulse response's state part, shared by the L1 norm and the
+    impulse response: X = [B, A B, ..., A^(c-1) B] (columns (k, j)), P = A^c with c a
+    power of two >= ``block`` and ||P||_2 <= 1/2, and q = ||P||_2 (the tail's ratio)."""
+    if np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
+        raise ValueError("system is not stable (spectral radius >= 1)")
+    X = B.astype(float).copy()
+    P = A.astype(float).copy()
+    c = 1
+    while c < block or np.linalg.norm(P, 2) > 0.5:
+        X = np.hstack([X, P @ X])
+        P = P @ P
+        c *= 2
+    return X, P, c, float(np.linalg.norm(P, 2))
+
+
 def l1_norm(ss: StateSpace, *, tail_rel: float = L1_TAIL_REL, block: int = 1024,
             max_steps: int = 50_000_000) -> tuple[float, np.ndarray, int, float]:
     """l1 norm of a stable discrete system's impulse response (module docstring, "L1 norm").
@@ -232,16 +249,7 @@ def l1_norm(ss: StateSpace, *, tail_rel: float = L1_TAIL_REL, block: int = 1024,
     n, m = A.shape[0], B.shape[1]
     if n == 0:
         return float(sums.sum(axis=1).max()), sums, 0, 0.0
-    if np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
-        raise ValueError("system is not stable (spectral radius >= 1)")
-    X = B.astype(float).copy()  # columns (k, j): A^k B[:, j], k = 0 .. c-1
-    P = A.astype(float).copy()
-    c = 1
-    while c < block or np.linalg.norm(P, 2) > 0.5:
-        X = np.hstack([X, P @ X])
-        P = P @ P
-        c *= 2
-    q = float(np.linalg.norm(P, 2))
+    X, P, c, q = _impulse_blocks(A, B, block)
     c_norm = np.linalg.norm(C, axis=1)
     steps = 0
     while True:
@@ -265,16 +273,7 @@ def impulse_response(ss: StateSpace, *, tail_rel: float = 1e-9, block: int = 102
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     if n == 0:
         return D[None].astype(float), np.zeros((p, m))
-    if np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
-        raise ValueError("system is not stable (spectral radius >= 1)")
-    X = B.astype(float).copy()
-    P = A.astype(float).copy()
-    c = 1
-    while c < block or np.linalg.norm(P, 2) > 0.5:
-        X = np.hstack([X, P @ X])
-        P = P @ P
-        c *= 2
-    q = float(np.linalg.norm(P, 2))
+    X, P, c, q = _impulse_blocks(A, B, block)
     c_norm = np.linalg.norm(C, axis=1)
     out = [D[None].astype(float)]
     sums = np.abs(D).astype(float)
