@@ -43,6 +43,7 @@ from scipy import signal
 
 from flv_ros.core.errors import InputError
 from flv_ros.core.estimator import Band, EstimatorOutput
+from flv_ros.core.subband.bank import cascade
 
 __all__ = ["FullbandRLSEstimator", "IpDFTEstimator", "hann_three_bin_delta"]
 
@@ -76,15 +77,7 @@ class _Biquads:
         self.st = [0.0] * (2 * len(self.sec))
 
     def __call__(self, x: float) -> float:
-        st = self.st
-        k = 0
-        for b0, b1, b2, a1, a2 in self.sec:
-            v = b0 * x + st[k]
-            st[k] = b1 * x - a1 * v + st[k + 1]
-            st[k + 1] = b2 * x - a2 * v
-            x = v
-            k += 2
-        return x
+        return cascade(self.sec, self.st, x)  # the same DF-II loop, on real data
 
 
 def _freeze(omega, amp, lock, snr, rejected) -> EstimatorOutput:

@@ -104,9 +104,10 @@ def highpass_step(hp: Biquad, x: float, s1: float, s2: float) -> tuple[float, fl
     return v, b1 * x - a1 * v + s2, b2 * x - a2 * v
 
 
-def cascade(sections: list[Biquad], st: list[complex], u: complex) -> complex:
+def cascade(sections: list[Biquad], st: list, u: complex) -> complex:
     """One sample of the channel low-pass ``h_b`` (biquads, DF-II transposed) on complex
-    data; ``st`` holds two states per section and is updated in place."""
+    data (real data works the same: the comparison estimators use it); ``st`` holds two
+    states per section and is updated in place."""
     k = 0
     for b0, b1, b2, a1, a2 in sections:
         v = b0 * u + st[k]
