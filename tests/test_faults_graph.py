@@ -123,10 +123,16 @@ def test_lockstep_node_restart_rejoins_and_completes(ros_domain, tmp_path):
         assert all(r["pid"] != r["old_pid"] for r in graph.restarted)
         got = cap.result(sc, "proposed")
         n, k0 = int(2.0 * RATE), int(1.0 * RATE)
-        assert got.command.shape[0] == n and np.isfinite(got.command).all()
-        assert len(cap.data["/flv/controller/command"]) == n  # one command per tick
+        assert got.command.shape[0] == n
+        # the plant used one command per tick; the capture (a slower reader) may lose the
+        # killed instance's last command still in flight when SIGKILL destroys its writer
+        assert int(cap.health["plant"]["commands"]) == n
+        lost = np.flatnonzero(~np.isfinite(got.command).all(axis=1))
+        assert set(lost.tolist()) <= {k0 - 2, k0 - 1}, lost
+        assert len(cap.data["/flv/controller/command"]) == n - lost.size
+        kept = np.setdiff1d(np.arange(k0), lost)
         for name in ("command", "delta", "ins_rate", "omega_hat"):
-            assert np.array_equal(getattr(got, name)[:k0], getattr(ref, name)[:k0]), name
+            assert np.array_equal(getattr(got, name)[kept], getattr(ref, name)[kept]), name
         assert int(cap.health["plant"]["restarts"]) == 2
         assert int(cap.health["controller"]["commands"]) == n - k0  # the new instance's
         assert int(cap.health["estimator"]["ticks"]) == n - int(1.5 * RATE)
