@@ -20,10 +20,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flv_ros.core import faults as fault_schedule
+from flv_ros.core.noise import BlockNormals
 from flv_ros.core.plant import I_G, I_GDOT, I_Q, I_THETA, NX, PlantTruth
 from flv_ros.core.scenario import SensorSpec
-
-NOISE_BLOCK = 1024  # noise is drawn in blocks; the sequence does not depend on the block
 
 # indices into the plant state (22: pitch block then yaw block) that Eq. (3) reads
 _Q0, _Q1 = I_Q, NX + I_Q
@@ -105,19 +104,9 @@ class Ins:
         self._faults = tuple(f for f in faults if f.kind.startswith("ins_"))
         self._burst_rng = np.random.default_rng([seed, 4])
         self._last: InsSample | None = None
-        self._rng = np.random.default_rng([seed, 2])
-        self._noise: list[list[float]] = []
-        self._i = 0
+        self._noise = BlockNormals(np.random.default_rng([seed, 2]), 4)
         # the sample published at tick k is the one taken at k - L (the oldest kept)
         self._queue: deque[InsSample] = deque(maxlen=sensor.latency_samples + 1)
-
-    def _next_noise(self) -> list[float]:
-        if self._i >= len(self._noise):
-            self._noise = self._rng.standard_normal((NOISE_BLOCK, 4)).tolist()
-            self._i = 0
-        n = self._noise[self._i]
-        self._i += 1
-        return n
 
     def ideal(self, truth: PlantTruth) -> InsSample:
         """Noise-free Eq. (3) mixing."""
@@ -148,7 +137,7 @@ class Ins:
         bit for bit.
         """
         s = self.sensor
-        n0, n1, n2, n3 = self._next_noise()
+        n0, n1, n2, n3 = self._noise.next()
         s0, s1, s2, s3, s4, s5 = sigma
         bias, rn, an = s.rate_bias_rad_s, s.rate_noise_rad_s, s.angle_noise_rad
         # q_b, theta_b = sum_j sigma_j g_j', sum_j sigma_j g_j, summed in mode order

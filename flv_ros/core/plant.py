@@ -39,12 +39,12 @@ import numpy as np
 from scipy.linalg import expm
 
 from flv_ros.core import faults as fault_schedule
+from flv_ros.core.noise import NOISE_BLOCK, BlockNormals
 from flv_ros.core.scenario import Scenario
 from flv_ros.core.vehicle import PlaneModel, Servo, Vehicle, VehicleState
 
 NX = 11  # states per plane
 NW = 4  # exogenous inputs per plane: alpha_w, d1, d2, d3
-NOISE_BLOCK = 1024  # buffet and turbulence noise are drawn in blocks of this many ticks
 I_Q, I_THETA, I_G, I_GDOT, I_DELTA, I_DRATE = 1, 2, slice(3, 6), slice(6, 9), 9, 10
 NS = 2 * NX  # states, both planes
 # inputs after the states in the stepped vector [x; v]: u[k-n-1] (2), u[k-n] (2), then per
@@ -333,11 +333,9 @@ class Plant:
         """Back to tick 0: zero state, empty delay line, generators re-seeded."""
         seed = self.scenario.seed
         self._rng_buffet = np.random.default_rng([seed, 1])
-        self._rng_turb = np.random.default_rng([seed, 3])
+        self._turb_noise = BlockNormals(np.random.default_rng([seed, 3]), 2)
         self._buffet_block = np.zeros((0, 2 * NW))
         self._buffet_i = 0
-        self._turb_block: list[list[float]] = []
-        self._turb_i = 0
         self._turb = (0.0, 0.0)
         self.command_clamps = 0
         self.servo_clamps = 0
@@ -443,14 +441,6 @@ class Plant:
         self._buffet_block = block
         self._buffet_i = 0
 
-    def _turbulence_noise(self) -> list[float]:
-        """Next pair of unit normals of the turbulence (blocks: the same sequence)."""
-        if self._turb_i >= len(self._turb_block):
-            self._turb_block = self._rng_turb.standard_normal((NOISE_BLOCK, 2)).tolist()
-            self._turb_i = 0
-        row = self._turb_block[self._turb_i]
-        self._turb_i += 1
-        return row
 
     def step(self, command: np.ndarray) -> PlantTruth:
         """Apply the deflection command (pitch, yaw; rad) for one tick and advance."""
@@ -511,7 +501,7 @@ class Plant:
             xl = None
         self._snap, self._xl = nxt, xl  # nxt is fresh: the plant never writes it again
         if self._turb_gain > 0.0:
-            n0, n1 = self._turbulence_noise()
+            n0, n1 = self._turb_noise.next()
             t0, t1 = self._turb
             self._turb = (self._turb_decay * t0 + self._turb_gain * n0,
                           self._turb_decay * t1 + self._turb_gain * n1)
