@@ -148,16 +148,17 @@ def test_records_have_the_json_fields(records):
             assert r["eps_check_spectral_radius"] < 1.0
 
 
-@pytest.mark.xfail(reason="with L measured on the current design, (14, 4.5, 2.5) % (mode-1 "
-                   "max 13.43 % over 100 runs: the FLL wanders), sup ||(K(w_hat) - K(w)) S||"
-                   "_L1 = 1.361/1.314/1.311/1.272/1.261/1.133/1.020/0.972/1.277 at t = 0..150 "
-                   "s: positive only at 130 s (every exact grid loop is stable); at the "
-                   "previous design's L (9.5 %) it is positive everywhere", strict=True)
+@pytest.mark.xfail(reason="with L measured on the controller (flv-ros bound, 400 plane-runs: "
+                   "8.88/6.75/4.51 % -> L = (9.5, 7.5, 5.0) %) sup ||(K(w_hat) - K(w)) S||_L1 "
+                   "= 0.944/0.947/0.964/0.952/0.962/0.943/0.990/1.073/1.215 at t = 0..150 s: "
+                   "met at 0-110 s, not at 130 / 150 s (every exact grid loop is stable)",
+                   strict=True)
 def test_l1_margin_positive_across_envelope(records):
     """T: L1 margin > 0 at every flight-time point with the stated bound L (the measured
-    max |eps_used| after 10 s over 100 runs, rounded up, ``FREQ_ERROR_BOUND_CL``).  With
-    L = (9.5, 4.5, 2.5) % the current design gives 0.994/0.979/0.977/0.941/0.936/0.845/
-    0.766/0.732/0.902 (all positive), but its measured mode-1 error reaches 13.43 %."""
+    max |eps_used| from ACQUISITION_S after the component came on, over 400 plane-runs,
+    rounded up, ``FREQ_ERROR_BOUND_CL``).  Margins +0.056/+0.053/+0.036/+0.048/+0.038/
+    +0.057/+0.010 at 0-110 s, -0.073 / -0.215 at 130 / 150 s (the late flight, where the
+    autopilot alone already damps every mode)."""
     prop = [r for r in records if r["mode"] == "proposed"]
     assert len(prop) == 9
     for r in prop:
@@ -166,14 +167,13 @@ def test_l1_margin_positive_across_envelope(records):
 
 
 def test_l1_certified_mode1_error_at_liftoff(vehicle):
-    """What the exact check certifies at t = 0 with modes 2/3 at 4.5/2.5 %: a mode-1 error
-    between 9.5 % (margin +0.006) and 10 % (margin -0.034); the controller's measured
-    mode-1 error after 10 s reaches 12.63 % at t = 0 and 11.51 % at t = 20 s (10 seeds
-    each, current design; 6.35 / 8.72 % with the design at 8b8a1ea).
-    (beta_3 = 0.5 before: between 6 % and 7 %.)"""
+    """What the exact check certifies at t = 0 with modes 2/3 at L (7.5 / 5.0 %): a mode-1
+    error between 10.5 % (margin +0.015) and 11 % (margin -0.006); the controller's
+    measured mode-1 error (``flv-ros bound --seeds 20``) is at most 8.88 % over the
+    envelope.  (beta_1 = 0.5 with modes 2/3 at 4.5 / 2.5 %: between 9.5 and 10 %.)"""
     fl = frozen_loop(vehicle, 0.0, "proposed")
-    assert exact_l1(fl, (0.095, 0.045, 0.025)).margin > 0
-    assert exact_l1(fl, (0.10, 0.045, 0.025)).margin < 0
+    assert exact_l1(fl, (0.105, 0.075, 0.05)).margin > 0
+    assert exact_l1(fl, (0.11, 0.075, 0.05)).margin < 0
 
 
 def test_exact_frozen_loops_stable_at_the_bound(records):
@@ -192,13 +192,13 @@ def test_l1_margin_implies_exact_frozen_loops_stable(records):
             assert r["l1_grid_spectral_radius"] < 1.0, r["t"]
 
 
-@pytest.mark.parametrize("eps", [(-0.2, 0.0, 0.0), (0.0, 0.25, 0.0), (0.0, 0.0, -0.25)])
+@pytest.mark.parametrize("eps", [(-0.3, 0.0, 0.0), (0.0, 0.3, 0.0), (0.0, 0.0, -0.3)])
 def test_unstable_frozen_loop_has_loop_gain_above_one(vehicle, eps):
     """The other side of the theorem: an exact frozen loop that is unstable (measured at
-    t = 0: rho 1.000076 / 1.00034 / 1.00012) must have ||H_eps||_L1 >= 1 (measured 1.52 /
-    1.85 / 1.75); a smaller value would mean the loop H or its norm is wrong.  (With
-    beta = (0.5, 0.5, 1.0) the loops at +20 % on mode 2 and -20 % on mode 3 are stable,
-    rho 0.99957 / 0.99894.)"""
+    t = 0: rho 1.000106 / 1.00065 / 1.00093) must have ||H_eps||_L1 >= 1 (measured 1.60 /
+    1.91 / 1.94); a smaller value would mean the loop H or its norm is wrong.  (With
+    beta = (1.0, 0.5, 1.0) the single-mode loops at +-25 % are stable; with beta_1 = 0.5
+    mode 1 was already unstable at -20 %.)"""
     fl = frozen_loop(vehicle, 0.0, "proposed")
     rho = spectral_radius(closed_loop(fl.plant, controller_at(fl, eps)).A)
     assert rho > 1.0
@@ -266,10 +266,8 @@ def test_structured_l1_records(records):
 
 
 @pytest.mark.xfail(reason="first order with the bound L: rho(diag(L) N) > 1 "
-                   "(1.03-1.29 at L = (9.5, 4.5, 2.5) %, more at (14, 4.5, 2.5) %) "
-                   "(the three channels' norms add; the exact loop gain is 0.73-0.99; "
-                   "fixed target: 1.16-1.33 and 0.82-1.06; beta_3 = 0.5: 1.30-1.69 and "
-                   "0.90-1.28)",
+                   "(1.36-1.51 at L = (9.5, 7.5, 5.0) %) "
+                   "(the three channels' norms add; the exact loop gain is 0.94-1.22)",
                    strict=True)
 def test_first_order_structured_margin_positive_at_closed_loop_bound(records):
     assert all(r["l1_structured_margin_cl"] > 0 for r in records if r["mode"] == "proposed")

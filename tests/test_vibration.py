@@ -28,6 +28,9 @@ from flv_ros.core.vibration import (
 
 FS = 500.0
 DT = 1.0 / FS
+# the first-lock refinement off: these tests drive the plane with a scripted lock on white
+# noise or a tone from tick 0 (the refinement has its own tests, test_used_frequency.py)
+NO_REFINE = ProposedDesign(refine_window_s=0.0)
 
 
 def _scheduled_target(t: float, design: ProposedDesign = DEFAULT_DESIGN) -> np.ndarray:
@@ -81,7 +84,7 @@ def test_streaming_component_equals_lti_filter_at_frozen_estimate():
 
     state = v.at(60.0)
     gains = design_gains(state.pitch, state.servo, crossover_rad_s=2.5, phase_margin_deg=40.0)
-    plane = ProposedPlane(FS)
+    plane = ProposedPlane(FS, NO_REFINE)
     plane.update_model(state.pitch, state.servo, gains)
 
     class Est:
@@ -159,7 +162,7 @@ def test_mode_without_lock_contributes_nothing_until_first_lock():
     v = load_vehicle()
     state = v.at(60.0)
     gains = design_gains(state.pitch, state.servo, crossover_rad_s=2.5, phase_margin_deg=40.0)
-    plane = ProposedPlane(FS)
+    plane = ProposedPlane(FS, NO_REFINE)
     plane.update_model(state.pitch, state.servo, gains)
 
     class Est:
@@ -319,7 +322,7 @@ def test_fll_pulls_the_held_frequency_onto_the_tone():
     v = load_vehicle()
     state = v.at(60.0)
     gains = design_gains(state.pitch, state.servo, crossover_rad_s=2.5, phase_margin_deg=40.0)
-    plane = ProposedPlane(FS)
+    plane = ProposedPlane(FS, NO_REFINE)
     plane.update_model(state.pitch, state.servo, gains)
     w_true = 1.06 * float(state.pitch.omega[0])
 

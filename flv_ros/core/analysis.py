@@ -65,14 +65,17 @@ slowly (tau = 3 s), which a slow-variation argument would need.  The finite acqu
 transient after a first lock (up to 10.7 % within 10 s) is outside L.
 
 The bound L (``FREQ_ERROR_BOUND_CL``).  eps is the error of the frequency the controller
-demodulates at (``omega_used``, acquired modes only).  Measured with the current design
-(zeta_t = (0.035, 0.035, 0.024), gain ridge) over the nine frozen-time scenarios and the
-default scenario, 20 s each, 10 seeds: the max after 10 s is 8.72 / 3.78 / 2.04 %
-(modes 1/2/3; 95th percentile of the runs 6.6 / 3.3 / 1.9 %), rounded up (next half
-percent >= 0.4 points above) to L = (9.5, 4.5, 2.5) %.  The used frequency wanders slowly
-(FLL on a noisy residual, +-5-7 % over tens of seconds; the mode-1 maximum grew with every
-seed added), so this is a measured envelope, not a proof.  With it the check is not met
-over most of the envelope (docs/robustness.md).
+demodulates at (``omega_used``, modes whose component is on), from ``ACQUISITION_S`` = 4 s
+after the component first came on (the acquisition transient of a first lock is a finite
+excursion outside the frozen-error theorem).  Measured on the controller itself by
+``flv-ros bound`` (:mod:`flv_ros.tools.bound_cmd`, the ``used_freq_error_rel`` field of
+``summary.json``): the default scenario and the nine frozen-time scenarios, 20 s each,
+seeds 0-19, both planes (400 plane-runs): max 8.88 / 6.75 / 4.51 % (modes 1/2/3; 95th
+percentile 5.1 / 3.9 / 2.6 %), rounded up (next half percent >= 0.4 points above) to
+L = (9.5, 7.5, 5.0) %.  The maxima are tails of a few runs (first locks of modes 2/3 on a
+2 s record, the FLL on a residual near the noise floor), so L is a measured envelope, not
+a proof; ``tests/test_used_frequency.py`` holds it on two seeds.  With it the check is met
+at 0-110 s and not at 130 / 150 s (docs/robustness.md).
 
 First-order check (kept: ``l1_first_order_*``, ``l1_structured*``).  T_j(eps) = T_j(0) +
 eps M_j, M_j = dT/d eps_j (state space [[A, A'], [0, A]], central differences); G: v (3, at
@@ -113,12 +116,15 @@ FREQ_ERROR_BOUND_20DB = 0.005  # the verified steady bound at 20 dB band SNR (is
 # closed-loop steady bound of the controller's frequency per mode, measured with the
 # zeta_t = (0.05, 0.04, 0.022) design (docs/vibration.md): kept for comparison
 FREQ_ERROR_BOUND_CL_OLD = (0.07, 0.045, 0.025)
-# L of the L1 check: max |eps_used| of the current design (beta_3 = 1, late-flight damping
-# schedule) after 10 s of 20 s runs, over the frozen table and the default scenario with
-# 10 seeds (100 runs): 13.43 / 3.90 / 2.06 % (mode 1: frozen 40 s; the FLL's wander),
-# rounded up to the next half percent at least 0.4 points above (docs/robustness.md).
-# The design at 8b8a1ea measured 8.72 / 3.78 / 2.04 % -> (9.5, 4.5, 2.5) %.
-FREQ_ERROR_BOUND_CL = (0.14, 0.045, 0.025)
+# L of the L1 check: max |eps_used| of the current design (first-lock refinement on the
+# controller's record, slow FLL, beta_1 = 1) from ACQUISITION_S after each component came
+# on, over the default scenario and the nine frozen points, seeds 0-19, both planes (400
+# plane-runs, ``flv-ros bound --seeds 20``): 8.88 / 6.75 / 4.51 %, rounded up to the next
+# half percent at least 0.4 points above (docs/robustness.md).  Before the refinement:
+# 13.84 / 7.82 / 5.46 % on the same runs.
+FREQ_ERROR_BOUND_CL = (0.095, 0.075, 0.05)
+# the acquisition transient after a mode's component first comes on, left out of L (s)
+ACQUISITION_S = 4.0
 L1_GRID = 5  # points per axis of the eps box
 L1_TAIL_REL = 1e-6
 

@@ -58,6 +58,7 @@ from flv_ros.core.vibration import (
     ProposedDesign,
     butter_highpass2,
     proposed_tick,
+    refine_buffer_len,
 )
 
 BLOCK = NOISE_BLOCK
@@ -471,6 +472,10 @@ def simulate_batch(
     pp._ratio = np.full((R, 2, 3), np.nan)
     pp._fw = np.zeros((3, R, 2, 3), dtype=complex)
     pp._fr = np.zeros((R, 2, 3), dtype=complex)
+    pp._buf = np.zeros((R, 2, refine_buffer_len(design, dt)))
+    pp._bi = 0
+    pp._retry = np.zeros((R, 2, 3))
+    pp._fll_wait = np.zeros((R, 2, 3))
     pp._cache = None
 
     step_mat = None

@@ -52,6 +52,8 @@ class SimResult:
     omega_hat: np.ndarray | None = None  # (n, 2, 3)
     amplitude: np.ndarray | None = None
     lock: np.ndarray | None = None
+    # (n, 2, 3) frequency the vibration control acts at (proposed), NaN where a part is off
+    omega_used: np.ndarray | None = None
     stable: bool = True
     counters: dict = field(default_factory=dict)
 
@@ -98,6 +100,10 @@ def simulate(
         omega_hat = np.empty((n, 2, 3))
         amp = np.empty((n, 2, 3))
         lock = np.empty((n, 2, 3), dtype=bool)
+    vib = ctrl.vibration
+    records_used = vib.frequency_in_use(0) is not None
+    if records_used:
+        omega_used = np.full((n, 2, 3), np.nan)
     # the model (true omega, sigma) changes only at a refresh: kept per change, filled in
     modal_changes: list[tuple[int, np.ndarray]] = []
     modal_now = None
@@ -118,6 +124,9 @@ def simulate(
                 amp[k, p] = est[p].amplitude
                 lock[k, p] = est[p].lock
         u = ctrl.command(y, est, k=k)
+        if records_used:
+            omega_used[k, 0] = vib.frequency_in_use(0)
+            omega_used[k, 1] = vib.frequency_in_use(1)
         states[k] = plant.snapshot
         meas[k] = nan4 if y is None else y.floats()
         command[k] = u
@@ -156,6 +165,8 @@ def simulate(
     )
     if use_est:
         result.omega_hat, result.amplitude, result.lock = omega_hat[sl], amp[sl], lock[sl]
+    if records_used:
+        result.omega_used = omega_used[sl]
     if not np.all(np.isfinite(result.rigid)):
         raise UnstableRunError("simulation produced non-finite states")
     return result

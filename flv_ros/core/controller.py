@@ -75,6 +75,11 @@ class VibrationControl:
         """(dK_theta, dK_q) added to the rigid gains at this tick (after ``component``)."""
         return 0.0, 0.0
 
+    def frequency_in_use(self, plane: int) -> np.ndarray | None:
+        """(3,) modal frequencies (rad/s) the vibration control acts at this tick, NaN
+        where a mode's part is off; None for a mode of control without such frequencies."""
+        return None
+
 
 class NotchControl(VibrationControl):
     """``notch``: fixed notches at the scheduled nominal modal frequencies (feedback path)."""
@@ -133,6 +138,12 @@ class ProposedControl(VibrationControl):
 
     def component(self, plane: int, rate: float, estimate: Any | None) -> float:
         return self.planes[plane].step(rate, estimate)
+
+    def frequency_in_use(self, plane: int) -> np.ndarray:
+        """omega_used of each mode whose component is on (alpha > 0), NaN otherwise: the
+        frequency whose error the L1 check bounds (:mod:`flv_ros.core.analysis`)."""
+        pl = self.planes[plane]
+        return np.where(pl._alpha > 0.0, pl.omega_used, np.nan)
 
     def gain_correction(self, plane: int) -> tuple[float, float]:
         return self.planes[plane].gain_correction

@@ -62,6 +62,31 @@ def bending_content(
     return [band_rms(x, fs=fs, omega=float(w), start_index=start_index) for w in mean_omega]
 
 
+def used_frequency_error(
+    omega_used: np.ndarray, omega_true: np.ndarray, *, fs: float, after_on_s: float,
+) -> list[float | None]:
+    """Per mode: max |omega_used / omega - 1| over the samples whose component is on,
+    from ``after_on_s`` s after the component first came on (the acquisition transient
+    of a first lock is left out; :data:`flv_ros.core.analysis.ACQUISITION_S`).
+
+    ``omega_used`` and ``omega_true`` are (n, 3); NaN in ``omega_used`` = component off.
+    None for a mode that was never on long enough.  This is the error the L1 check's
+    bound L must cover (the controller's frequency, not the estimator's).
+    """
+    used = np.asarray(omega_used, dtype=float)
+    out: list[float | None] = []
+    skip = int(round(after_on_s * fs))
+    for j in range(used.shape[1]):
+        on = np.flatnonzero(np.isfinite(used[:, j]))
+        if on.size == 0:
+            out.append(None)
+            continue
+        sel = on[on >= on[0] + skip]
+        out.append(float(np.max(np.abs(used[sel, j] / omega_true[sel, j] - 1.0)))
+                   if sel.size else None)
+    return out
+
+
 def suppression_db(with_control: float, without: float) -> float:
     """20 log10(with / without): negative = reduced."""
     return float(20.0 * np.log10(with_control / without))

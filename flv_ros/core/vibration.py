@@ -123,8 +123,28 @@ omega_true - omega of the dominant residual within +-b_f; the held ratio integra
 The fixed point is the centroid of the closed-loop residual inside the narrow window,
 i.e. the damped closed-loop mode.  (With the wide b = 0.5 omega baseband itself as the
 discriminator the loop ran to the ratio limit: the wide window's centroid is dominated by
-the floor.)  Estimator samples still set the ratio at first lock, and afterwards move it
-(the 2 s filter) only when locked with band SNR >= 20 dB, the estimator's 0.5 % regime.
+the floor.)  After the first lock estimator samples move the ratio (the 2 s filter) only
+when locked with band SNR >= 20 dB, the estimator's 0.5 % regime.
+
+First lock (refinement on the controller's own record).  The FLL pulls in only what lies
+within its narrow window (+-b_f), so the ratio set at the first lock decides where it
+rests.  Mode 1 is first locked late and at the lock threshold (band SNR 9.0-9.2 dB):
+once modes 2 and 3 are controlled, the skirts of their components already damp it
+(frozen loop, modes 2/3 on: mode-1 pole at 0.97 omega_1 with zeta +0.010 ... +0.014 at
+t = 0-72 s, against -0.009 ... -0.014 with the autopilot alone), and the estimator's
+short-window estimate there is off by -16 ... +4 % (100 runs, 10 seeds), from which the
+FLL did not always recover (rest -7 ... -10 %).  A buffet-driven mode at zeta ~ 0.01 is a
+line of width 2 zeta omega ~ 0.02 omega: over a long record it stands far above the floor
+even where the band SNR is 9 dB (the band is ~25x wider than the line).  At a first lock
+the controller therefore takes the peak of the periodogram of its own record of the
+high-passed rate (the last ``refine_window_s`` = 8 s, every 4th sample, Hann window)::
+
+    X(w) = sum_n h[n] x[4n] e^{-j w 4 n dt},   w on 101 points of w_hat (1 +- 0.25)
+
+clipped to the midpoints to the neighbouring modes' estimates (so two close modes are not
+merged), with a parabolic fit of log |X|^2 at the peak; that frequency sets the ratio.
+It is the closed-loop frequency (0.97 omega_1 above); the FLL takes it the remaining few
+percent once the component is on.
 
 Two estimates close together (ridge on the joint solve).  The components of all active
 modes are solved jointly so that their sum meets D(omega_k) at every active omega_k.  When
@@ -195,8 +215,26 @@ class ProposedDesign:
     fll_avg_s, fll_tau_s : float
         Averaging time of the discriminator's lag-1 product and time constant of the
         frequency-locked loop on the held ratio (module docstring, "Frequency used").
+    fll_holdoff_s : float
+        After a first lock the discriminator restarts empty, its first ``fll_holdoff_s``
+        are ignored (the demodulation jump and the fade-in, s), and the loop listens once
+        the average has filled for a further ``fll_avg_s``.
     ratio_limit : float
         The held ratio omega/omega_nom is kept in [1 - limit, 1 + limit].
+    refine_window_s, refine_span, refine_decimate, refine_grid : float, float, int, int
+        First-lock refinement (module docstring, "First lock"): the last ``refine_window_s``
+        of the high-passed rate, every ``refine_decimate``-th sample, Hann-windowed; its
+        DFT on ``refine_grid`` points over omega_hat (1 +- ``refine_span``) (clipped to the
+        midpoints to the neighbouring modes' estimates); the peak, interpolated, sets the
+        first-lock ratio (window 0: off).  ``refine_min_s``: a first lock on a shorter
+        record is postponed (retried).
+    refine_agree : float
+        ... and one whose peak is more than this (relative) from the estimator's estimate
+        (0: no such check).
+    refine_prominence_db, refine_retry_s : float
+        A first lock whose periodogram peak stands less than this above the median of the
+        span is refused (no line there: module docstring, "First lock"); the next
+        attempt for that mode waits ``refine_retry_s``.
     resolve_tol : float
         The joint gains of a plane are re-solved only when one of its frequencies moved by
         more than this (relative) since the last solve, its active set changed, or the model
@@ -210,7 +248,7 @@ class ProposedDesign:
     # delta trade"): 0.05/0.04/0.022 met q_T but not delta at 72 s and q_T mode 3 by 0.03 dB
     target_zeta: tuple[float, float, float] = (0.035, 0.035, 0.024)
     # beta_3 = 1.0: mode 3's band-pass phase over the metric band (module docstring)
-    bandwidth_ratio: tuple[float, float, float] = (0.5, 0.5, 1.0)
+    bandwidth_ratio: tuple[float, float, float] = (1.0, 0.5, 1.0)
     lp_order: int = 2
     highpass_rad_s: float = 8.0
     fade_s: float = 0.5
@@ -222,10 +260,19 @@ class ProposedDesign:
     match_slope: bool = False
     resolve_tol: float = 2e-3
     fll_bandwidth_ratio: float = 0.08
-    fll_avg_s: float = 1.0
-    fll_tau_s: float = 3.0
+    fll_avg_s: float = 2.0
+    fll_tau_s: float = 6.0
+    fll_holdoff_s: float = 1.0
     ratio_limit: float = 0.35
     gain_ridge: float = 0.03
+    refine_window_s: float = 8.0
+    refine_span: float = 0.25
+    refine_decimate: int = 4
+    refine_grid: int = 101
+    refine_min_s: float = 2.0
+    refine_prominence_db: float = 10.0
+    refine_agree: float = 0.06
+    refine_retry_s: float = 0.5
 
 
 DEFAULT_DESIGN = ProposedDesign()
@@ -325,6 +372,10 @@ class ProposedPlane:
         self._ratio = np.full(N_MODES, np.nan)  # omega_hat / nominal (nan: never locked)
         self._fw = np.zeros((3, N_MODES), dtype=complex)  # FLL: 2 narrow stages, previous
         self._fr = np.zeros(N_MODES, dtype=complex)  # FLL: averaged lag-1 product
+        self._buf = np.zeros(refine_buffer_len(self.design, self.dt))  # x history, ring
+        self._bi = 0  # samples written to the ring so far
+        self._retry = np.zeros(N_MODES)  # wait before the next first-lock attempt, s
+        self._fll_wait = np.zeros(N_MODES)  # FLL hold-off left after the first lock, s
         self._cache: tuple | None = None
         self.last_components = [0.0] * N_MODES
         self.omega_used = np.full(N_MODES, np.nan)
@@ -370,17 +421,32 @@ def proposed_tick(st: Any, x: np.ndarray | float, w_hat: np.ndarray, lock: np.nd
     ratio = st._ratio
     meas = w_hat / nominal
     first = lock & np.isnan(ratio)
+    if st._buf.shape[-1]:
+        st._buf[..., st._bi % st._buf.shape[-1]] = x
+        st._bi += 1
+        first = first & (st._retry <= 0.0)
+        st._retry = np.maximum(st._retry - dt, 0.0)
+        if np.any(first):
+            w_ref, line = refine_first_lock(st, w_hat, first)
+            st._retry = np.where(first & ~line, d.refine_retry_s, st._retry)
+            first = first & line
+            meas = np.where(first, w_ref / nominal, meas)
     good = lock & (snr >= d.snr_gate_db) & ~first
     k = dt / d.ratio_tau_s if d.ratio_tau_s > 0 else 1.0
     fll_on = d.fll_bandwidth_ratio > 0.0
     if fll_on:
         kf = dt / d.fll_tau_s
-        step = np.where(st._alpha > 0.0, kf * (np.angle(st._fr) / dt) / nominal, 0.0)
+        listening = (st._alpha > 0.0) & (st._fll_wait <= 0.0)
+        step = np.where(listening, kf * (np.angle(st._fr) / dt) / nominal, 0.0)
         held = np.clip(ratio + step, 1.0 - d.ratio_limit, 1.0 + d.ratio_limit)
     else:
         held = ratio
     ratio = np.where(first, meas, np.where(good, ratio + k * (meas - ratio), held))
     acquired = ~np.isnan(ratio)
+    # the demodulation jumps to the first-lock frequency and the component fades in:
+    # the discriminator restarts empty and is not listened to until both have settled
+    fll_wait = np.where(first, d.fll_holdoff_s + d.fll_avg_s, np.maximum(st._fll_wait - dt, 0.0))
+    st._fll_wait = fll_wait
     hold = np.where(lock, d.hold_s, np.where(st._hold > 0.0, st._hold - dt, st._hold))
     alpha = np.where(lock | (acquired & (st._hold > 0.0)),
                      np.minimum(1.0, st._alpha + step_alpha),
@@ -399,11 +465,13 @@ def proposed_tick(st: Any, x: np.ndarray | float, w_hat: np.ndarray, lock: np.nd
     if fll_on:
         # narrow discriminator around omega: the baseband rotates at omega_true - omega
         fw = st._fw
+        fw[:, first] = 0.0
         af = 1.0 - np.exp(-d.fll_bandwidth_ratio * omega * dt)
         fw[0] = fw[0] + af * (v - fw[0])
         w2 = fw[1] + af * (fw[0] - fw[1])
         ka = dt / d.fll_avg_s
-        st._fr = np.where(acquired, st._fr + ka * (w2 * fw[2].conj() - st._fr), 0.0)
+        st._fr = np.where(acquired & (fll_wait <= d.fll_avg_s),
+                          st._fr + ka * (w2 * fw[2].conj() - st._fr), 0.0)
         fw[1] = w2
         fw[2] = w2
     ys = st._y
@@ -417,6 +485,66 @@ def proposed_tick(st: Any, x: np.ndarray | float, w_hat: np.ndarray, lock: np.nd
     total = ((0.0 + u[..., 0]) + u[..., 1]) + u[..., 2]
     st.omega_used = omega
     return total, -st.omega_c * leak_total.imag, leak_total.real, u
+
+
+def refine_buffer_len(design: ProposedDesign, dt: float) -> int:
+    """Length of the ring of high-passed rate samples the first-lock refinement reads."""
+    return int(round(design.refine_window_s / dt)) if design.refine_window_s > 0 else 0
+
+
+def refine_first_lock(st: Any, w_hat: np.ndarray,
+                      first: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Refined frequencies (rad/s) of the modes at a first lock (``first``), w_hat elsewhere,
+    and whether each stands as a line (peak >= ``refine_prominence_db`` over the median).
+
+    The peak of |X(omega)|^2, X = DFT of the Hann-windowed, decimated ring of the
+    high-passed rate, on a grid over w_hat (1 +- span) clipped to the midpoints to the
+    neighbouring estimates, with parabolic interpolation of log |X|^2 (module docstring,
+    "First lock").  A record shorter than ``refine_min_s`` postpones the lock.
+    """
+    d = st.design
+    buf = st._buf
+    n = buf.shape[-1]
+    out = np.array(w_hat, dtype=float, copy=True)
+    line = np.ones(np.shape(first), dtype=bool)
+    if st._bi * st.dt < d.refine_min_s:  # too short a record: not yet
+        line[...] = False
+        return out, line
+    prominence = 10.0 ** (0.1 * d.refine_prominence_db)
+    # samples oldest -> newest, decimated (keeping the newest) so the refinement is cheap
+    start = st._bi % n if st._bi >= n else 0
+    order = ((np.arange(min(st._bi, n)) + start) % n)[::-1][:: d.refine_decimate][::-1]
+    tt = np.arange(order.size) * (d.refine_decimate * st.dt)
+    win = np.hanning(order.size)
+    for idx in zip(*np.nonzero(first), strict=True):
+        lead, j = idx[:-1], idx[-1]
+        xs = buf[lead][order] * win
+        w0 = float(w_hat[idx])
+        lo, hi = w0 * (1.0 - d.refine_span), w0 * (1.0 + d.refine_span)
+        row = w_hat[lead]
+        if j > 0:
+            lo = max(lo, 0.5 * (w0 + float(row[j - 1])))
+        if j + 1 < row.shape[-1]:
+            hi = min(hi, 0.5 * (w0 + float(row[j + 1])))
+        if not hi > lo:
+            continue
+        grid = np.linspace(lo, hi, d.refine_grid)
+        p = np.abs(np.exp(-1j * np.outer(grid, tt)) @ xs) ** 2
+        i = int(np.argmax(p))
+        if p[i] < prominence * np.median(p):
+            line[idx] = False
+            continue
+        w = grid[i]
+        if d.refine_agree > 0.0 and abs(w / w0 - 1.0) > d.refine_agree:
+            line[idx] = False  # the record and the estimator disagree: wait for more
+            continue
+        if 0 < i < grid.size - 1:
+            l0, l1, l2 = np.log(p[i - 1:i + 2] + 1e-300)
+            den = l0 - 2.0 * l1 + l2
+            if den < 0.0:
+                w = w + 0.5 * (l0 - l2) / den * (grid[1] - grid[0])
+        out[idx] = w
+    return out, line
 
 
 def _gains_cached(st: Any, omega: np.ndarray, acquired: np.ndarray):

@@ -11,8 +11,9 @@ from typing import Any
 
 import numpy as np
 
+from flv_ros.core.analysis import ACQUISITION_S
 from flv_ros.core.closed_loop import SimResult
-from flv_ros.core.metrics import bending_content
+from flv_ros.core.metrics import bending_content, used_frequency_error
 from flv_ros.core.scenario import Scenario
 
 PLANE_NAMES = ("pitch", "yaw")
@@ -45,6 +46,10 @@ def summarize(result: SimResult, scenario: Scenario) -> dict[str, Any]:
             err, settle = frequency_error(result, p, start)
             out[f"{prefix}freq_error_rel"] = err
             out[f"{prefix}settle_time_s"] = settle
+        if result.omega_used is not None:
+            # the controller's own frequency error, what the L1 bound L must cover
+            out[f"{prefix}used_freq_error_rel"] = used_frequency_error(
+                result.omega_used[:, p, :], om, fs=fs, after_on_s=ACQUISITION_S)
     out["counters"] = dict(result.counters)
     return out
 

@@ -4,31 +4,31 @@ rosbag2_bagfile_information:
   custom_data:
     flv_ros.duration_s: '6.0'
     flv_ros.format: '1'
-    flv_ros.git_commit: 899783304bb5ee8241f5f82af2c63d362969dee8+dirty
+    flv_ros.git_commit: 873aa4833c21740cfb94ef0b28f5ca2a956b701a+dirty
     flv_ros.graph_diagnostics: '{"controller": {"commands": "3000", "degraded": "false",
       "degraded_ticks": "0", "fade": "1.0", "foreign_future": "0", "foreign_nonfinite":
       "0", "foreign_shape": "0", "foreign_stale": "0", "foreign_unverified": "0",
-      "inputs_matched": "false", "instance": "25385-16503496535411", "last_tick":
-      "2999", "matched:/flv/controller/command": "1", "max_tick_ms": "4.792", "mean_tick_us":
-      "656.8", "needs_estimator": "true", "outputs_matched": "true", "overruns": "42",
+      "inputs_matched": "false", "instance": "19361-26494378590337", "last_tick":
+      "2999", "matched:/flv/controller/command": "1", "max_tick_ms": "4.227", "mean_tick_us":
+      "658.0", "needs_estimator": "true", "outputs_matched": "true", "overruns": "31",
       "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
       "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0",
       "timing": "lockstep", "vibration_control": "proposed", "watchdog_ticks": "0"},
       "estimator": {"foreign_future": "0", "foreign_nonfinite": "0", "foreign_shape":
       "0", "foreign_stale": "0", "foreign_unverified": "0", "inputs_matched": "false",
-      "instance": "25387-16503619316374", "last_tick": "2999", "lock_acquired": "6",
-      "lock_lost": "2", "locked_pitch": "2", "locked_yaw": "2", "matched:/flv/estimator/modes":
-      "2", "max_tick_ms": "5.682", "mean_tick_us": "348.0", "outputs_matched": "true",
+      "instance": "19363-26494323235866", "last_tick": "2999", "lock_acquired": "6",
+      "lock_lost": "2", "locked_pitch": "1", "locked_yaw": "3", "matched:/flv/estimator/modes":
+      "2", "max_tick_ms": "4.143", "mean_tick_us": "348.2", "outputs_matched": "true",
       "overruns": "16", "rate_hz": "500.0", "ready": "false", "rejected_future": "0",
       "rejected_missing": "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale":
       "0", "ticks": "3000", "timing": "lockstep"}, "ins": {"dropouts": "0", "inputs_matched":
-      "false", "instance": "25389-16503450161298", "matched:/flv/ins/angle": "2",
-      "matched:/flv/ins/rate": "3", "matched:/flv/ins/tick": "3", "max_tick_ms": "5.124",
-      "mean_tick_us": "618.8", "outputs_matched": "true", "overruns": "114", "rate_hz":
+      "false", "instance": "19365-26494285007852", "matched:/flv/ins/angle": "2",
+      "matched:/flv/ins/rate": "3", "matched:/flv/ins/tick": "3", "max_tick_ms": "4.206",
+      "mean_tick_us": "471.4", "outputs_matched": "true", "overruns": "15", "rate_hz":
       "500.0", "ready": "false", "rejected_future": "0", "rejected_nonfinite": "0",
       "rejected_shape": "0", "rejected_stale": "0", "samples": "3000", "ticks": "3000",
       "timing": "lockstep"}, "plant": {"command_clamps": "0", "commands": "3000",
-      "inputs_matched": "true", "instance": "25391-16503447781667", "late_commands":
+      "inputs_matched": "true", "instance": "19367-26494472621901", "late_commands":
       "0", "matched:/flv/plant/truth": "2", "n_ticks": "3000", "outputs_matched":
       "true", "overruns": "0", "rate_hz": "500.0", "ready": "true", "rejected_future":
       "0", "rejected_nonfinite": "0", "rejected_stale": "0", "rejected_unverified":
@@ -139,11 +139,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 5998000000
-    message_count: 24063
+    message_count: 24064
     path: golden_proposed.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 24063
+  message_count: 24064
   relative_file_paths:
   - golden_proposed.mcap
   ros_distro: rosbags
@@ -174,7 +174,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 62
+  - message_count: 63
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
