@@ -11,6 +11,7 @@ import pytest
 from flv_ros.bags.golden import DURATION_S, golden_path
 from flv_ros.bags.reader import read_bag
 from flv_ros.tools.cli import main as cli
+from flv_ros.tools.summary import OFFLINE_ONLY_KEYS
 
 BAG = golden_path("none")
 
@@ -30,6 +31,11 @@ def test_metrics_equal_sim_summary(tmp_path, capsys, mode):
                        "estimator_rejected"}, missing
     for key in missing:
         sim["counters"].pop(key)
+    # the controller's frequency in use is internal to the controller node (no topic
+    # carries it), so a bag's summary cannot have used_freq_error_rel
+    for key in OFFLINE_ONLY_KEYS:
+        assert key not in printed
+        sim.pop(key, None)
     assert list(printed) == list(sim)  # same keys, same order
     assert printed == sim  # equal values (lockstep graph == offline loop)
 

@@ -20,7 +20,7 @@ from flv_ros.bags.golden import DURATION_S, MAX_BYTES, golden_path
 from flv_ros.bags.result import load_run
 from flv_ros.core.closed_loop import simulate
 from flv_ros.core.controller import VIBRATION_MODES
-from flv_ros.tools.summary import summarize
+from flv_ros.tools.summary import only_in_offline, summarize
 
 MODES = [m for m in ("none", "proposed") if golden_path(m).exists()]
 
@@ -51,8 +51,9 @@ def test_golden_bag_is_reproduced_by_todays_code(golden):
     golden_summary = summarize(load_run(str(golden_path(mode))).result, run.scenario)
     new_summary = summarize(simulate(run.vehicle, run.scenario, mode=mode), run.scenario)
     diffs = [d for d in compare.compare_metrics(golden_summary, new_summary)
-             if not (d.what.startswith("metric counters.") and "only in new" in d.what)]
-    # (a counter the core added after the bag was recorded is not a behaviour change)
+             if not only_in_offline(d.what)]
+    # (a counter the core added after the bag was recorded, or a metric no topic carries,
+    # is not a behaviour change)
     assert not diffs, f"golden {mode}: metrics moved:\n{compare.report(diffs)}"
 
 

@@ -53,7 +53,7 @@ def rerun(bag: str, *, graph: bool, rtol: float = 0.0) -> tuple[list, list]:
     from flv_ros.bags import compare
     from flv_ros.bags.result import load_run
     from flv_ros.core.closed_loop import simulate
-    from flv_ros.tools.summary import summarize
+    from flv_ros.tools.summary import only_in_offline, summarize
 
     old = load_run(bag, with_estimator=True)
     mode = old.result.mode
@@ -78,7 +78,7 @@ def rerun(bag: str, *, graph: bool, rtol: float = 0.0) -> tuple[list, list]:
         new = simulate(old.vehicle, old.scenario, mode=mode)
     s_new = summarize(new, old.scenario)
     metrics = [d for d in compare.compare_metrics(s_old, s_new, rtol=rtol)
-               if not (d.what.startswith("metric counters.") and "only in new" in d.what)]
+               if not only_in_offline(d.what)]
     return series, metrics
 
 

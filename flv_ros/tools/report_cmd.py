@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from flv_ros.core.analysis import FREQ_ERROR_BOUND_CL, analyze, margins  # noqa: E402
+from flv_ros.core.analysis import ACQUISITION_S, FREQ_ERROR_BOUND_CL, analyze, margins  # noqa: E402
 from flv_ros.core.closed_loop import simulate  # noqa: E402
 from flv_ros.core.linear_loop import frozen_loop  # noqa: E402
 from flv_ros.core.metrics import suppression_db  # noqa: E402
@@ -151,6 +151,7 @@ def run(args: argparse.Namespace) -> int:
             "suppression_delta_db": sd, "pm_deg": r["phase_margin_deg"],
             "pm_cost_deg": r["pm_cost_deg"], "l1_margin": r.get("l1_margin"),
             "freq_error_rel": err,
+            "used_freq_error_rel": s.get("used_freq_error_rel"),
         })
 
     def fmt(v):
@@ -169,17 +170,21 @@ def run(args: argparse.Namespace) -> int:
         + " % (exact frozen frequency error, see docs/robustness.md).",
         "",
         "| mode | stable | q_T supp. [dB] | δ supp. [dB] | PM [deg] | PM cost [deg] | "
-        "L1 margin | freq. error (median, locked) |",
-        "|---|---|---|---|---|---|---|---|",
+        "L1 margin | estimator freq. error (median, locked) | controller freq. error "
+        f"(max, from {ACQUISITION_S:g} s after on) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
+
+    def pct(v):
+        return "–" if v is None else "/".join("–" if e is None else f"{100 * e:.1f} %"
+                                              for e in v)
+
     for r in rows:
         l1 = "–" if r["l1_margin"] is None else f"{r['l1_margin']:.3f}"
-        err = "–" if r["freq_error_rel"] is None else "/".join(
-            "–" if e is None else f"{100 * e:.1f} %" for e in r["freq_error_rel"])
         lines.append(
             f"| {r['mode']} | {r['stable']} | {fmt(r['suppression_q_T_db'])} | "
             f"{fmt(r['suppression_delta_db'])} | {r['pm_deg']:.2f} | {r['pm_cost_deg']:.2f} | "
-            f"{l1} | {err} |")
+            f"{l1} | {pct(r['freq_error_rel'])} | {pct(r['used_freq_error_rel'])} |")
     lines += ["", "## Figures", ""]
     lines += [f"![{n}]({n})" for n in names]
     (out / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
