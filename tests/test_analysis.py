@@ -149,15 +149,15 @@ def test_records_have_the_json_fields(records):
 
 
 @pytest.mark.xfail(reason="with L measured on the controller (flv-ros bound, 400 plane-runs: "
-                   "8.88/6.75/4.51 % -> L = (9.5, 7.5, 5.0) %) sup ||(K(w_hat) - K(w)) S||_L1 "
-                   "= 0.944/0.947/0.964/0.952/0.962/0.943/0.990/1.073/1.215 at t = 0..150 s: "
+                   "7.31/6.72/5.24 % -> L = (8.0, 7.5, 6.0) %) sup ||(K(w_hat) - K(w)) S||_L1 "
+                   "= 0.935/0.938/0.950/0.930/0.939/0.929/0.937/1.012/1.147 at t = 0..150 s: "
                    "met at 0-110 s, not at 130 / 150 s (every exact grid loop is stable)",
                    strict=True)
 def test_l1_margin_positive_across_envelope(records):
     """T: L1 margin > 0 at every flight-time point with the stated bound L (the measured
     max |eps_used| from ACQUISITION_S after the component came on, over 400 plane-runs,
-    rounded up, ``FREQ_ERROR_BOUND_CL``).  Margins +0.056/+0.053/+0.036/+0.048/+0.038/
-    +0.057/+0.010 at 0-110 s, -0.073 / -0.215 at 130 / 150 s (the late flight, where the
+    rounded up, ``FREQ_ERROR_BOUND_CL``).  Margins +0.065/+0.062/+0.050/+0.070/+0.061/
+    +0.071/+0.063 at 0-110 s, -0.012 / -0.147 at 130 / 150 s (the late flight, where the
     autopilot alone already damps every mode)."""
     prop = [r for r in records if r["mode"] == "proposed"]
     assert len(prop) == 9
@@ -167,9 +167,9 @@ def test_l1_margin_positive_across_envelope(records):
 
 
 def test_l1_certified_mode1_error_at_liftoff(vehicle):
-    """What the exact check certifies at t = 0 with modes 2/3 at L (7.5 / 5.0 %): a mode-1
+    """What the exact check certifies at t = 0 with modes 2/3 at 7.5 / 5.0 %: a mode-1
     error between 10.5 % (margin +0.015) and 11 % (margin -0.006); the controller's
-    measured mode-1 error (``flv-ros bound --seeds 20``) is at most 8.88 % over the
+    measured mode-1 error (``flv-ros bound --seeds 20``) is at most 7.31 % over the
     envelope.  (beta_1 = 0.5 with modes 2/3 at 4.5 / 2.5 %: between 9.5 and 10 %.)"""
     fl = frozen_loop(vehicle, 0.0, "proposed")
     assert exact_l1(fl, (0.105, 0.075, 0.05)).margin > 0
@@ -266,8 +266,8 @@ def test_structured_l1_records(records):
 
 
 @pytest.mark.xfail(reason="first order with the bound L: rho(diag(L) N) > 1 "
-                   "(1.36-1.51 at L = (9.5, 7.5, 5.0) %) "
-                   "(the three channels' norms add; the exact loop gain is 0.94-1.22)",
+                   "(1.35-1.47 at L = (8.0, 7.5, 6.0) %) "
+                   "(the three channels' norms add; the exact loop gain is 0.93-1.15)",
                    strict=True)
 def test_first_order_structured_margin_positive_at_closed_loop_bound(records):
     assert all(r["l1_structured_margin_cl"] > 0 for r in records if r["mode"] == "proposed")

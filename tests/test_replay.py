@@ -3,8 +3,10 @@ nodes; their outputs must equal the recorded outputs.
 
 * lockstep replay (tick k+1 only after tick k's command): identical, bit for bit;
 * original timing (500 Hz wall clock, real-time nodes): every tick answered; stated
-  tolerance (max |diff| over the peak): estimate 1e-12, command 2 % (the real-time
-  controller uses the newest estimate it holds, one tick older than in lockstep).
+  tolerance (max |diff| over the peak): estimate 1e-12, command 10 % (the real-time
+  controller uses the newest estimate it holds, one tick older than in lockstep, and the
+  proposed control takes its first-lock decisions on a 0.1 s grid: a lock seen one tick
+  later can engage a mode one grid step later).
 """
 
 from __future__ import annotations
@@ -24,9 +26,12 @@ INS = ["/clock", "/flv/ins/rate", "/flv/ins/angle", "/flv/ins/tick"]
 OUTPUTS = ["/flv/controller/command", "/flv/estimator/modes"]
 # original timing, real-time nodes: the estimator computes the same numbers from the same
 # samples; the real-time controller does not wait for the estimate of tick k (it uses
-# the newest it holds, normally tick k-1's), so its command differs from the lockstep
-# recording by that one-tick lag: max |diff| <= 2 % of the peak command.
-TOL = {"/flv/estimator/modes": 1e-12, "/flv/controller/command": 2e-2}
+# the newest it holds, normally tick k-1's).  The proposed control's first-lock decisions
+# are taken on a 0.1 s grid of its record (vibration.ProposedDesign.refine_every_s), so
+# a lock that starts within a tick of a grid point can engage that mode one grid step
+# later: measured 6.4 % of the peak command (one-tick lag offline: 2.1 %, a single tick);
+# before the first-lock refinement it was < 2 %.
+TOL = {"/flv/estimator/modes": 1e-12, "/flv/controller/command": 0.10}
 
 
 def _by_tick(td, rate=500.0) -> dict[int, np.ndarray]:

@@ -70,12 +70,12 @@ after the component first came on (the acquisition transient of a first lock is 
 excursion outside the frozen-error theorem).  Measured on the controller itself by
 ``flv-ros bound`` (:mod:`flv_ros.tools.bound_cmd`, the ``used_freq_error_rel`` field of
 ``summary.json``): the default scenario and the nine frozen-time scenarios, 20 s each,
-seeds 0-19, both planes (400 plane-runs): max 8.88 / 6.75 / 4.51 % (modes 1/2/3; 95th
-percentile 5.1 / 3.9 / 2.6 %), rounded up (next half percent >= 0.4 points above) to
-L = (9.5, 7.5, 5.0) %.  The maxima are tails of a few runs (first locks of modes 2/3 on a
+seeds 0-19, both planes (400 plane-runs): max 7.31 / 6.72 / 5.24 % (modes 1/2/3; 95th
+percentile 5.2 / 4.0 / 2.7 %), rounded up (next half percent >= 0.4 points above) to
+L = (8.0, 7.5, 6.0) %.  The maxima are tails of a few runs (first locks of modes 2/3 on a
 2 s record, the FLL on a residual near the noise floor), so L is a measured envelope, not
 a proof; ``tests/test_used_frequency.py`` holds it on two seeds.  With it the check is met
-at 0-110 s and not at 130 / 150 s (docs/robustness.md).
+at 0-110 s and not at 130 / 150 s (-0.012 / -0.147, docs/robustness.md).
 
 First-order check (kept: ``l1_first_order_*``, ``l1_structured*``).  T_j(eps) = T_j(0) +
 eps M_j, M_j = dT/d eps_j (state space [[A, A'], [0, A]], central differences); G: v (3, at
@@ -119,10 +119,10 @@ FREQ_ERROR_BOUND_CL_OLD = (0.07, 0.045, 0.025)
 # L of the L1 check: max |eps_used| of the current design (first-lock refinement on the
 # controller's record, slow FLL, beta_1 = 1) from ACQUISITION_S after each component came
 # on, over the default scenario and the nine frozen points, seeds 0-19, both planes (400
-# plane-runs, ``flv-ros bound --seeds 20``): 8.88 / 6.75 / 4.51 %, rounded up to the next
+# plane-runs, ``flv-ros bound --seeds 20``): 7.31 / 6.72 / 5.24 %, rounded up to the next
 # half percent at least 0.4 points above (docs/robustness.md).  Before the refinement:
 # 13.84 / 7.82 / 5.46 % on the same runs.
-FREQ_ERROR_BOUND_CL = (0.095, 0.075, 0.05)
+FREQ_ERROR_BOUND_CL = (0.08, 0.075, 0.06)
 # the acquisition transient after a mode's component first comes on, left out of L (s)
 ACQUISITION_S = 4.0
 L1_GRID = 5  # points per axis of the eps box

@@ -235,6 +235,9 @@ class ProposedDesign:
         A first lock whose periodogram peak stands less than this above the median of the
         span is refused (no line there: module docstring, "First lock"); the next
         attempt for that mode waits ``refine_retry_s``.
+    refine_every_s : float
+        First locks are taken (and refined) only every ``refine_every_s`` of the record,
+        so the decision does not depend on the tick at which an estimate arrived.
     resolve_tol : float
         The joint gains of a plane are re-solved only when one of its frequencies moved by
         more than this (relative) since the last solve, its active set changed, or the model
@@ -273,6 +276,7 @@ class ProposedDesign:
     refine_prominence_db: float = 10.0
     refine_agree: float = 0.06
     refine_retry_s: float = 0.5
+    refine_every_s: float = 0.1
 
 
 DEFAULT_DESIGN = ProposedDesign()
@@ -394,6 +398,7 @@ class ProposedPlane:
         self._h1 = b1 * rate - a1 * x + self._h2
         self._h2 = b2 * rate - a2 * x
         if estimate is None or self.model is None:
+            record_rate(self, x)  # the record runs on every tick, estimate or not
             self.last_components = [0.0] * N_MODES
             self.gain_correction = (0.0, 0.0)
             return 0.0
@@ -422,9 +427,12 @@ def proposed_tick(st: Any, x: np.ndarray | float, w_hat: np.ndarray, lock: np.nd
     meas = w_hat / nominal
     first = lock & np.isnan(ratio)
     if st._buf.shape[-1]:
-        st._buf[..., st._bi % st._buf.shape[-1]] = x
-        st._bi += 1
-        first = first & (st._retry <= 0.0)
+        record_rate(st, x)
+        # first-lock decisions only on a fixed grid of the record (every refine_every_s):
+        # they then do not depend on the tick an estimate arrived at (a real-time
+        # controller holds the estimate one tick older than in lockstep)
+        grid = max(1, int(round(d.refine_every_s / dt)))
+        first = first & (st._retry <= 0.5 * dt) & (st._bi % grid == 0)
         st._retry = np.maximum(st._retry - dt, 0.0)
         if np.any(first):
             w_ref, line = refine_first_lock(st, w_hat, first)
@@ -487,6 +495,14 @@ def proposed_tick(st: Any, x: np.ndarray | float, w_hat: np.ndarray, lock: np.nd
     return total, -st.omega_c * leak_total.imag, leak_total.real, u
 
 
+def record_rate(st: Any, x: np.ndarray | float) -> None:
+    """Append the high-passed rate ``x`` to the ring the first-lock refinement reads."""
+    n = st._buf.shape[-1]
+    if n:
+        st._buf[..., st._bi % n] = x
+        st._bi += 1
+
+
 def refine_buffer_len(design: ProposedDesign, dt: float) -> int:
     """Length of the ring of high-passed rate samples the first-lock refinement reads."""
     return int(round(design.refine_window_s / dt)) if design.refine_window_s > 0 else 0
@@ -498,8 +514,9 @@ def refine_first_lock(st: Any, w_hat: np.ndarray,
     and whether each stands as a line (peak >= ``refine_prominence_db`` over the median).
 
     The peak of |X(omega)|^2, X = DFT of the Hann-windowed, decimated ring of the
-    high-passed rate, on a grid over w_hat (1 +- span) clipped to the midpoints to the
-    neighbouring estimates, with parabolic interpolation of log |X|^2 (module docstring,
+    high-passed rate, on a grid of step 2 span / (refine_grid - 1) relative to the model's
+    frequency, over w_hat (1 +- span) clipped to the midpoints to the neighbouring
+    estimates, with parabolic interpolation of log |X|^2 (module docstring,
     "First lock").  A record shorter than ``refine_min_s`` postpones the lock.
     """
     d = st.design
@@ -528,7 +545,14 @@ def refine_first_lock(st: Any, w_hat: np.ndarray,
             hi = min(hi, 0.5 * (w0 + float(row[j + 1])))
         if not hi > lo:
             continue
-        grid = np.linspace(lo, hi, d.refine_grid)
+        # the grid is anchored on the model's frequency, not on w0, so an estimate one
+        # tick older picks the same points (and the same interpolated peak)
+        wn = float(np.broadcast_to(st._nominal, np.shape(w_hat))[idx])
+        step = 2.0 * d.refine_span / (d.refine_grid - 1)
+        grid = wn * (1.0 + step * np.arange(math.ceil((lo / wn - 1.0) / step),
+                                            math.floor((hi / wn - 1.0) / step) + 1))
+        if grid.size < 3:
+            continue
         p = np.abs(np.exp(-1j * np.outer(grid, tt)) @ xs) ** 2
         i = int(np.argmax(p))
         if p[i] < prominence * np.median(p):
