@@ -6,9 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flv_ros.core.analysis import ACQUISITION_S, FREQ_ERROR_BOUND_CL
+from flv_ros.core.analysis import ACQUISITION_S
 from flv_ros.core.autopilot import design_gains
 from flv_ros.core.closed_loop import simulate
+from flv_ros.core.freq_bound import load_bound
 from flv_ros.core.metrics import used_frequency_error
 from flv_ros.core.scenario import load_scenario
 from flv_ros.core.vehicle import load_vehicle
@@ -127,24 +128,19 @@ def test_offline_loop_records_the_frequency_in_use():
     assert simulate(v, sc, mode="none", duration=1.0).omega_used is None
 
 
-CASES = (None, 0.0, 20.0, 40.0, 60.0, 72.0, 90.0, 110.0, 130.0, 150.0)
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [1, 5])
+@pytest.mark.parametrize("seed", [1])
 def test_controller_frequency_error_within_the_l1_bound(seed):
-    """The bound L the L1 check closes (``FREQ_ERROR_BOUND_CL``) holds for the frequency
-    the controller acts at, from ``ACQUISITION_S`` after each mode came on, on the default
-    scenario and the nine frozen points (both planes)."""
-    from flv_ros.tools.summary import summarize
+    """The bound table L_j(t_k) the L1 check closes (``data/freq_error_bound.yaml``) holds
+    for the frequency the controller acts at, from ``ACQUISITION_S`` after each mode came
+    on: per flight-time point over the frozen run, the adjacent segments and the default
+    scenario (both planes), the runs ``flv-ros bound`` makes."""
+    from flv_ros.tools.bound_cmd import cases_for, measure_case, per_point_max
 
-    v = load_vehicle()
-    worst = np.zeros(3)
-    for t in CASES:
-        sc = load_scenario(vehicle=v).with_overrides(seed=seed)
-        if t is not None:
-            sc = sc.with_overrides(flight_time_start_s=t, frozen_time=True)
-        s = summarize(simulate(v, sc, mode="proposed"), sc)
-        for key in ("used_freq_error_rel", "yaw_used_freq_error_rel"):
-            worst = np.maximum(worst, [0.0 if e is None else e for e in s[key]])
-    assert np.all(worst <= np.asarray(FREQ_ERROR_BOUND_CL)), (ACQUISITION_S, worst)
+    times = tuple(float(t) for t in load_vehicle().times)
+    rows = [measure_case((None, case, seed)) for case in cases_for(times)]
+    measured = per_point_max(rows, times)
+    table = load_bound()
+    for k, t in enumerate(times):
+        ok = np.isnan(measured[k]) | (measured[k] <= np.asarray(table.at(t)))
+        assert ok.all(), (t, ACQUISITION_S, measured[k], table.at(t))

@@ -64,18 +64,19 @@ variation, does not pass (rho 3.6 at t = 0, docs/robustness.md); the FLL moves o
 slowly (tau = 3 s), which a slow-variation argument would need.  The finite acquisition
 transient after a first lock (up to 10.7 % within 10 s) is outside L.
 
-The bound L (``FREQ_ERROR_BOUND_CL``).  eps is the error of the frequency the controller
-demodulates at (``omega_used``, modes whose component is on), from ``ACQUISITION_S`` = 4 s
-after the component first came on (the acquisition transient of a first lock is a finite
-excursion outside the frozen-error theorem).  Measured on the controller itself by
-``flv-ros bound`` (:mod:`flv_ros.tools.bound_cmd`, the ``used_freq_error_rel`` field of
-``summary.json``): the default scenario and the nine frozen-time scenarios, 20 s each,
-seeds 0-19, both planes (400 plane-runs): max 7.31 / 6.72 / 5.24 % (modes 1/2/3; 95th
-percentile 5.2 / 4.0 / 2.7 %), rounded up (next half percent >= 0.4 points above) to
-L = (8.0, 7.5, 6.0) %.  The maxima are tails of a few runs (first locks of modes 2/3 on a
-2 s record, the FLL on a residual near the noise floor), so L is a measured envelope, not
-a proof; ``tests/test_used_frequency.py`` holds it on two seeds.  With it the check is met
-at 0-110 s and not at 130 / 150 s (-0.012 / -0.147, docs/robustness.md).
+The bound L (:mod:`flv_ros.core.freq_bound`, ``data/freq_error_bound.yaml``).  eps is
+the error of the frequency the controller demodulates at (``omega_used``, modes whose
+component is on), from ``ACQUISITION_S`` = 4 s after the component first came on (the
+acquisition transient of a first lock is a finite excursion outside the frozen-error
+theorem).  The check at flight time t_k needs the error the controller makes near t_k, so
+L is a table L_j(t_k), measured on the controller itself by ``flv-ros bound``
+(:mod:`flv_ros.tools.bound_cmd`): per point the max over the frozen run at t_k, the two
+time-varying runs over the adjacent flight segments and the default scenario where it
+passes, seeds 0-19, both planes, rounded up to the next half percent at least 0.4 points
+above.  The pooled bound (the max over the table, ``FREQ_ERROR_BOUND_CL``) is what the
+check needs when the flight time is unknown; it is met at 0-110 s only
+(docs/robustness.md).  The maxima are tails of a few runs, so L is a measured envelope, not
+a proof; ``tests/test_used_frequency.py`` holds the table on two seeds.
 
 First-order check (kept: ``l1_first_order_*``, ``l1_structured*``).  T_j(eps) = T_j(0) +
 eps M_j, M_j = dT/d eps_j (state space [[A, A'], [0, A]], central differences); G: v (3, at
@@ -97,6 +98,7 @@ from scipy import fft as sp_fft
 from scipy.fft import next_fast_len
 from scipy.optimize import brentq
 
+from flv_ros.core.freq_bound import FrequencyErrorBound, load_bound
 from flv_ros.core.linear_loop import (
     LINEAR_MODES,
     FrozenLoop,
@@ -116,12 +118,11 @@ FREQ_ERROR_BOUND_20DB = 0.005  # the verified steady bound at 20 dB band SNR (is
 # closed-loop steady bound of the controller's frequency per mode, measured with the
 # zeta_t = (0.05, 0.04, 0.022) design (docs/vibration.md): kept for comparison
 FREQ_ERROR_BOUND_CL_OLD = (0.07, 0.045, 0.025)
-# L of the L1 check: max |eps_used| of the current design (first-lock refinement on the
-# controller's record, slow FLL, beta_1 = 1) from ACQUISITION_S after each component came
-# on, over the default scenario and the nine frozen points, seeds 0-19, both planes (400
-# plane-runs, ``flv-ros bound --seeds 20``): 7.31 / 6.72 / 5.24 %, rounded up to the next
-# half percent at least 0.4 points above (docs/robustness.md).  Before the refinement:
-# 13.84 / 7.82 / 5.46 % on the same runs.
+# the pooled L of the L1 check, the max over the flight of the table L_j(t_k)
+# (data/freq_error_bound.yaml, ``flv-ros bound --seeds 20``: 380 runs x 2 planes, max
+# 7.59 / 6.72 / 5.52 %, rounded up to the next half percent at least 0.4 points above);
+# what the check needs when the flight time is not known.  The analysis uses the table.
+# Before the first-lock refinement the pooled max was 13.84 / 7.82 / 5.46 %.
 FREQ_ERROR_BOUND_CL = (0.08, 0.075, 0.06)
 # the acquisition transient after a mode's component first comes on, left out of L (s)
 ACQUISITION_S = 4.0
@@ -514,18 +515,23 @@ def eigen_check_eps(vehicle: Vehicle, t: float, eps, *, plane: str = "pitch",
 def analyze(
     vehicle: Vehicle, *, times: Sequence[float] | None = None,
     modes: Sequence[str] = LINEAR_MODES, plane: str = "pitch", rate_hz: float = 500.0,
-    bound: Sequence[float] | float = FREQ_ERROR_BOUND_CL,
+    bound: FrequencyErrorBound | Sequence[float] | float | None = None,
     design: ProposedDesign = DEFAULT_DESIGN, with_l1: bool = True, n_grid: int = L1_GRID,
 ) -> list[dict]:
     """One record per flight-time point and mode (``flv-ros analyze --json``).
 
-    ``bound``: L per mode (or one value for all) of the exact frozen-error L1 check, whose
-    result is ``l1_norm`` / ``l1_margin``; the first-order check of the earlier analysis is
-    kept as ``l1_first_order_*`` (at the estimator's 3 %) and ``l1_structured*``.
+    ``bound``: L of the exact frozen-error L1 check, whose result is ``l1_norm`` /
+    ``l1_margin`` (``l1_bound``: the L used at that point): a table L_j(t)
+    (:class:`~flv_ros.core.freq_bound.FrequencyErrorBound`; default ``None``: the packaged
+    measured table), or one L per mode (or one value for all) at every point.  The
+    first-order check of the earlier analysis is kept as ``l1_first_order_*`` (at the
+    estimator's 3 %) and ``l1_structured*``.
     """
-    L = np.broadcast_to(np.asarray(bound, dtype=float), (3,)).copy()
+    table = load_bound() if bound is None else bound
     records = []
     for t in vehicle.times if times is None else times:
+        L = np.asarray(table.at(float(t)) if isinstance(table, FrequencyErrorBound)
+                       else np.broadcast_to(np.asarray(table, dtype=float), (3,)), dtype=float)
         for mode in modes:
             fl = frozen_loop(vehicle, float(t), mode, plane=plane, rate_hz=rate_hz,
                              design=design)

@@ -64,14 +64,17 @@ def bending_content(
 
 def used_frequency_error(
     omega_used: np.ndarray, omega_true: np.ndarray, *, fs: float, after_on_s: float,
+    window: np.ndarray | None = None,
 ) -> list[float | None]:
     """Per mode: max |omega_used / omega - 1| over the samples whose component is on,
     from ``after_on_s`` s after the component first came on (the acquisition transient
     of a first lock is left out; :data:`flv_ros.core.analysis.ACQUISITION_S`).
 
     ``omega_used`` and ``omega_true`` are (n, 3); NaN in ``omega_used`` = component off.
-    None for a mode that was never on long enough.  This is the error the L1 check's
-    bound L must cover (the controller's frequency, not the estimator's).
+    ``window``: optional (n,) boolean mask; only those samples are scored (the first-on
+    time is still that of the whole record).  None for a mode that was never on long
+    enough (in the window).  This is the error the L1 check's bound L must cover (the
+    controller's frequency, not the estimator's).
     """
     used = np.asarray(omega_used, dtype=float)
     out: list[float | None] = []
@@ -82,6 +85,8 @@ def used_frequency_error(
             out.append(None)
             continue
         sel = on[on >= on[0] + skip]
+        if window is not None:
+            sel = sel[np.asarray(window, dtype=bool)[sel]]
         out.append(float(np.max(np.abs(used[sel, j] / omega_true[sel, j] - 1.0)))
                    if sel.size else None)
     return out

@@ -11,8 +11,9 @@ import math
 import sys
 import warnings
 
-from flv_ros.core.analysis import FREQ_ERROR_BOUND, FREQ_ERROR_BOUND_CL, L1_GRID, analyze
+from flv_ros.core.analysis import FREQ_ERROR_BOUND, L1_GRID, analyze
 from flv_ros.core.errors import InputError
+from flv_ros.core.freq_bound import load_bound
 from flv_ros.core.linear_loop import LINEAR_MODES
 from flv_ros.core.vehicle import PLANES, load_vehicle
 
@@ -23,10 +24,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plane", default="pitch", help="pitch or yaw (default pitch)")
     parser.add_argument("--rate", type=float, default=500.0, help="loop rate, Hz (default 500)")
     parser.add_argument(
-        "--bound", default=",".join(f"{x:g}" for x in FREQ_ERROR_BOUND_CL),
-        help="bound L of the controller's relative frequency error: one value or three "
-             "(modes 1,2,3), comma-separated (default: the measured closed-loop bound "
-             + ", ".join(f"{x:g}" for x in FREQ_ERROR_BOUND_CL) + ")")
+        "--bound",
+        help="bound L of the controller's relative frequency error at every point: one "
+             "value or three (modes 1,2,3), comma-separated (default: the measured table "
+             "L(t), see --bound-file)")
+    parser.add_argument(
+        "--bound-file",
+        help="table L(t) per flight-time point, as written by 'flv-ros bound --write' "
+             "(default: the packaged freq_error_bound.yaml, measured on the packaged vehicle)")
     parser.add_argument("--grid", type=int, default=L1_GRID,
                         help=f"points per axis of the error box, odd >= 3 (default {L1_GRID})")
 
@@ -39,23 +44,26 @@ def _clean(x):
     return x
 
 
+def _parse_bound(text: str) -> list[float]:
+    try:
+        bound = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise InputError(f"must be 1 or 3 numbers, got {text!r}", source="--bound") from None
+    if len(bound) not in (1, 3) or not all(math.isfinite(b) and 0.0 <= b < 1.0
+                                           for b in bound):
+        raise InputError(f"must be 1 or 3 numbers in [0, 1), got {text!r}", source="--bound")
+    return bound * 3 if len(bound) == 1 else bound
+
+
 def run(args: argparse.Namespace) -> int:
     if args.plane not in PLANES:
         raise InputError(f"must be one of {', '.join(PLANES)}, got {args.plane!r}",
                          source="--plane")
     if not (math.isfinite(args.rate) and 50.0 <= args.rate <= 5000.0):
         raise InputError(f"must be in [50, 5000] Hz, got {args.rate}", source="--rate")
-    try:
-        bound = [float(x) for x in str(args.bound).split(",")]
-    except ValueError:
-        raise InputError(f"must be 1 or 3 numbers, got {args.bound!r}",
-                         source="--bound") from None
-    if len(bound) not in (1, 3) or not all(math.isfinite(b) and 0.0 <= b < 1.0
-                                           for b in bound):
-        raise InputError(f"must be 1 or 3 numbers in [0, 1), got {args.bound!r}",
-                         source="--bound")
-    if len(bound) == 1:
-        bound = bound * 3
+    if args.bound is not None and args.bound_file is not None:
+        raise InputError("give --bound or --bound-file, not both", source="--bound")
+    bound = _parse_bound(args.bound) if args.bound is not None else load_bound(args.bound_file)
     if args.grid < 3 or args.grid % 2 == 0:
         raise InputError(f"must be odd and >= 3, got {args.grid}", source="--grid")
     vehicle = load_vehicle(args.vehicle)
@@ -70,11 +78,12 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"{'t[s]':>6} {'mode':15} {'GM[dB]':>7} {'PM[deg]':>8} {'cost':>6} {'DM[ms]':>7} "
           f"{'wc':>6} {'rho_flex':>9} {'L1':>6} {'margin':>7} {'grid':>6} {'rem':>6} "
-          f"{'resolve':>7} {'G1st':>6} {'rho(N)':>6}")
+          f"{'resolve':>7} {'G1st':>6} {'rho(N)':>6} {'L[%]':>13}")
     for r in records:
         l1 = (f"{r['l1_norm']:6.3f} {r['l1_margin']:7.3f} {r['l1_grid_max']:6.3f} "
               f"{r['l1_interp_remainder']:6.3f} {r['l1_resolve_term']:7.3f} "
-              f"{r['l1_first_order_norm']:6.2f} {r['l1_structured']:6.2f}"
+              f"{r['l1_first_order_norm']:6.2f} {r['l1_structured']:6.2f} "
+              + "/".join(f"{100 * x:.1f}" for x in r["l1_bound"])
               if "l1_norm" in r else "")
         print(f"{r['t']:6.1f} {r['mode']:15} {r['gain_margin_db']:7.2f} "
               f"{r['phase_margin_deg']:8.2f} {r['pm_cost_deg']:6.2f} "
@@ -82,7 +91,9 @@ def run(args: argparse.Namespace) -> int:
               f"{r['flexible_spectral_radius']:9.6f} {l1}")
     print("L1 check (flv_ros.core.analysis, docs/robustness.md): loop H = (K(omega_hat) - "
           "K(omega)) S at the actuator input, frozen omega_hat_j = omega_j (1 + eps_j), "
-          f"|eps_j| <= L = {', '.join(f'{100 * x:g} %' for x in bound)}; L1 = sup over the "
+          "|eps_j| <= L_j (the l1_bound of each record, " + (
+              ", ".join(f"{100 * x:g} %" for x in bound) if isinstance(bound, list)
+              else "the measured table L(t)") + "); L1 = sup over the "
           "box of ||H||_L1 (grid max + interpolation remainder + gain re-solve term), "
           "margin = 1 - L1. G1st, rho(N): the first-order check (dT/d eps, unscaled and "
           f"D-scaled), for L = {100 * FREQ_ERROR_BOUND:g} %.")

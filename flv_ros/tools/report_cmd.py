@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from flv_ros.core.analysis import ACQUISITION_S, FREQ_ERROR_BOUND_CL, analyze, margins  # noqa: E402
+from flv_ros.core.analysis import ACQUISITION_S, analyze, margins  # noqa: E402
 from flv_ros.core.closed_loop import simulate  # noqa: E402
 from flv_ros.core.linear_loop import frozen_loop  # noqa: E402
 from flv_ros.core.metrics import suppression_db  # noqa: E402
@@ -166,8 +166,9 @@ def run(args: argparse.Namespace) -> int:
         "(band ±15 % around each true mode) per mode 1/2/3, dB (negative = reduced).",
         "PM cost = PM(none) − PM(mode) of the rigid loop at the start flight time;"
         " L1 margin = 1 − sup ‖(K(ω̂) − K(ω)) S‖_L1 over |ε_j| ≤ L_j = "
-        + "/".join(f"{100 * x:g}" for x in FREQ_ERROR_BOUND_CL)
-        + " % (exact frozen frequency error, see docs/robustness.md).",
+        + "/".join(f"{100 * x:g}" for x in recs["proposed"]["l1_bound"])
+        + f" % (the measured bound at flight time {t0:g} s; exact frozen frequency error,"
+        " see docs/robustness.md).",
         "",
         "| mode | stable | q_T supp. [dB] | δ supp. [dB] | PM [deg] | PM cost [deg] | "
         "L1 margin | estimator freq. error (median, locked) | controller freq. error "
