@@ -13,7 +13,7 @@ rate_hz: 500.0            # parameter rate_hz of every node
 frame_id: flv_body
 qos:
   loop:       {reliability: reliable, durability: volatile, history: keep_last, depth: 1000}
-  clock:      {reliability: reliable, durability: volatile, history: keep_last, depth: 10}
+  clock:      {reliability: reliable, durability: volatile, history: keep_last, depth: 1000}  # the plant's; readers keep 10
   diagnostics: {reliability: reliable, durability: volatile, history: keep_last, depth: 100}
 topics:
   - name: /clock
@@ -166,6 +166,30 @@ topics:
       vector.x: {units: "1", meaning: "digest (flv_ros.ros.messages.command_digest): the low 26 bits of the CRC-32 of (tag, k, vector.y and vector.z as float64 bits)"}
       vector.y: {units: rad, meaning: "pitch deflection command delta"}
       vector.z: {units: rad, meaning: "yaw deflection command"}
+
+  - name: /flv/controller/frequency_in_use
+    type: std_msgs/msg/Float64MultiArray
+    publisher: controller
+    subscribers: []                # recorded; no node consumes it
+    rate: graph
+    qos: loop
+    stamp: data[0]
+    meaning: >-
+      The frequency each vibration-control component acts at in the command of tick k
+      (published right after it, in every mode; 0.0 = that component is off, and all
+      are off in modes without such components).  In proposed mode this is the
+      frequency whose error eps_j = omega_used_j / omega_j - 1 the L1 check's bound
+      covers; the bag scoring reports it as used_freq_error_rel, as flv-ros sim does.
+    layout:
+      data_offset: 2
+      header:
+        - {index: 0, name: t, units: s, meaning: "t_k of the tick"}
+        - {index: 1, name: k, units: "1", meaning: "tick k"}
+      dims: [{label: plane, size: 2, stride: 6}, {label: field, size: 3, stride: 3}]
+      fields:
+        - {index: 0, name: omega_used1, units: rad/s, meaning: "frequency in use, mode 1 (0: off)"}
+        - {index: 1, name: omega_used2, units: rad/s, meaning: "frequency in use, mode 2 (0: off)"}
+        - {index: 2, name: omega_used3, units: rad/s, meaning: "frequency in use, mode 3 (0: off)"}
 
   - name: /diagnostics
     type: diagnostic_msgs/msg/DiagnosticArray

@@ -31,11 +31,9 @@ def test_metrics_equal_sim_summary(tmp_path, capsys, mode):
                        "estimator_rejected"}, missing
     for key in missing:
         sim["counters"].pop(key)
-    # the controller's frequency in use is internal to the controller node (no topic
-    # carries it), so a bag's summary cannot have used_freq_error_rel
+    # the controller's frequency in use travels on /flv/controller/frequency_in_use
     for key in OFFLINE_ONLY_KEYS:
-        assert key not in printed
-        sim.pop(key, None)
+        assert (key in printed) == (key in sim) == (mode == "proposed")
     assert list(printed) == list(sim)  # same keys, same order
     assert printed == sim  # equal values (lockstep graph == offline loop)
 

@@ -52,7 +52,7 @@ def test_golden_bag_is_reproduced_by_todays_code(golden):
     new_summary = summarize(simulate(run.vehicle, run.scenario, mode=mode), run.scenario)
     diffs = [d for d in compare.compare_metrics(golden_summary, new_summary)
              if not only_in_offline(d.what)]
-    # (a counter the core added after the bag was recorded, or a metric no topic carries,
+    # (a counter the core added after the bag was recorded, or a metric whose topic came later,
     # is not a behaviour change)
     assert not diffs, f"golden {mode}: metrics moved:\n{compare.report(diffs)}"
 
@@ -62,7 +62,8 @@ def test_golden_bag_second_reader(golden):
     mc = T.mcap_summary(golden_path(mode) / f"golden_{mode}.mcap")
     n = len(run.result.t)
     for topic in ("/clock", "/flv/plant/truth", "/flv/ins/rate", "/flv/ins/angle",
-                  "/flv/estimator/modes", "/flv/controller/command", "/flv/plant/deflection"):
+                  "/flv/estimator/modes", "/flv/controller/command", "/flv/plant/deflection",
+                  "/flv/controller/frequency_in_use"):
         assert mc[topic]["count"] == n, topic
         assert mc[topic]["increasing"], topic
     assert mc["/flv/ins/rate"]["type"] == "geometry_msgs/msg/Vector3Stamped"

@@ -124,6 +124,9 @@ def test_lockstep_deterministic_and_equal_to_offline(ros_domain):
         x, y, r = getattr(a, name), getattr(b, name), getattr(ref, name)
         assert x.shape[0] == n and np.array_equal(x, y), f"{name}: runs differ"
         assert np.array_equal(x, r), f"{name}: graph != offline (max {np.max(np.abs(x - r))})"
+    if mode == "proposed":  # the controller's frequencies in use, NaN where off
+        assert np.array_equal(a.omega_used, ref.omega_used, equal_nan=True)
+        assert np.array_equal(a.omega_used, b.omega_used, equal_nan=True)
     # the criterion, stated explicitly
     for x, r in ((a.ins_rate, ref.ins_rate), (a.delta, ref.delta)):
         assert np.max(np.abs(x - r) / np.maximum(np.abs(r), 1e-300)) <= 1e-12

@@ -30,7 +30,7 @@ def test_contract_names_types_and_code_agree():
     names = {t["name"]: t for t in CONTRACT["topics"]}
     code = {m.TOPIC_CLOCK, m.TOPIC_DIAGNOSTICS, m.TOPIC_TRUTH, m.TOPIC_DEFLECTION,
             m.TOPIC_INS_RATE, m.TOPIC_INS_ANGLE, m.TOPIC_ESTIMATE, m.TOPIC_COMMAND,
-            m.TOPIC_INS_TICK}
+            m.TOPIC_INS_TICK, m.TOPIC_FREQUENCY_IN_USE}
     assert set(names) == code
     assert names["/flv/ins/rate"]["type"] == "geometry_msgs/msg/Vector3Stamped"
     assert names["/flv/controller/command"]["type"] == "geometry_msgs/msg/Vector3Stamped"
@@ -52,6 +52,11 @@ def test_contract_names_types_and_code_agree():
     assert est["data_offset"] == m.ESTIMATE_OFFSET
     assert est["data_offset"] + est["dims"][0]["stride"] == m.ESTIMATE_SIZE
     assert m.LEGACY_ESTIMATE_SIZE == m.ESTIMATE_SIZE - 1  # bags before the digest
+    used = names[m.TOPIC_FREQUENCY_IN_USE]["layout"]
+    assert [f["name"] for f in used["fields"]] == list(m.FREQUENCY_IN_USE_FIELDS)
+    assert [h["name"] for h in used["header"]] == list(m.FREQUENCY_IN_USE_HEADER)
+    assert used["data_offset"] == m.FREQUENCY_IN_USE_OFFSET
+    assert used["data_offset"] + used["dims"][0]["stride"] == m.FREQUENCY_IN_USE_SIZE
     assert CONTRACT["qos"]["loop"]["depth"] == 1000
 
 
@@ -122,6 +127,29 @@ def test_truth_and_estimate_round_trip_bit_for_bit():
     k = 123457
     ns = m.tick_to_stamp_ns(k, 500.0)
     assert m.stamp_ns_to_tick(ns, 500.0) == k and m.tick_time(k, 500.0) == k * (1.0 / 500.0)
+
+
+def test_frequency_in_use_round_trip_and_rclpy_bit_for_bit():
+    """The controller's frequencies survive the message bit for bit; off (NaN in the core)
+    travels as 0.0 (a finite message) and comes back as NaN; rclpy reads the node's CDR
+    as the message it builds."""
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    from flv_ros.ros import messages as m
+
+    rng = np.random.default_rng(3)
+    for k in (0, 1, 4999, 123457):
+        w = rng.uniform(5.0, 120.0, size=(2, 3))
+        w[rng.random((2, 3)) < 0.4] = np.nan
+        t = m.tick_time(k, 500.0)
+        vals = m.frequency_in_use_values(k, t, list(w))
+        assert np.all(np.isfinite(vals)) and (vals[0], vals[1]) == (t, float(k))
+        back = m.frequency_in_use_from(vals[None, :])[0]
+        assert np.array_equal(back, w, equal_nan=True)
+        msg = deserialize_message(m.frequency_in_use_cdr(k, t, list(w)), Float64MultiArray)
+        assert np.asarray(msg.data).tobytes() == vals.tobytes()
+        assert msg.layout == m.frequency_in_use_message(k, t, list(w)).layout
 
 
 def _estimates(n: int = 200) -> list[np.ndarray]:

@@ -26,7 +26,12 @@ SERIES = {
     "g_dot": ("/flv/plant/truth", ("g1_dot", "g2_dot", "g3_dot")),
     "truth_omega": ("/flv/plant/truth", ("omega1", "omega2", "omega3")),
     "omega_hat": ("/flv/estimator/modes", ("omega_hat1", "omega_hat2", "omega_hat3")),
+    "omega_used": ("/flv/controller/frequency_in_use",
+                   ("omega_used1", "omega_used2", "omega_used3")),
 }
+# series bags recorded before their topic existed lack: missing in the first (recorded)
+# run only, they are not a behaviour change
+ADDED_SERIES = ("omega_used",)
 
 
 @dataclass
@@ -62,6 +67,8 @@ def compare_series(a: SimResult, b: SimResult, *, rtol: float = 0.0, atol: float
     for name in SERIES:
         x, y = getattr(a, name), getattr(b, name)
         if x is None or y is None:
+            if x is None and name in ADDED_SERIES:
+                continue
             if (x is None) != (y is None):
                 out.append(Difference(f"{SERIES[name][0]} present in one run only", np.nan,
                                       np.nan))

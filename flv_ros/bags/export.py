@@ -31,6 +31,7 @@ def _array_labels(topic: str, n: int) -> list[str] | None:
     layouts = {
         m.TOPIC_TRUTH: (m.TRUTH_HEADER, m.TRUTH_FIELDS),
         m.TOPIC_ESTIMATE: (m.ESTIMATE_HEADER, m.ESTIMATE_FIELDS),
+        m.TOPIC_FREQUENCY_IN_USE: (m.FREQUENCY_IN_USE_HEADER, m.FREQUENCY_IN_USE_FIELDS),
     }
     if topic not in layouts:
         return None

@@ -121,6 +121,16 @@ def _by_tick(ticks: np.ndarray, values: np.ndarray, n: int, topic: str) -> np.nd
     return out
 
 
+def acts_at_frequencies(mode: str) -> bool:
+    """Whether the mode's vibration control reports the frequencies it acts at (the
+    offline loop then records ``omega_used``; bags carry them on
+    ``/flv/controller/frequency_in_use``)."""
+    from flv_ros.core.controller import VIBRATION_MODES, VibrationControl
+
+    cls = VIBRATION_MODES.get(mode)
+    return cls is not None and cls.frequency_in_use is not VibrationControl.frequency_in_use
+
+
 def needs_estimator(mode: str) -> bool:
     """Whether ``flv-ros sim`` runs the estimator in ``mode`` (and so reports its errors)."""
     from flv_ros.core.controller import VIBRATION_MODES
@@ -135,7 +145,9 @@ def rebuild(bag: BagData, *, scenario: Scenario | None = None, mode: str | None 
     Ticks 0..n-1 are those the plant published truth for; every other topic must hold
     each of them (a lost message is an error naming the topic and tick).  The estimator
     outputs are kept when the mode needs the estimator (``with_estimator=None``, as
-    ``flv-ros sim`` does), so the summary has the same keys as the offline one.
+    ``flv-ros sim`` does), and the controller's frequencies in use when the mode has them
+    (bags recorded before ``/flv/controller/frequency_in_use`` have none), so the summary
+    has the same keys as the offline one.
 
     Raises
     ------
@@ -199,6 +211,11 @@ def rebuild(bag: BagData, *, scenario: Scenario | None = None, mode: str | None 
         e = e[:, off:].reshape(n, 2, m.NF_ESTIMATE)
         result.omega_hat, result.amplitude = e[:, :, 0:3].copy(), e[:, :, 3:6].copy()
         result.lock = e[:, :, 9:12] > 0.5
+    used = bag.topics.get(m.TOPIC_FREQUENCY_IN_USE)
+    if acts_at_frequencies(result.mode) and used is not None and len(used):
+        rows = array_rows(used, m.FREQUENCY_IN_USE_SIZE)
+        rows = _by_tick(rows[:, 1].astype(np.int64), rows, n, m.TOPIC_FREQUENCY_IN_USE)
+        result.omega_used = m.frequency_in_use_from(rows)
     q_r = result.rigid[:, :, 1]
     bad = np.flatnonzero(~(np.abs(q_r) < DIVERGED_RATE).all(axis=1))
     if bad.size:  # the offline loop stops at the first diverged tick, so does this

@@ -44,6 +44,7 @@ CAPTURED = (
     (m.TOPIC_ESTIMATE, Float64MultiArray),
     (m.TOPIC_COMMAND, Vector3Stamped),
     (m.TOPIC_INS_TICK, Vector3Stamped),
+    (m.TOPIC_FREQUENCY_IN_USE, Float64MultiArray),
 )
 GUARD_REASONS = ("missing", "nonfinite", "stale", "future", "shape")
 
@@ -107,7 +108,7 @@ class Capture(FlvNode):
     def stamps_ns(self, topic: str) -> np.ndarray:
         """Stamps (ns) of every captured message of a topic, in arrival order."""
         rows = self.data[topic]
-        if topic in (m.TOPIC_TRUTH, m.TOPIC_ESTIMATE):
+        if topic in (m.TOPIC_TRUTH, m.TOPIC_ESTIMATE, m.TOPIC_FREQUENCY_IN_USE):
             return np.array([m.tick_to_stamp_ns(int(r[1]), self.rate_hz) for r in rows],
                             dtype=np.int64)
         return np.array([r[0] for r in rows], dtype=np.int64)
@@ -201,6 +202,10 @@ class Capture(FlvNode):
                 res.omega_hat = est[:, :, 0:3]
                 res.amplitude = est[:, :, 3:6]
                 res.lock = est[:, :, 9:12] > 0.5
+        if mode == "proposed" and self.data.get(m.TOPIC_FREQUENCY_IN_USE):
+            used = self.sequence(m.TOPIC_FREQUENCY_IN_USE, m.FREQUENCY_IN_USE_SIZE)[:n]
+            if used.shape[0] == n:
+                res.omega_used = m.frequency_in_use_from(used)
         return res
 
 

@@ -181,9 +181,16 @@ def loop_qos(depth: int) -> QoSProfile:
     )
 
 
-def clock_qos() -> QoSProfile:
-    """QoS of ``/clock`` (reliable keep-last 10; rclpy's time source reads best effort)."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+CLOCK_PUBLISH_DEPTH = 1000  # the plant's /clock history: a recorder stalled for up to
+# this many ticks still gets every tick (keep-last 10 lost ~2 % of a lockstep run's ticks
+# in a recorder that also took the controller's 500 Hz frequency topic)
+
+
+def clock_qos(depth: int = 10) -> QoSProfile:
+    """QoS of ``/clock`` (reliable keep-last ``depth``, volatile; rclpy's time source
+    reads best effort).  Readers keep the last 10; the plant publishes with
+    :data:`CLOCK_PUBLISH_DEPTH`."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 

@@ -49,6 +49,7 @@ TOPIC_INS_ANGLE = "/flv/ins/angle"
 TOPIC_ESTIMATE = "/flv/estimator/modes"
 TOPIC_COMMAND = "/flv/controller/command"
 TOPIC_INS_TICK = "/flv/ins/tick"
+TOPIC_FREQUENCY_IN_USE = "/flv/controller/frequency_in_use"
 
 
 # ------------------------------------------------------------------ time and stamps
@@ -521,7 +522,51 @@ def f64_from_cdr(raw: bytes) -> np.ndarray | None:
         return None
 
 
+# ------------------------------------------------------------------ controller frequency
+# /flv/controller/frequency_in_use: std_msgs/Float64MultiArray, published by the
+# controller in ``proposed`` mode, one per command.  data[0:2] = (t_k s, k); then a
+# (plane, mode) array of the frequency each vibration component acts at (rad/s), 0.0
+# where the component is off (NaN would make the message non-finite, which the bag
+# scoring drops).  This is the eps of the L1 check (``used_freq_error_rel``).
+FREQUENCY_IN_USE_HEADER = ("t", "k")
+FREQUENCY_IN_USE_FIELDS = ("omega_used1", "omega_used2", "omega_used3")
+FREQUENCY_IN_USE_OFFSET = len(FREQUENCY_IN_USE_HEADER)
+NF_FREQUENCY_IN_USE = len(FREQUENCY_IN_USE_FIELDS)
+FREQUENCY_IN_USE_SIZE = FREQUENCY_IN_USE_OFFSET + 2 * NF_FREQUENCY_IN_USE
+_FREQUENCY_IN_USE_LAYOUT = _layout(FREQUENCY_IN_USE_OFFSET, NF_FREQUENCY_IN_USE)
+
+
+def frequency_in_use_values(k: int, t: float, omega_used: Sequence[np.ndarray]) -> np.ndarray:
+    """The ``/flv/controller/frequency_in_use`` data of tick ``k`` (``omega_used``: per
+    plane the (3,) frequencies, NaN = off, as :meth:`VibrationControl.frequency_in_use`)."""
+    out = np.empty(FREQUENCY_IN_USE_SIZE)
+    out[0], out[1] = float(t), float(k)
+    w = np.asarray(omega_used, dtype=float).reshape(2, NF_FREQUENCY_IN_USE)
+    out[FREQUENCY_IN_USE_OFFSET:] = np.where(np.isfinite(w), w, 0.0).ravel()
+    return out
+
+
+def frequency_in_use_from(values: np.ndarray) -> np.ndarray:
+    """(n, 2, 3) frequencies in use from (n, FREQUENCY_IN_USE_SIZE) data rows, NaN = off."""
+    v = np.asarray(values, dtype=float)[:, FREQUENCY_IN_USE_OFFSET:]
+    v = v.reshape(-1, 2, NF_FREQUENCY_IN_USE)
+    return np.where(v > 0.0, v, np.nan)
+
+
+def frequency_in_use_message(k: int, t: float,
+                             omega_used: Sequence[np.ndarray]) -> Float64MultiArray:
+    """The ``/flv/controller/frequency_in_use`` message of tick ``k``."""
+    return Float64MultiArray(layout=_FREQUENCY_IN_USE_LAYOUT,
+                             data=_f64(frequency_in_use_values(k, t, omega_used)))
+
+
 _TRUTH_CODEC = _ArrayCodec(_TRUTH_LAYOUT, TRUTH_OFFSET + 2 * NF_TRUTH)
+_FREQUENCY_IN_USE_CODEC = _ArrayCodec(_FREQUENCY_IN_USE_LAYOUT, FREQUENCY_IN_USE_SIZE)
+
+
+def frequency_in_use_cdr(k: int, t: float, omega_used: Sequence[np.ndarray]) -> bytes:
+    """Serialized ``/flv/controller/frequency_in_use`` message of tick ``k``."""
+    return _FREQUENCY_IN_USE_CODEC.encode(frequency_in_use_values(k, t, omega_used))
 _ESTIMATE_CODEC = _ArrayCodec(_ESTIMATE_LAYOUT, ESTIMATE_SIZE)
 
 

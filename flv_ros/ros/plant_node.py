@@ -53,6 +53,7 @@ from std_msgs.msg import Float64MultiArray
 from flv_ros.core.plant import Plant
 from flv_ros.ros import messages as m
 from flv_ros.ros.common import (
+    CLOCK_PUBLISH_DEPTH,
     DONE_MARK,
     READY_MARK,
     FlvNode,
@@ -102,7 +103,8 @@ class PlantNode(FlvNode):
         self.n_ticks = int(round(dur * self.rate_hz))
         self.wait_for = [w.strip() for w in self.params["wait_for"].split(",") if w.strip()]
         qos = self.qos()
-        self.clock_pub = self.create_publisher(Clock, m.TOPIC_CLOCK, clock_qos())
+        self.clock_pub = self.create_publisher(Clock, m.TOPIC_CLOCK,
+                                              clock_qos(CLOCK_PUBLISH_DEPTH))
         self.truth_pub = self.create_publisher(Float64MultiArray, m.TOPIC_TRUTH, qos)
         self.deflection_pub = self.create_publisher(Vector3Stamped, m.TOPIC_DEFLECTION, qos)
         self.cmd_sub = self.create_subscription(

@@ -97,6 +97,7 @@ def default_topics() -> dict[str, str]:
         m.TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
         m.TOPIC_TRUTH: arr, m.TOPIC_DEFLECTION: vec, m.TOPIC_INS_RATE: vec,
         m.TOPIC_INS_ANGLE: vec, m.TOPIC_ESTIMATE: arr, m.TOPIC_COMMAND: vec,
+        m.TOPIC_FREQUENCY_IN_USE: arr,
     }
     if hasattr(m, "TOPIC_INS_TICK"):  # the INS tick marker (Vector3Stamped)
         out[m.TOPIC_INS_TICK] = vec

@@ -17,14 +17,14 @@ from flv_ros.core.metrics import bending_content, used_frequency_error
 from flv_ros.core.scenario import Scenario
 
 PLANE_NAMES = ("pitch", "yaw")
-# keys only an offline run has: the controller's frequency in use is internal to the
-# controller node (no topic carries it), so a bag's summary cannot have them
+# keys a bag recorded before /flv/controller/frequency_in_use cannot have (the
+# controller's frequency in use); a bag with the topic has them as the offline run does
 OFFLINE_ONLY_KEYS = ("used_freq_error_rel", "yaw_used_freq_error_rel")
 
 
 def only_in_offline(what: str) -> bool:
-    """True for a metric difference that is only a key a bag cannot carry, present in
-    the newer (offline) summary: a counter added after the bag was recorded, or one of
+    """True for a metric difference that is only a key an older bag cannot carry, present
+    in the newer (offline) summary: a counter added after the bag was recorded, or one of
     :data:`OFFLINE_ONLY_KEYS` (``what`` as in :class:`flv_ros.bags.compare.Difference`)."""
     if "only in new" not in what:
         return False

@@ -4,32 +4,31 @@ rosbag2_bagfile_information:
   custom_data:
     flv_ros.duration_s: '6.0'
     flv_ros.format: '1'
-    flv_ros.git_commit: 7e42c7a2f884b1900d46e2579b6fea56526ed558+dirty
+    flv_ros.git_commit: 2a0c5120ca5d508b8ee812ea9c8c9c062b6968a3+dirty
     flv_ros.graph_diagnostics: '{"controller": {"commands": "3000", "degraded": "false",
       "degraded_ticks": "0", "fade": "1.0", "foreign_future": "0", "foreign_nonfinite":
       "0", "foreign_shape": "0", "foreign_stale": "0", "foreign_unverified": "0",
-      "inputs_matched": "false", "instance": "23448-28215805231651", "last_tick":
-      "2999", "matched:/flv/controller/command": "1", "max_tick_ms": "5.042", "mean_tick_us":
-      "249.7", "needs_estimator": "false", "outputs_matched": "true", "overruns":
-      "7", "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
+      "inputs_matched": "false", "instance": "3262-33928706221271", "last_tick": "2999",
+      "matched:/flv/controller/command": "1", "max_tick_ms": "5.403", "mean_tick_us":
+      "229.0", "needs_estimator": "false", "outputs_matched": "true", "overruns":
+      "6", "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
       "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0",
       "timing": "lockstep", "vibration_control": "none", "watchdog_ticks": "0"}, "estimator":
       {"foreign_future": "0", "foreign_nonfinite": "0", "foreign_shape": "0", "foreign_stale":
-      "0", "foreign_unverified": "0", "inputs_matched": "false", "instance": "23450-28215929946794",
+      "0", "foreign_unverified": "0", "inputs_matched": "false", "instance": "3264-33928336510389",
       "last_tick": "2999", "lock_acquired": "6", "lock_lost": "0", "locked_pitch":
       "3", "locked_yaw": "3", "matched:/flv/estimator/modes": "1", "max_tick_ms":
-      "16.788", "mean_tick_us": "380.2", "outputs_matched": "true", "overruns": "54",
+      "31.959", "mean_tick_us": "427.4", "outputs_matched": "true", "overruns": "42",
       "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
       "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0",
       "ticks": "3000", "timing": "lockstep"}, "ins": {"dropouts": "0", "inputs_matched":
-      "false", "instance": "23452-28215986140977", "matched:/flv/ins/angle": "2",
-      "matched:/flv/ins/rate": "3", "matched:/flv/ins/tick": "3", "max_tick_ms": "4.151",
-      "mean_tick_us": "627.2", "outputs_matched": "true", "overruns": "52", "rate_hz":
-      "500.0", "ready": "false", "rejected_future": "0", "rejected_nonfinite": "0",
-      "rejected_shape": "0", "rejected_stale": "0", "samples": "3000", "ticks": "3000",
-      "timing": "lockstep"}, "plant": {"command_clamps": "0", "commands": "3000",
-      "inputs_matched": "true", "instance": "23454-28216214982843", "late_commands":
-      "0", "matched:/flv/plant/truth": "2", "n_ticks": "3000", "outputs_matched":
+      "false", "instance": "3266-33928383470605", "matched:/flv/ins/angle": "2", "matched:/flv/ins/rate":
+      "3", "matched:/flv/ins/tick": "3", "max_tick_ms": "4.691", "mean_tick_us": "631.2",
+      "outputs_matched": "true", "overruns": "14", "rate_hz": "500.0", "ready": "false",
+      "rejected_future": "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale":
+      "0", "samples": "3000", "ticks": "3000", "timing": "lockstep"}, "plant": {"command_clamps":
+      "0", "commands": "3000", "inputs_matched": "true", "instance": "3268-33928524605219",
+      "late_commands": "0", "matched:/flv/plant/truth": "2", "n_ticks": "3000", "outputs_matched":
       "true", "overruns": "0", "rate_hz": "500.0", "ready": "true", "rejected_future":
       "0", "rejected_nonfinite": "0", "rejected_stale": "0", "rejected_unverified":
       "0", "restarts": "0", "servo_clamps": "0", "state": "done", "tick": "2999",
@@ -139,11 +138,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 5998000000
-    message_count: 24050
+    message_count: 27047
     path: golden_none.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 24050
+  message_count: 27047
   relative_file_paths:
   - golden_none.mcap
   ros_distro: rosbags
@@ -174,7 +173,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 49
+  - message_count: 46
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
@@ -441,4 +440,27 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/Vector3Stamped
       type_description_hash: 
         RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
+  - message_count: 3000
+    topic_metadata:
+      name: /flv/controller/frequency_in_use
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: std_msgs/msg/Float64MultiArray
+      type_description_hash: 
+        RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
   version: 9
