@@ -171,15 +171,15 @@ topics:
     type: std_msgs/msg/Float64MultiArray
     publisher: controller
     subscribers: []                # recorded; no node consumes it
-    rate: graph
+    rate: graph              # proposed mode; none in the others
     qos: loop
     stamp: data[0]
     meaning: >-
-      The frequency each vibration-control component acts at in the command of tick k
-      (published right after it, in every mode; 0.0 = that component is off, and all
-      are off in modes without such components).  In proposed mode this is the
-      frequency whose error eps_j = omega_used_j / omega_j - 1 the L1 check's bound
-      covers; the bag scoring reports it as used_freq_error_rel, as flv-ros sim does.
+      The frequency each vibration-control component acts at in the command of tick k,
+      published right after that command in proposed mode (0.0 = that component is
+      off); in the other modes the publisher exists but is silent.  Its error
+      eps_j = omega_used_j / omega_j - 1 is what the L1 check's bound covers; the bag
+      scoring reports it as used_freq_error_rel, as flv-ros sim does.
     layout:
       data_offset: 2
       header:

@@ -63,9 +63,11 @@ def test_golden_bag_second_reader(golden):
     n = len(run.result.t)
     for topic in ("/clock", "/flv/plant/truth", "/flv/ins/rate", "/flv/ins/angle",
                   "/flv/estimator/modes", "/flv/controller/command", "/flv/plant/deflection",
-                  "/flv/controller/frequency_in_use"):
+                  *(["/flv/controller/frequency_in_use"] if mode == "proposed" else [])):
         assert mc[topic]["count"] == n, topic
         assert mc[topic]["increasing"], topic
+    if mode != "proposed":  # the publisher is silent outside proposed mode
+        assert mc.get("/flv/controller/frequency_in_use", {"count": 0})["count"] == 0
     assert mc["/flv/ins/rate"]["type"] == "geometry_msgs/msg/Vector3Stamped"
     assert mc["/flv/plant/truth"]["type"] == "std_msgs/msg/Float64MultiArray"
 

@@ -79,6 +79,9 @@ def test_real_time_contract_rate_stamps_no_loss(ros_domain):
             assert seen[t["name"]] == [t["type"]], (t["name"], seen[t["name"]])
         n = int(10.0 * RATE)
         for topic in cap.data:
+            if topic == m.TOPIC_FREQUENCY_IN_USE:  # silent outside proposed (this run: none)
+                assert not cap.data[topic], "frequency_in_use outside proposed mode"
+                continue
             ticks = np.array([m.stamp_ns_to_tick(s, RATE) for s in cap.stamps_ns(topic)])
             assert len(ticks) == n, f"{topic}: {len(ticks)} of {n} messages"
             assert np.array_equal(ticks, np.arange(n)), f"{topic}: lost or reordered"

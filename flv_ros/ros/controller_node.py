@@ -3,10 +3,10 @@
 One command per tick k, computed exactly as :func:`flv_ros.core.closed_loop.simulate`
 does: ``controller.command(sample_or_None, estimates, k=k)``, published on
 ``/flv/controller/command`` (y = pitch, z = yaw, rad; x = the command's digest, which the
-plant checks) stamped t_k, and after it the frequency each vibration component acts at
-on ``/flv/controller/frequency_in_use`` (every mode; 0 = off, all off without such
-components), so a ``proposed`` bag scores ``used_freq_error_rel`` as the offline loop
-does.  The core guards the
+plant checks) stamped t_k, and after it, in ``proposed`` mode, the frequency each
+vibration component acts at on ``/flv/controller/frequency_in_use`` (0 = off), so a bag
+scores ``used_freq_error_rel`` as the offline loop does (the publisher exists in every
+mode, silent in the others: about 2 % of a core at 500 Hz).  The core guards the
 input (non-finite, stale, future, missing samples are rejected and the last accepted one
 held); after ``STALE_TIMEOUT_S`` (20 ms) without an accepted sample the command is the
 rigid autopilot alone with the vibration components faded out over 0.2 s, and they fade
@@ -47,7 +47,6 @@ from flv_ros.ros.common import FlvNode, Overruns, ParamSpec, TickInputs, clock_q
 
 WATCHDOG_GRACE_TICKS = 5  # real time: a marker this many ticks overdue = a missing tick
 WATCHDOG_GRACE_S = 0.02  # ... once no marker at all arrived for this long
-OFF3 = np.full(3, np.nan)  # frequency_in_use of a mode of control without components
 
 
 def controller_params() -> tuple[ParamSpec, ...]:
@@ -70,10 +69,12 @@ class ControllerNode(FlvNode):
         self.needs_estimator = self.controller.needs_estimator
         qos = self.qos()
         self.pub = self.create_publisher(Vector3Stamped, m.TOPIC_COMMAND, qos)
-        # the frequency each vibration component acts at (the L1 check's eps); published
-        # in every mode (all off without such components) so a recorder always sees it
+        # the frequency each vibration component acts at (the L1 check's eps), published
+        # in the modes that have such components; the publisher exists in every mode, so
+        # a recorder waiting for the contract's topics matches it
         self.freq_pub = self.create_publisher(Float64MultiArray, m.TOPIC_FREQUENCY_IN_USE,
                                               qos)
+        self.publishes_frequencies = self.controller.vibration.frequency_in_use(0) is not None
         policy = "none"
         if self.needs_estimator:
             policy = "join" if self.lockstep else "latest"
@@ -118,10 +119,11 @@ class ControllerNode(FlvNode):
         u = (float(u[0]), float(u[1]))
         self.pub.publish(m.v3_cdr(m.tick_to_stamp_ns(k, self.rate_hz),
                                   float(m.command_digest(k, u)), *u))
-        vib = self.controller.vibration
-        w = [vib.frequency_in_use(p) for p in (0, 1)]
-        self.freq_pub.publish(m.frequency_in_use_cdr(
-            k, m.tick_time(k, self.rate_hz), [OFF3 if x is None else x for x in w]))
+        if self.publishes_frequencies:
+            vib = self.controller.vibration
+            self.freq_pub.publish(m.frequency_in_use_cdr(
+                k, m.tick_time(k, self.rate_hz), (vib.frequency_in_use(0),
+                                                  vib.frequency_in_use(1))))
         self.counters["commands"] += 1
         self.overruns.stop()
 
