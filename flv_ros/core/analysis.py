@@ -71,12 +71,14 @@ acquisition transient of a first lock is a finite excursion outside the frozen-e
 theorem).  The check at flight time t_k needs the error the controller makes near t_k, so
 L is a table L_j(t_k), measured on the controller itself by ``flv-ros bound``
 (:mod:`flv_ros.tools.bound_cmd`): per point the max over the frozen run at t_k, the two
-time-varying runs over the adjacent flight segments and the default scenario where it
-passes, seeds 0-19, both planes, rounded up to the next half percent at least 0.4 points
-above.  The pooled bound (the max over the table, ``FREQ_ERROR_BOUND_CL``) is what the
-check needs when the flight time is unknown; it is met at 0-110 s only
-(docs/robustness.md).  The maxima are tails of a few runs, so L is a measured envelope, not
-a proof; ``tests/test_used_frequency.py`` holds the table on two seeds.
+time-varying runs over the adjacent flight segments, the whole-flight run scored over
+those segments and the default scenario where it passes, seeds 0-19, both planes, rounded
+up to the next half percent at least 0.4 points above.  With it the check is met at all
+nine points (+0.103 ... +0.289).  The pooled bound (the max over the table,
+``FREQ_ERROR_BOUND_CL``) is what the check needs when the flight time is unknown; it is
+met at 0-110 s only (docs/robustness.md).  The maxima are tails of a few runs, so L is a
+measured envelope, not a proof; ``tests/test_used_frequency.py`` holds the table on seed
+1 (all the cases of ``flv-ros bound``).
 
 First-order check (kept: ``l1_first_order_*``, ``l1_structured*``).  T_j(eps) = T_j(0) +
 eps M_j, M_j = dT/d eps_j (state space [[A, A'], [0, A]], central differences); G: v (3, at

@@ -11,7 +11,8 @@ per point the max |eps_j| from ``ACQUISITION_S`` after mode j's component came o
 
 * the frozen-time scenario at t_k,
 * the time-varying runs over the two flight segments [t_(k-1), t_k] and [t_k, t_(k+1)]
-  (moving frequencies: the tracking lag of the FLL is in them), and
+  (moving frequencies: the tracking lag of the FLL is in them),
+* the whole-flight run over those two segments (the controller tracking since lift-off),
 * the default scenario when it passes through t_k,
 
 each for seeds 0..N-1 and both planes.  The stated bound is that max rounded up by
