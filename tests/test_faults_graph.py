@@ -141,9 +141,10 @@ def test_lockstep_node_restart_rejoins_and_completes(ros_domain, tmp_path):
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "flaky, measured at stop: 1 of 3 runs here (and 1 fresh-clone CI run) the launcher "
-    "returns status 1 with no error recorded; cause not found yet (real-time INS restart "
-    "under load); the lockstep restart tests are strict"))
+    "flaky, real-time INS restart: 2 of 14 runs here this session (one launcher status 1 "
+    "from a node's exit code at shutdown, which the launcher now names in its error; one "
+    "with no controller report showing the components fully back before the run ended), "
+    "0 of the last 8; cause not found; the lockstep restart tests are strict"))
 def test_real_time_ins_restart_fallback_and_recovery(ros_domain, tmp_path):
     """Real time: the INS is killed at 1.5 s and restarted; meanwhile the controller
     keeps commanding on its own tick (the plant's /clock), falls back to the rigid law

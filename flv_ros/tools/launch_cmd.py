@@ -156,6 +156,7 @@ def launch(
     if bad and result["status"] == 0:
         result["status"] = 1
         result["failed"] = bad
+        result["error"] = "exited with " + ", ".join(f"{n} {codes[n]}" for n in bad)
     if graph.t_up is not None and graph.t_done is not None:
         result["run_wall_s"] = graph.t_done - graph.t_up
     result["removed_shm"] = graph.removed_shm
