@@ -314,6 +314,34 @@ def test_forged_markers_cannot_stall_or_drop_a_tick():
     assert inputs.lost == 0
 
 
+@pytest.mark.parametrize("markers_first", [False, True], ids=["in-order", "markers-first"])
+def test_lost_sample_given_up_with_linear_work(markers_first):
+    """A tick whose rate message never comes (lost, e.g. around an INS restart) while the
+    INS goes on delivering: it is given up once MAX_PENDING later ticks verify, every
+    other tick keeps its sample, and the join's work (``_resolve`` evaluations) stays
+    linear in the messages, also when the later ticks' markers all arrive before their
+    samples.  Before the join remembered its results, the waiting head re-checked every
+    later tick against the whole sample queue on every message (measured: 356 / 32 705
+    evaluations for these streams; now 206 / 504), and after a real-time INS restart a
+    controller was found still busy in that loop 7 s after SIGINT (py-spy), killed by the
+    launcher."""
+    from flv_ros.ros.common import MAX_PENDING, TickInputs
+
+    got = []
+    inputs = TickInputs(RATE, lambda k, r, a, _e: got.append((k, r is not None)), angle=True)
+    n = 5 + 3 * MAX_PENDING
+    stream = _ins_stream(n)
+    lost = 5
+    del stream[3 * lost]  # tick 5's rate message
+    if markers_first:  # from tick 6 on: every marker, then every sample
+        head, tail = stream[:3 * lost + 1], stream[3 * lost + 1:]
+        stream = head + [x for x in tail if x[0] == "tick"] + [x for x in tail if x[0] != "tick"]
+    _feed(inputs, stream)
+    assert sorted(got) == [(k, k != lost) for k in range(n)]
+    assert inputs.lost == 1
+    assert inputs.resolve_calls <= 3 * len(stream), inputs.resolve_calls
+
+
 def test_foreign_input_rejected_counted_run_goes_on(ros_domain, tmp_path):
     from flv_ros.core.closed_loop import simulate
     from flv_ros.core.scenario import load_scenario

@@ -326,6 +326,19 @@ class TickInputs:
         self._rates: deque = deque()
         self._angles: deque = deque()
         self._ests: deque = deque()
+        # the join's memory, so a waiting head does not re-scan every pending tick
+        # against the sample queues on every message (that was O(ticks x queue) per
+        # message and starved the controller after a real-time INS restart):
+        # * pending ticks found to verify, with the queue generation they were found at
+        #   (a removal from a sample queue bumps it; an arrival cannot undo one);
+        # * pending ticks found not to verify, until a sample with a stamp one of their
+        #   markers announces arrives (``_waiting``: stamp -> ticks) or a new marker of
+        #   theirs does (a removal cannot make a tick verify)
+        self._queue_gen = 0
+        self._verified: dict[int, int] = {}
+        self._unverified: set[int] = set()
+        self._waiting: dict[int, set[int]] = {}
+        self.resolve_calls = 0  # _resolve evaluations (the join's work, for tests)
         self.latest_estimate: Any = None
         self._latest_k = -1
         self.last_marker = -1  # newest marker tick held
@@ -376,6 +389,7 @@ class TickInputs:
             self._reject("unverified")
             return
         cands.append((s, z))
+        self._unverified.discard(k)
         if k > self.last_marker:
             self.last_marker = k
         if self._now is not None:
@@ -401,6 +415,7 @@ class TickInputs:
         msg = self._sample(raw)
         if msg is not None:
             self._put(self._rates, msg)
+            self._wake(msg)
             self._pump()
 
     def on_angle(self, raw: bytes) -> None:
@@ -408,6 +423,7 @@ class TickInputs:
         msg = self._sample(raw)
         if msg is not None:
             self._put(self._angles, msg)
+            self._wake(msg)
             self._pump()
 
     def on_estimate(self, raw: bytes) -> None:
@@ -439,8 +455,45 @@ class TickInputs:
         if len(q) > self._max:
             q.popleft()
             self.overflow += 1
+            self._queue_gen += 1
+
+    def _wake(self, msg: Any) -> None:
+        """A sample stamped s arrived: the ticks waiting for stamp s may verify now."""
+        for j in self._waiting.pop(_stamp_tick(msg, self.rate_hz), ()):
+            self._unverified.discard(j)
 
     # ------------------------------------------------------------ the join
+    def _verifies(self, k: int) -> bool:
+        """Whether pending tick ``k`` has a marker that verifies (:meth:`_resolve`),
+        remembered until something that could change the answer arrives or leaves."""
+        if self._verified.get(k) == self._queue_gen:
+            return True
+        if k in self._unverified:
+            return False
+        ok = self._resolve(k)[0]
+        if ok:
+            self._verified[k] = self._queue_gen
+        else:
+            self._note_unverified(k)
+        return ok
+
+    def _forget(self, k: int, cands: list[tuple[int | None, int]]) -> None:
+        """Drop what the join remembers of tick ``k`` (its markers ``cands``)."""
+        self._verified.pop(k, None)
+        self._unverified.discard(k)
+        for s, _z in cands:
+            waiting = self._waiting.get(s) if s is not None else None
+            if waiting is not None:
+                waiting.discard(k)
+                if not waiting:
+                    del self._waiting[s]
+
+    def _note_unverified(self, k: int) -> None:
+        self._unverified.add(k)
+        for s, _z in self._pending[k]:
+            if s is not None:
+                self._waiting.setdefault(s, set()).add(k)
+
     def _find(self, q: deque, k: int, s: int, z: int, matches: Callable) -> int:
         """Index in ``q`` of the first message stamped ``s`` that matches digest ``z``
         of marker ``k``; -1 if none is queued."""
@@ -452,6 +505,7 @@ class TickInputs:
 
     def _drop_before(self, q: deque, i: int, s: int) -> None:
         """Drop the ``i`` messages queued before the one used (stamp ``s``), counted."""
+        self._queue_gen += 1
         for _ in range(i):
             bad = q.popleft()
             k = _stamp_tick(bad, self.rate_hz)
@@ -462,6 +516,7 @@ class TickInputs:
     def _resolve(self, k: int) -> tuple[bool, int | None, int, int]:
         """(verified, sample tick, rate index, angle index) of pending tick ``k``: its
         first marker that verifies (see the class docstring)."""
+        self.resolve_calls += 1
         for s, z in self._pending[k]:
             if s is None:
                 return True, None, -1, -1
@@ -477,12 +532,15 @@ class TickInputs:
     def _pump(self) -> None:
         while self._ticks:
             k = self._ticks[0]
-            ok, s, ir, ia = self._resolve(k)
+            ok, s, ir, ia = (False, None, -1, -1) if k in self._unverified \
+                else self._resolve(k)
             if not ok:
+                self._note_unverified(k)
                 if not self._stalled():
                     return
                 self.lost += 1  # never coming: produce the tick without a sample
                 self.foreign["unverified"] += len(self._pending[k]) - 1
+                self._forget(k, self._pending[k])
                 self._pending[k] = [(None, 0)]
                 continue
             est = None
@@ -505,6 +563,7 @@ class TickInputs:
             self._ticks.pop(0)
             self._resolved = k
             cands = self._pending.pop(k)
+            self._forget(k, cands)
             self.foreign["unverified"] += len(cands) - 1  # the markers not used
             rate = angle = None
             if s is not None:
@@ -524,7 +583,15 @@ class TickInputs:
         verifies (forged markers alone cannot make the INS's tick be given up)."""
         if len(self._ticks) <= MAX_PENDING:
             return False
-        return sum(self._resolve(j)[0] for j in self._ticks[1:]) >= MAX_PENDING
+        later = self._ticks[1:]
+        found = 0
+        for i, j in enumerate(later):
+            found += self._verifies(j)
+            if found >= MAX_PENDING:
+                return True
+            if found + len(later) - 1 - i < MAX_PENDING:
+                return False
+        return False
 
     def emit_missing(self, k: int) -> None:
         """Produce tick ``k`` with no sample (real-time watchdog: the INS went silent)."""
