@@ -141,10 +141,12 @@ def test_lockstep_node_restart_rejoins_and_completes(ros_domain, tmp_path):
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "flaky, real-time INS restart: 2 of 14 runs here this session (one launcher status 1 "
-    "from a node's exit code at shutdown, which the launcher now names in its error; one "
-    "with no controller report showing the components fully back before the run ended), "
-    "0 of the last 8; cause not found; the lockstep restart tests are strict"))
+    "flaky, real-time INS restart, measured this session: 5 failures in 46 runs before "
+    "the TickInputs fix (3 a controller or estimator killed at shutdown, -9: busy in the "
+    "join's O(ticks x queue) loop, fixed; 1 no report with the components fully back "
+    "before the run ended; 1 the plant's last report short of the final tick), 0 in 14 "
+    "runs under an extra CPU load after it; kept non-strict until it has a longer record; "
+    "the lockstep restart tests are strict"))
 def test_real_time_ins_restart_fallback_and_recovery(ros_domain, tmp_path):
     """Real time: the INS is killed at 1.5 s and restarted; meanwhile the controller
     keeps commanding on its own tick (the plant's /clock), falls back to the rigid law
