@@ -141,10 +141,10 @@ def test_lockstep_node_restart_rejoins_and_completes(ros_domain, tmp_path):
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "flaky, real-time INS restart, measured this session: 5 failures in 46 runs before "
-    "the TickInputs fix (3 a controller or estimator killed at shutdown, -9: busy in the "
-    "join's O(ticks x queue) loop, fixed; 1 no report with the components fully back "
-    "before the run ended; 1 the plant's last report short of the final tick), 0 in 14 "
+    "flaky, real-time INS restart, measured this session: 8 failures in 55 runs before "
+    "the TickInputs fix (4 a controller or estimator killed at shutdown, -9: busy in the "
+    "join's O(ticks x queue) loop, fixed; 3 the plant's last report short of the final "
+    "tick; 1 no report with the components fully back before the run ended), 0 in 14 "
     "runs under an extra CPU load after it; kept non-strict until it has a longer record; "
     "the lockstep restart tests are strict"))
 def test_real_time_ins_restart_fallback_and_recovery(ros_domain, tmp_path):
