@@ -17,6 +17,7 @@ import numpy as np
 from flv_ros.bags.reader import BagData, TopicData, read_bag
 from flv_ros.bags.runinfo import vehicle_and_scenario
 from flv_ros.core.closed_loop import DIVERGED_RATE, SimResult
+from flv_ros.core.controller import acts_at_frequencies
 from flv_ros.core.errors import InputError
 from flv_ros.core.scenario import Scenario
 from flv_ros.core.vehicle import Vehicle
@@ -119,16 +120,6 @@ def _by_tick(ticks: np.ndarray, values: np.ndarray, n: int, topic: str) -> np.nd
         raise InputError(f"{topic}: {missing} of {n} ticks missing (first: tick {first})",
                          source="bag")
     return out
-
-
-def acts_at_frequencies(mode: str) -> bool:
-    """Whether the mode's vibration control reports the frequencies it acts at (the
-    offline loop then records ``omega_used``; bags carry them on
-    ``/flv/controller/frequency_in_use``)."""
-    from flv_ros.core.controller import VIBRATION_MODES, VibrationControl
-
-    cls = VIBRATION_MODES.get(mode)
-    return cls is not None and cls.frequency_in_use is not VibrationControl.frequency_in_use
 
 
 def needs_estimator(mode: str) -> bool:

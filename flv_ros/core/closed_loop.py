@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flv_ros.core.controller import Controller
+from flv_ros.core.controller import Controller, acts_at_frequencies
 from flv_ros.core.errors import UnstableRunError
 from flv_ros.core.estimation import EstimationStage
 from flv_ros.core.ins import Ins
@@ -101,7 +101,7 @@ def simulate(
         amp = np.empty((n, 2, 3))
         lock = np.empty((n, 2, 3), dtype=bool)
     vib = ctrl.vibration
-    records_used = vib.frequency_in_use(0) is not None
+    records_used = acts_at_frequencies(mode)
     if records_used:
         omega_used = np.full((n, 2, 3), np.nan)
     # the model (true omega, sigma) changes only at a refresh: kept per change, filled in

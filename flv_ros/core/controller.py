@@ -157,6 +157,15 @@ VIBRATION_MODES: dict[str, Callable[..., VibrationControl]] = {
 }
 
 
+def acts_at_frequencies(mode: str) -> bool:
+    """Whether the mode's vibration control reports the frequencies it acts at
+    (:meth:`VibrationControl.frequency_in_use`): the offline loop then records
+    ``omega_used`` and the controller node publishes ``/flv/controller/frequency_in_use``."""
+    cls = VIBRATION_MODES.get(mode)
+    return isinstance(cls, type) and \
+        cls.frequency_in_use is not VibrationControl.frequency_in_use
+
+
 def make_vibration_control(
     mode: str, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float
 ) -> VibrationControl:

@@ -39,7 +39,7 @@ from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
-from flv_ros.core.controller import VIBRATION_MODES, Controller
+from flv_ros.core.controller import VIBRATION_MODES, Controller, acts_at_frequencies
 from flv_ros.core.input_guard import REASONS
 from flv_ros.core.ins import InsSample
 from flv_ros.ros import messages as m
@@ -74,7 +74,7 @@ class ControllerNode(FlvNode):
         # a recorder waiting for the contract's topics matches it
         self.freq_pub = self.create_publisher(Float64MultiArray, m.TOPIC_FREQUENCY_IN_USE,
                                               qos)
-        self.publishes_frequencies = self.controller.vibration.frequency_in_use(0) is not None
+        self.publishes_frequencies = acts_at_frequencies(self.params["vibration_control"])
         policy = "none"
         if self.needs_estimator:
             policy = "join" if self.lockstep else "latest"
