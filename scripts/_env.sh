@@ -47,3 +47,13 @@ flv_setup_env() {
 }
 # single-threaded BLAS: tiny matrices, several node processes on few cores
 export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}" OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
+# One code path on every x86-64 host with AVX2: OpenBLAS (DYNAMIC_ARCH) and numpy's SIMD
+# dispatch pick kernels by CPU, and their AVX-512 kernels round differently (1e-15
+# relative), so the golden bags would reproduce bit for bit only on the CPU family that
+# recorded them. Pinning both to the AVX2 level makes every AVX2 host compute alike.
+if grep -qw avx2 /proc/cpuinfo 2>/dev/null; then
+  export OPENBLAS_CORETYPE="${OPENBLAS_CORETYPE:-Haswell}"
+  export NPY_DISABLE_CPU_FEATURES="${NPY_DISABLE_CPU_FEATURES-AVX512F AVX512CD AVX512VL \
+AVX512BW AVX512DQ AVX512VNNI AVX512IFMA AVX512VBMI AVX512VBMI2 AVX512BITALG AVX512BF16 \
+AVX512FP16 AVX512VPOPCNTDQ AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR X86_V4}"
+fi

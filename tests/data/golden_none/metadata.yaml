@@ -4,35 +4,35 @@ rosbag2_bagfile_information:
   custom_data:
     flv_ros.duration_s: '6.0'
     flv_ros.format: '1'
-    flv_ros.git_commit: 170848de2156f764f5e86fe7b20f708e230e789c+dirty
+    flv_ros.git_commit: 286460ad56b53035e89e3773bdca796d8f5d9f4f+dirty
     flv_ros.graph_diagnostics: '{"controller": {"commands": "3000", "degraded": "false",
       "degraded_ticks": "0", "fade": "1.0", "foreign_future": "0", "foreign_nonfinite":
       "0", "foreign_shape": "0", "foreign_stale": "0", "foreign_unverified": "0",
-      "inputs_matched": "false", "instance": "6203-34550069265274", "last_tick": "2999",
-      "matched:/flv/controller/command": "1", "max_tick_ms": "2.102", "mean_tick_us":
-      "192.1", "needs_estimator": "false", "outputs_matched": "true", "overruns":
-      "1", "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
+      "inputs_matched": "false", "instance": "12896-501582626984", "last_tick": "2999",
+      "matched:/flv/controller/command": "1", "max_tick_ms": "5.09", "mean_tick_us":
+      "211.4", "needs_estimator": "false", "outputs_matched": "true", "overruns":
+      "20", "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
       "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0",
       "timing": "lockstep", "vibration_control": "none", "watchdog_ticks": "0"}, "estimator":
       {"foreign_future": "0", "foreign_nonfinite": "0", "foreign_shape": "0", "foreign_stale":
-      "0", "foreign_unverified": "0", "inputs_matched": "false", "instance": "6205-34550294176498",
+      "0", "foreign_unverified": "0", "inputs_matched": "false", "instance": "12898-501676088852",
       "last_tick": "2999", "lock_acquired": "6", "lock_lost": "0", "locked_pitch":
       "3", "locked_yaw": "3", "matched:/flv/estimator/modes": "1", "max_tick_ms":
-      "14.323", "mean_tick_us": "421.8", "outputs_matched": "true", "overruns": "81",
+      "72.207", "mean_tick_us": "443.8", "outputs_matched": "true", "overruns": "79",
       "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
       "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0",
       "ticks": "3000", "timing": "lockstep"}, "ins": {"dropouts": "0", "inputs_matched":
-      "false", "instance": "6207-34550375977023", "matched:/flv/ins/angle": "2", "matched:/flv/ins/rate":
-      "3", "matched:/flv/ins/tick": "3", "max_tick_ms": "5.272", "mean_tick_us": "561.6",
-      "outputs_matched": "true", "overruns": "22", "rate_hz": "500.0", "ready": "false",
-      "rejected_future": "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale":
-      "0", "samples": "3000", "ticks": "3000", "timing": "lockstep"}, "plant": {"command_clamps":
-      "0", "commands": "3000", "inputs_matched": "true", "instance": "6209-34549970201245",
-      "late_commands": "0", "matched:/flv/plant/truth": "2", "n_ticks": "3000", "outputs_matched":
-      "true", "overruns": "0", "rate_hz": "500.0", "ready": "true", "rejected_future":
-      "0", "rejected_nonfinite": "0", "rejected_stale": "0", "rejected_unverified":
-      "0", "restarts": "0", "servo_clamps": "0", "state": "done", "tick": "2999",
-      "timing": "lockstep"}}'
+      "false", "instance": "12900-501623492385", "matched:/flv/ins/angle": "2", "matched:/flv/ins/rate":
+      "3", "matched:/flv/ins/tick": "3", "max_tick_ms": "21.644", "mean_tick_us":
+      "689.9", "outputs_matched": "true", "overruns": "265", "rate_hz": "500.0", "ready":
+      "false", "rejected_future": "0", "rejected_nonfinite": "0", "rejected_shape":
+      "0", "rejected_stale": "0", "samples": "3000", "ticks": "3000", "timing": "lockstep"},
+      "plant": {"command_clamps": "0", "commands": "3000", "inputs_matched": "true",
+      "instance": "12902-501331538288", "late_commands": "0", "matched:/flv/plant/truth":
+      "2", "n_ticks": "3000", "outputs_matched": "true", "overruns": "0", "rate_hz":
+      "500.0", "ready": "true", "rejected_future": "0", "rejected_nonfinite": "0",
+      "rejected_stale": "0", "rejected_unverified": "0", "restarts": "0", "servo_clamps":
+      "0", "state": "done", "tick": "2999", "timing": "lockstep"}}'
     flv_ros.parameters: "# file: /work/main/config/flv_ros.yaml\n# Default parameters
       of the flv_ros nodes (ROS 2 parameter file layout).\n#   ros2 run flv_ros plant
       --ros-args --params-file config/flv_ros.yaml\n#   flv-ros node plant --ros-args
@@ -138,11 +138,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 5998000000
-    message_count: 24051
+    message_count: 24068
     path: golden_none.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 24051
+  message_count: 24068
   relative_file_paths:
   - golden_none.mcap
   ros_distro: rosbags
@@ -173,70 +173,10 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 50
+  - message_count: 67
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
       - avoid_ros_namespace_conventions: false
         deadline:
           nsec: 854775807
@@ -279,52 +219,6 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/Float64MultiArray
       type_description_hash: 
         RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
-  - message_count: 3000
-    topic_metadata:
-      name: /clock
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: rosgraph_msgs/msg/Clock
-      type_description_hash: 
-        RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-  - message_count: 3000
-    topic_metadata:
-      name: /flv/plant/deflection
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: geometry_msgs/msg/Vector3Stamped
-      type_description_hash: 
-        RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
   - message_count: 3000
     topic_metadata:
       name: /flv/ins/rate
@@ -373,29 +267,6 @@ rosbag2_bagfile_information:
         RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
   - message_count: 3000
     topic_metadata:
-      name: /flv/estimator/modes
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: std_msgs/msg/Float64MultiArray
-      type_description_hash: 
-        RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
-  - message_count: 3000
-    topic_metadata:
       name: /flv/ins/tick
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
@@ -419,7 +290,76 @@ rosbag2_bagfile_information:
         RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
   - message_count: 3000
     topic_metadata:
+      name: /flv/estimator/modes
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: std_msgs/msg/Float64MultiArray
+      type_description_hash: 
+        RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
+  - message_count: 3000
+    topic_metadata:
       name: /flv/controller/command
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: geometry_msgs/msg/Vector3Stamped
+      type_description_hash: 
+        RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
+  - message_count: 3000
+    topic_metadata:
+      name: /clock
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: rosgraph_msgs/msg/Clock
+      type_description_hash: 
+        RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
+  - message_count: 3000
+    topic_metadata:
+      name: /flv/plant/deflection
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:

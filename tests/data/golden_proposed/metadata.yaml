@@ -4,35 +4,35 @@ rosbag2_bagfile_information:
   custom_data:
     flv_ros.duration_s: '6.0'
     flv_ros.format: '1'
-    flv_ros.git_commit: 170848de2156f764f5e86fe7b20f708e230e789c+dirty
+    flv_ros.git_commit: 286460ad56b53035e89e3773bdca796d8f5d9f4f+dirty
     flv_ros.graph_diagnostics: '{"controller": {"commands": "3000", "degraded": "false",
       "degraded_ticks": "0", "fade": "1.0", "foreign_future": "0", "foreign_nonfinite":
       "0", "foreign_shape": "0", "foreign_stale": "0", "foreign_unverified": "0",
-      "inputs_matched": "false", "instance": "6300-34564153744943", "last_tick": "2999",
-      "matched:/flv/controller/command": "1", "max_tick_ms": "10.857", "mean_tick_us":
-      "756.1", "needs_estimator": "true", "outputs_matched": "true", "overruns": "43",
-      "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
+      "inputs_matched": "false", "instance": "13506-524769429811", "last_tick": "2999",
+      "matched:/flv/controller/command": "1", "max_tick_ms": "136.368", "mean_tick_us":
+      "1513.1", "needs_estimator": "true", "outputs_matched": "true", "overruns":
+      "408", "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
       "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0",
       "timing": "lockstep", "vibration_control": "proposed", "watchdog_ticks": "0"},
       "estimator": {"foreign_future": "0", "foreign_nonfinite": "0", "foreign_shape":
       "0", "foreign_stale": "0", "foreign_unverified": "0", "inputs_matched": "false",
-      "instance": "6302-34564061691167", "last_tick": "2999", "lock_acquired": "6",
+      "instance": "13508-525359164343", "last_tick": "2999", "lock_acquired": "6",
       "lock_lost": "1", "locked_pitch": "2", "locked_yaw": "3", "matched:/flv/estimator/modes":
-      "2", "max_tick_ms": "4.131", "mean_tick_us": "291.4", "outputs_matched": "true",
-      "overruns": "7", "rate_hz": "500.0", "ready": "false", "rejected_future": "0",
+      "2", "max_tick_ms": "15.26", "mean_tick_us": "403.5", "outputs_matched": "true",
+      "overruns": "81", "rate_hz": "500.0", "ready": "false", "rejected_future": "0",
       "rejected_missing": "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale":
       "0", "ticks": "3000", "timing": "lockstep"}, "ins": {"dropouts": "0", "inputs_matched":
-      "false", "instance": "6304-34564023714778", "matched:/flv/ins/angle": "2", "matched:/flv/ins/rate":
-      "3", "matched:/flv/ins/tick": "3", "max_tick_ms": "4.934", "mean_tick_us": "440.0",
-      "outputs_matched": "true", "overruns": "14", "rate_hz": "500.0", "ready": "false",
-      "rejected_future": "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale":
-      "0", "samples": "3000", "ticks": "3000", "timing": "lockstep"}, "plant": {"command_clamps":
-      "0", "commands": "3000", "inputs_matched": "true", "instance": "6306-34563950885260",
-      "late_commands": "0", "matched:/flv/plant/truth": "2", "n_ticks": "3000", "outputs_matched":
-      "true", "overruns": "0", "rate_hz": "500.0", "ready": "true", "rejected_future":
-      "0", "rejected_nonfinite": "0", "rejected_stale": "0", "rejected_unverified":
-      "0", "restarts": "0", "servo_clamps": "0", "state": "done", "tick": "2999",
-      "timing": "lockstep"}}'
+      "false", "instance": "13510-524338520094", "matched:/flv/ins/angle": "2", "matched:/flv/ins/rate":
+      "3", "matched:/flv/ins/tick": "3", "max_tick_ms": "16.657", "mean_tick_us":
+      "647.4", "outputs_matched": "true", "overruns": "148", "rate_hz": "500.0", "ready":
+      "false", "rejected_future": "0", "rejected_nonfinite": "0", "rejected_shape":
+      "0", "rejected_stale": "0", "samples": "3000", "ticks": "3000", "timing": "lockstep"},
+      "plant": {"command_clamps": "0", "commands": "3000", "inputs_matched": "true",
+      "instance": "13512-524951360819", "late_commands": "0", "matched:/flv/plant/truth":
+      "2", "n_ticks": "3000", "outputs_matched": "true", "overruns": "0", "rate_hz":
+      "500.0", "ready": "true", "rejected_future": "0", "rejected_nonfinite": "0",
+      "rejected_stale": "0", "rejected_unverified": "0", "restarts": "0", "servo_clamps":
+      "0", "state": "done", "tick": "2999", "timing": "lockstep"}}'
     flv_ros.parameters: "# file: /work/main/config/flv_ros.yaml\n# Default parameters
       of the flv_ros nodes (ROS 2 parameter file layout).\n#   ros2 run flv_ros plant
       --ros-args --params-file config/flv_ros.yaml\n#   flv-ros node plant --ros-args
@@ -138,11 +138,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 5998000000
-    message_count: 27064
+    message_count: 27116
     path: golden_proposed.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 27064
+  message_count: 27116
   relative_file_paths:
   - golden_proposed.mcap
   ros_distro: rosbags
@@ -173,40 +173,10 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 63
+  - message_count: 115
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
       - avoid_ros_namespace_conventions: false
         deadline:
           nsec: 854775807
@@ -373,29 +343,6 @@ rosbag2_bagfile_information:
         RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
   - message_count: 3000
     topic_metadata:
-      name: /flv/estimator/modes
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: std_msgs/msg/Float64MultiArray
-      type_description_hash: 
-        RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
-  - message_count: 3000
-    topic_metadata:
       name: /flv/ins/tick
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
@@ -417,6 +364,29 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/Vector3Stamped
       type_description_hash: 
         RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
+  - message_count: 3000
+    topic_metadata:
+      name: /flv/estimator/modes
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: std_msgs/msg/Float64MultiArray
+      type_description_hash: 
+        RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
   - message_count: 3000
     topic_metadata:
       name: /flv/controller/command
