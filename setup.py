@@ -6,16 +6,17 @@ names.  A pip install builds a wheel instead; there the nodes only get prefixed 
 that a virtual environment's ``bin/`` is not filled with ``plant`` and ``ins``.
 """
 
+import os
 import sys
 from glob import glob
 
 from setuptools import setup
 
-NODES = ("plant", "ins", "estimator", "controller", "recorder")
-scripts = ["flv-ros = flv_ros.tools.cli:main"]
-scripts += [f"flv-ros-{n} = flv_ros.ros.{n}_node:main" for n in NODES]
-if any(cmd in sys.argv for cmd in ("develop", "install")):
-    scripts += [f"{n} = flv_ros.ros.{n}_node:main" for n in NODES]
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from flv_ros.wire.nodes import console_scripts  # noqa: E402 - the node registry
+
+bare = any(cmd in sys.argv for cmd in ("develop", "install"))
+scripts = ["flv-ros = flv_ros.tools.cli:main", *console_scripts(bare)]
 
 setup(
     entry_points={"console_scripts": scripts},

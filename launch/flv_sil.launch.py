@@ -14,9 +14,9 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
+from flv_ros.wire.nodes import LOOP_NODES as NODES  # the node registry
 from launch import LaunchDescription
 
-NODES = ("plant", "ins", "estimator", "controller")
 PARAMS_FILE = os.path.join("config", "flv_ros.yaml")
 
 

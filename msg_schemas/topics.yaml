@@ -113,7 +113,7 @@ topics:
     fields:
       vector.x: {units: "1", meaning: "1.0: a sample went out on /flv/ins/rate and /flv/ins/angle for this tick; 0.0: none (dropout)"}
       vector.y: {units: "1", meaning: "tick of that sample's stamp (k - latency; the previous sample's tick when the sensor is stuck); -1 when none"}
-      vector.z: {units: "1", meaning: "digest of the tick (integer < 2**52, exact in float64; flv_ros.ros.messages.marker_digest): delivered: crc(rate) * 2**26 + crc(angle), each the low 26 bits of the CRC-32 of (topic tag, k, vector.y, that message's vector.y and vector.z as float64 bits); dropout: the CRC-32 of (tag, k)"}
+      vector.z: {units: "1", meaning: "digest of the tick (integer < 2**52, exact in float64; flv_ros.wire.digest.marker_digest): delivered: crc(rate) * 2**26 + crc(angle), each the low 26 bits of the CRC-32 of (topic tag, k, vector.y, that message's vector.y and vector.z as float64 bits); dropout: the CRC-32 of (tag, k)"}
 
   - name: /flv/estimator/modes
     type: std_msgs/msg/Float64MultiArray
@@ -134,7 +134,7 @@ topics:
       header:
         - {index: 0, name: t, units: s, meaning: "t_k of the tick the estimate is for (= the INS sample's time unless the sample was missing or stale)"}
         - {index: 1, name: k, units: "1", meaning: "tick k"}
-        - {index: 2, name: digest, units: "1", meaning: "digest (integer < 2**32, exact in float64; flv_ros.ros.messages.estimate_digest): the CRC-32 of (tag, k, the float64 bits of data[0] and of data[3:29] in order)"}
+        - {index: 2, name: digest, units: "1", meaning: "digest (integer < 2**32, exact in float64; flv_ros.wire.digest.estimate_digest): the CRC-32 of (tag, k, the float64 bits of data[0] and of data[3:29] in order)"}
       dims: [{label: plane, size: 2, stride: 26}, {label: field, size: 13, stride: 13}]
       fields:
         - {index: 0, name: omega_hat1, units: rad/s, meaning: "frequency estimate, mode 1"}
@@ -163,7 +163,7 @@ topics:
       finite, stamped with the tick due and carries that tick's digest in vector.x, so a
       foreign command stamped with the tick due is rejected (rejected_unverified).
     fields:
-      vector.x: {units: "1", meaning: "digest (flv_ros.ros.messages.command_digest): the low 26 bits of the CRC-32 of (tag, k, vector.y and vector.z as float64 bits)"}
+      vector.x: {units: "1", meaning: "digest (flv_ros.wire.digest.command_digest): the low 26 bits of the CRC-32 of (tag, k, vector.y and vector.z as float64 bits)"}
       vector.y: {units: rad, meaning: "pitch deflection command delta"}
       vector.z: {units: rad, meaning: "yaw deflection command"}
 

@@ -10,8 +10,8 @@ import time
 
 import pytest
 
-from flv_ros.bags import testing as T
-from flv_ros.bags.synthetic import values
+from flv_ros.testing import ros_procs as T
+from flv_ros.testing.synthetic import values
 from flv_ros.tools.cli import main as cli
 
 pytestmark = pytest.mark.graph
@@ -46,7 +46,7 @@ def test_sigkill_midrun_then_recover(tmp_path, capsys):
     rec = T.start_recorder(bag, env=env, params={"record_all": True, "flush_interval_s": 0.25},
                            log=log)
     assert T.wait_for_log(log, "recording", 30)
-    pub = subprocess.Popen([sys.executable, "-m", "flv_ros.bags.synthetic", "--duration", "6",
+    pub = subprocess.Popen([sys.executable, "-m", "flv_ros.testing.synthetic", "--duration", "6",
                             "--extra", "2"], env=env, cwd=T.ROOT, stdout=subprocess.PIPE,
                            stderr=subprocess.PIPE, text=True)
     mcap_file = bag / "bag.mcap"

@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from flv_ros.bags.golden import DURATION_S, golden_path
 from flv_ros.bags.reader import read_bag
+from flv_ros.testing.golden import DURATION_S, golden_path
 from flv_ros.tools.cli import main as cli
 from flv_ros.tools.summary import OFFLINE_ONLY_KEYS
 

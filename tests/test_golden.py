@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from flv_ros.bags import compare
-from flv_ros.bags import testing as T
-from flv_ros.bags.golden import DURATION_S, MAX_BYTES, golden_path
 from flv_ros.bags.result import load_run
 from flv_ros.core.closed_loop import simulate
 from flv_ros.core.controller import VIBRATION_MODES
+from flv_ros.testing import ros_procs as T
+from flv_ros.testing.golden import DURATION_S, MAX_BYTES, golden_path
 from flv_ros.tools.summary import only_in_offline, summarize
 
 MODES = [m for m in ("none", "proposed") if golden_path(m).exists()]

@@ -62,7 +62,7 @@ def _our_processes(domain: int) -> list[int]:
 
 
 def test_real_time_contract_rate_stamps_no_loss(ros_domain):
-    from flv_ros.ros import messages as m
+    from flv_ros import wire as m
 
     seen = {}
 

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from flv_ros.bags import testing as T
 from flv_ros.bags import types
+from flv_ros.testing import ros_procs as T
 
 pytestmark = pytest.mark.graph
 
@@ -79,7 +79,7 @@ def test_sigterm_finishes_the_bag_and_values_survive(tmp_path, storage):
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["storage_identifier"] == storage
     from flv_ros.bags.reader import read_bag
-    from flv_ros.bags.synthetic import values
+    from flv_ros.testing.synthetic import values
 
     data = read_bag(bag)
     rate = data.topics["/flv/ins/rate"]
@@ -133,7 +133,7 @@ def test_write_failure_midrun_stops_loudly_and_keeps_a_readable_bag(tmp_path):
     rec = T.start_recorder(bag, env=env, params={"chunk_kb": 64, "record_all": True},
                            preexec_fn=small_files, log=log)
     assert T.wait_for_log(log, "recording", 30)
-    from flv_ros.bags.testing import run_synthetic
+    from flv_ros.testing.ros_procs import run_synthetic
 
     with contextlib.suppress(RuntimeError):  # the publisher may outlive its subscriber
         run_synthetic(env=env, duration=3.0, extra=3)

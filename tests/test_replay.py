@@ -17,9 +17,9 @@ import sys
 import numpy as np
 import pytest
 
-from flv_ros.bags import testing as T
-from flv_ros.bags.golden import golden_path
 from flv_ros.bags.reader import read_bag
+from flv_ros.testing import ros_procs as T
+from flv_ros.testing.golden import golden_path
 
 pytestmark = pytest.mark.graph
 INS = ["/clock", "/flv/ins/rate", "/flv/ins/angle", "/flv/ins/tick"]
@@ -37,7 +37,7 @@ TOL = {"/flv/estimator/modes": 1e-12, "/flv/controller/command": 0.10}
 def _by_tick(td, rate=500.0) -> dict[int, np.ndarray]:
     """Values per tick; estimates without their digest (data[2], checked), so a bag of
     the current layout compares with one recorded before the digest."""
-    from flv_ros.ros import messages as m
+    from flv_ros import wire as m
 
     if td.stamp_ns is not None:
         ticks = np.rint(td.stamp_ns * rate / 1e9).astype(int)
@@ -56,7 +56,7 @@ def test_legacy_estimates_republished_with_their_digest():
     """No graph: a bag recorded before the estimate digest (the golden bags) is
     republished in the current layout, each estimate with its digest and the recorded
     values, so today's controller takes it."""
-    from flv_ros.ros import messages as m
+    from flv_ros import wire as m
     from flv_ros.ros.replay_node import load_recorded
 
     mode = "proposed" if golden_path("proposed").exists() else "none"

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import ast
 import importlib
-import re
 import struct
 from pathlib import Path
 
@@ -25,7 +24,7 @@ def _msg_class(type_name: str):
 
 
 def test_contract_names_types_and_code_agree():
-    from flv_ros.ros import messages as m
+    from flv_ros import wire as m
 
     names = {t["name"]: t for t in CONTRACT["topics"]}
     code = {m.TOPIC_CLOCK, m.TOPIC_DIAGNOSTICS, m.TOPIC_TRUTH, m.TOPIC_DEFLECTION,
@@ -67,8 +66,8 @@ def test_generated_docs_up_to_date():
 
 
 def test_config_defaults_equal_parameter_defaults():
-    from flv_ros.ros.common import COMMON_PARAMS
     from flv_ros.ros.controller_node import controller_params
+    from flv_ros.ros.params import COMMON_PARAMS
     from flv_ros.ros.plant_node import PLANT_PARAMS
 
     cfg = yaml.safe_load((ROOT / "config" / "flv_ros.yaml").read_text())
@@ -79,33 +78,58 @@ def test_config_defaults_equal_parameter_defaults():
         p.name: p.default for p in controller_params()}
 
 
-def test_launch_file_names_existing_executables_and_params():
+def test_launch_file_setup_and_node_cmd_take_the_node_registry():
+    from flv_ros.tools import node_cmd
+    from flv_ros.wire import nodes
+
     text = (ROOT / "launch" / "flv_sil.launch.py").read_text()
     tree = ast.parse(text)
-    nodes = params = None
+    params = None
+    imports = [(n.module, a.name, a.asname) for n in tree.body
+               if isinstance(n, ast.ImportFrom) for a in n.names]
+    assert ("flv_ros.wire.nodes", "LOOP_NODES", "NODES") in imports
     for node in tree.body:
-        if isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name):
-            if node.targets[0].id == "NODES":
-                nodes = ast.literal_eval(node.value)
-            if node.targets[0].id == "PARAMS_FILE":
-                params = [ast.literal_eval(a) for a in node.value.args]
-    assert nodes == ("plant", "ins", "estimator", "controller")
+        if isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name) \
+                and node.targets[0].id == "PARAMS_FILE":
+            params = [ast.literal_eval(a) for a in node.value.args]
+    assert nodes.LOOP_NODES == ("plant", "ins", "estimator", "controller")
+    assert tuple(reversed(nodes.STOP_ORDER)) == nodes.START_ORDER
     assert (ROOT.joinpath(*params)).is_file()
     setup = (ROOT / "setup.py").read_text()
-    assert re.search(r'scripts \+= \[f"\{n\} = flv_ros\.ros\.\{n\}_node:main"', setup)
-    for n in nodes:  # each executable's entry point exists
-        mod = importlib.import_module(f"flv_ros.ros.{n}_node")
+    assert "from flv_ros.wire.nodes import console_scripts" in setup
+    assert "console_scripts(bare)" in setup
+    assert sorted(node_cmd.available()) == sorted(nodes.node_names())
+    for n in nodes.NODES:  # each executable's entry point exists
+        mod = importlib.import_module(n.module)
         assert callable(mod.main)
+        assert f"{n.name} = {n.module}:main" in nodes.console_scripts(True)
+        assert f"{n.name} = {n.module}:main" not in nodes.console_scripts(False)
     # installed where the launch file looks for it
     assert "share/flv_ros/config" in setup and "share/flv_ros/launch" in setup
 
 
+def test_contract_publishers_are_the_registry_s():
+    """Every contract topic is published, with its type, by the nodes the registry says;
+    the recorder's default topic list is the registry's."""
+    from flv_ros.ros.recorder_node import default_topics
+    from flv_ros.wire import nodes
+
+    published = nodes.published_topics()
+    assert {t["name"]: t["type"] for t in CONTRACT["topics"]} == published
+    for t in CONTRACT["topics"]:
+        pub = t["publisher"]
+        want = tuple(pub) if isinstance(pub, list) else (pub,)
+        assert nodes.publishers(t["name"]) == want, t["name"]
+    assert default_topics() == published
+
+
 def test_truth_and_estimate_round_trip_bit_for_bit():
+    from flv_ros import wire as m
     from flv_ros.core.closed_loop import make_estimators
     from flv_ros.core.plant import Plant
     from flv_ros.core.scenario import load_scenario
     from flv_ros.core.vehicle import load_vehicle
-    from flv_ros.ros import messages as m
+    from flv_ros.ros import messages as msgs
 
     v = load_vehicle()
     s = load_scenario(vehicle=v)
@@ -114,12 +138,12 @@ def test_truth_and_estimate_round_trip_bit_for_bit():
     rng = np.random.default_rng(0)
     for _ in range(300):
         truth = plant.step(rng.normal(0, 1e-3, 2))
-        back = m.truth_from_message(m.truth_message(truth))
+        back = m.truth_from_message(msgs.truth_message(truth))
         for f in ("rigid", "g", "g_dot", "omega", "sigma", "delta", "delta_rate", "wind"):
             assert np.array_equal(getattr(back, f), getattr(truth, f)), f
         assert (back.k, back.t, back.flight_time) == (truth.k, truth.t, truth.flight_time)
         outs = [e.update(float(truth.rigid[i, 1])) for i, e in enumerate(ests)]
-        again = m.estimator_outputs_from(m.estimate_message(truth.t, truth.k, outs))
+        again = m.estimator_outputs_from(msgs.estimate_message(truth.t, truth.k, outs))
         for a, b in zip(again, outs, strict=True):
             for f in ("omega_hat", "amplitude", "lock", "snr_db"):
                 assert np.array_equal(getattr(a, f), getattr(b, f)), f
@@ -136,7 +160,8 @@ def test_frequency_in_use_round_trip_and_rclpy_bit_for_bit():
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import Float64MultiArray
 
-    from flv_ros.ros import messages as m
+    from flv_ros import wire as m
+    from flv_ros.ros import messages as msgs
 
     rng = np.random.default_rng(3)
     for k in (0, 1, 4999, 123457):
@@ -149,16 +174,16 @@ def test_frequency_in_use_round_trip_and_rclpy_bit_for_bit():
         assert np.array_equal(back, w, equal_nan=True)
         msg = deserialize_message(m.frequency_in_use_cdr(k, t, list(w)), Float64MultiArray)
         assert np.asarray(msg.data).tobytes() == vals.tobytes()
-        assert msg.layout == m.frequency_in_use_message(k, t, list(w)).layout
+        assert msg.layout == msgs.frequency_in_use_message(k, t, list(w)).layout
 
 
 def _estimates(n: int = 200) -> list[np.ndarray]:
     """Estimate data of ``n`` ticks of the estimators on a noisy plant (current layout)."""
+    from flv_ros import wire as m
     from flv_ros.core.closed_loop import make_estimators
     from flv_ros.core.plant import Plant
     from flv_ros.core.scenario import load_scenario
     from flv_ros.core.vehicle import load_vehicle
-    from flv_ros.ros import messages as m
 
     v = load_vehicle()
     s = load_scenario(vehicle=v)
@@ -178,7 +203,7 @@ def test_estimate_digest_binds_tick_time_and_every_value():
     """data[2] verifies for the estimator's own message and for no change of one bit of
     the tick, the time or any value; a legacy estimate (no digest) never verifies and is
     upgraded to one that does, with the same outputs."""
-    from flv_ros.ros import messages as m
+    from flv_ros import wire as m
 
     rows = _estimates()
     for d in rows:
@@ -217,9 +242,9 @@ def test_bag_scoring_reads_estimates_of_both_layouts():
     estimate that verifies (foreign ones of the same tick, with or without a digest of
     other values, are left out); a bag recorded before the digest is read in the legacy
     layout (the tick's first well-formed message)."""
+    from flv_ros import wire as m
     from flv_ros.bags.reader import TopicData
     from flv_ros.bags.result import estimate_rows
-    from flv_ros.ros import messages as m
 
     rows = _estimates(20)
 
@@ -258,11 +283,12 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+    from flv_ros import wire as m
     from flv_ros.core.closed_loop import make_estimators
     from flv_ros.core.plant import Plant
     from flv_ros.core.scenario import load_scenario
     from flv_ros.core.vehicle import load_vehicle
-    from flv_ros.ros import messages as m
+    from flv_ros.ros import messages as msgs
 
     rng = np.random.default_rng(1)
     nan = np.frombuffer(np.uint64(0x7FF8_0000_DEAD_BEEF).tobytes(), dtype=np.float64)[0]
@@ -294,16 +320,16 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
     for _ in range(50):
         truth = plant.step(rng.normal(0, 1e-3, 2))
         msg = deserialize_message(m.truth_cdr(truth), Float64MultiArray)
-        assert msg.layout == m.truth_message(truth).layout
+        assert msg.layout == msgs.truth_message(truth).layout
         assert np.asarray(msg.data).tobytes() == m.truth_values(truth).tobytes()
-        back = m.truth_from_message(m.f64_from_cdr(serialize_message(m.truth_message(truth))))
+        back = m.truth_from_message(m.f64_from_cdr(serialize_message(msgs.truth_message(truth))))
         for f in ("rigid", "g", "g_dot", "omega", "sigma", "delta", "delta_rate", "wind"):
             assert np.array_equal(getattr(back, f), getattr(truth, f)), f
         outs = [e.update(float(truth.rigid[i, 1])) for i, e in enumerate(ests)]
         msg = deserialize_message(m.estimate_cdr(truth.t, truth.k, outs), Float64MultiArray)
         assert np.asarray(msg.data).tobytes() == \
             m.estimate_values(truth.t, truth.k, outs).tobytes()
-        assert msg.layout == m.estimate_message(truth.t, truth.k, outs).layout
+        assert msg.layout == msgs.estimate_message(truth.t, truth.k, outs).layout
     for dims, n in [([], 0), ([("x", 3, 3)], 3), ([("ab", 2, 4), ("cde", 2, 2)], 5)]:
         msg = Float64MultiArray(data=list(rng.normal(size=n)))
         msg.layout.dim = [MultiArrayDimension(label=a, size=b, stride=c) for a, b, c in dims]
@@ -313,29 +339,9 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
     assert m.f64_from_cdr(b"\x00\x01\x00\x00\xff\xff\xff\xff") is None
 
 
-def test_tick_sync_pairs_by_stamp_and_drops_lost():
-    from geometry_msgs.msg import Vector3Stamped
-
-    from flv_ros.ros import messages as m
-    from flv_ros.ros.common import TickSync
-
-    def msg(k):
-        return m.planes_stamped(m.time_msg(m.tick_to_stamp_ns(k, 500.0)), (k, -k))
-
-    key = lambda x: m.stamp_ns_to_tick(m.stamp_ns(x), 500.0)  # noqa: E731
-    got = []
-    sync = TickSync([key, key], lambda items: got.append([key(i) for i in items]))
-    for k in range(5):
-        if k != 2:
-            sync.put(0, msg(k))  # tick 2 lost on input 0
-        sync.put(1, msg(k))
-    assert got == [[0, 0], [1, 1], [3, 3], [4, 4]] and sync.dropped == 1
-    assert isinstance(msg(0), Vector3Stamped)
-
-
 def test_parameter_spec_refuses_with_name_and_range():
     from flv_ros.core.errors import InputError
-    from flv_ros.ros.common import COMMON_PARAMS
+    from flv_ros.ros.params import COMMON_PARAMS
 
     rate = next(p for p in COMMON_PARAMS if p.name == "rate_hz")
     assert rate.check(500, "plant") == 500.0
@@ -344,3 +350,43 @@ def test_parameter_spec_refuses_with_name_and_range():
     timing = next(p for p in COMMON_PARAMS if p.name == "timing")
     with pytest.raises(InputError, match="timing.*lockstep"):
         timing.check("fast", "plant")
+
+
+@pytest.mark.parametrize("name", ["plant", "controller"])
+def test_parameters_are_described_with_allowed_values(name, monkeypatch):
+    """What ``ros2 param describe /<node> <param>`` shows (the node's own descriptors,
+    which its describe_parameters service returns): every parameter has a description
+    naming what is allowed, read-only; choices also as constraints, numbers with a range."""
+    import rclpy
+
+    from flv_ros.wire.nodes import node
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", "231")  # no discovery needed: nothing is spun
+    mod = importlib.import_module(node(name).module)
+    cls = next(v for v in vars(mod).values() if isinstance(v, type)
+               and v.__module__ == mod.__name__ and v.__name__.endswith("Node"))
+    rclpy.init(args=[name])
+    try:
+        n = cls()
+        n.configure()
+        names = list(n.params)  # the node's own (ParamSpec) parameters
+        assert {"rate_hz", "timing", "qos_depth"} <= set(names)
+        for p in names:
+            d = n.describe_parameter(p)
+            assert "(allowed: " in d.description, (p, d.description)
+            assert d.read_only, p
+            value = n.get_parameter(p).value
+            if isinstance(value, float) and "[" in d.description:
+                assert d.floating_point_range, p
+            if isinstance(value, int) and not isinstance(value, bool) and "[" in d.description:
+                assert d.integer_range, p
+        if name == "controller":
+            d = n.describe_parameter("vibration_control")
+            assert d.description.startswith("vibration-control mode (allowed: one of 'none'")
+            assert d.additional_constraints.startswith("one of: none, ")
+        if name == "plant":
+            r = n.describe_parameter("rate_hz").floating_point_range[0]
+            assert (r.from_value, r.to_value) == (10.0, 5000.0)
+        n.destroy_node()
+    finally:
+        rclpy.try_shutdown()

@@ -1,7 +1,9 @@
 """rosbag2 bags of flv_ros runs: writing, reading back, scoring, export and recovery.
 
-Tools layer: imports :mod:`rosbags` (and rclpy only in :mod:`flv_ros.bags.rosqos`);
-the numerical core never imports this package.
+Tools layer: imports :mod:`rosbags` and :mod:`flv_ros.wire`, never rclpy nor
+:mod:`flv_ros.ros` (the rclpy QoS conversions live in :mod:`flv_ros.ros.bag_qos`, one
+recorded graph run in :mod:`flv_ros.ros.record_run`); the numerical core never imports
+this package.
 
 Modules
 -------

@@ -3,7 +3,7 @@
 Columns: ``log_time_ns`` (the recorder's clock on receipt), ``stamp_ns`` (the sample's
 header stamp, for stamped messages), then every numeric field by its dotted name
 (``vector.y``...).  The graph's array topics get the contract's column names
-(``t, k, flight_time, pitch.alpha, ...`` from :mod:`flv_ros.ros.messages`).
+(``t, k, flight_time, pitch.alpha, ...`` from :mod:`flv_ros.wire.layouts`).
 ``DiagnosticArray`` becomes one row per status (name, level, message, values as JSON);
 ``String`` one row per message.  Floats are written with ``repr`` (round-trip exact).
 """
@@ -16,6 +16,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from flv_ros.bags.reader import BagData, TopicData
+from flv_ros.wire.layouts import ARRAY_LAYOUTS
+from flv_ros.wire.topics import PLANES
 
 
 def csv_name(topic: str) -> str:
@@ -24,19 +26,10 @@ def csv_name(topic: str) -> str:
 
 
 def _array_labels(topic: str, n: int) -> list[str] | None:
-    try:
-        from flv_ros.ros import messages as m
-    except ImportError:  # pragma: no cover - no ROS message packages
+    if topic not in ARRAY_LAYOUTS:
         return None
-    layouts = {
-        m.TOPIC_TRUTH: (m.TRUTH_HEADER, m.TRUTH_FIELDS),
-        m.TOPIC_ESTIMATE: (m.ESTIMATE_HEADER, m.ESTIMATE_FIELDS),
-        m.TOPIC_FREQUENCY_IN_USE: (m.FREQUENCY_IN_USE_HEADER, m.FREQUENCY_IN_USE_FIELDS),
-    }
-    if topic not in layouts:
-        return None
-    head, fields = layouts[topic]
-    labels = list(head) + [f"{p}.{f}" for p in m.PLANES for f in fields]
+    head, fields = ARRAY_LAYOUTS[topic]
+    labels = list(head) + [f"{p}.{f}" for p in PLANES for f in fields]
     return labels if len(labels) == n else None
 
 

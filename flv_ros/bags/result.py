@@ -1,6 +1,6 @@
 """A recorded run rebuilt into the core's :class:`~flv_ros.core.closed_loop.SimResult`.
 
-The bag's truth and measured topics (layouts of :mod:`flv_ros.ros.messages`, the contract
+The bag's truth and measured topics (layouts of :mod:`flv_ros.wire.layouts`, the contract
 ``msg_schemas/topics.yaml``) are aligned on the sample tick (header stamp, or the tick
 carried in the array messages), and the run's scenario comes from the bag's run info,
 so :func:`flv_ros.tools.summary.summarize` scores a bag with the same code, and to the
@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flv_ros import wire as m
 from flv_ros.bags.reader import BagData, TopicData, read_bag
 from flv_ros.bags.runinfo import vehicle_and_scenario
 from flv_ros.core.closed_loop import DIVERGED_RATE, SimResult
@@ -32,12 +33,6 @@ class BagRun:
     vehicle: Vehicle | None
     bag: BagData
     info: dict[str, str]
-
-
-def _m():
-    from flv_ros.ros import messages
-
-    return messages
 
 
 def array_rows(td: TopicData, width: int, *,
@@ -71,7 +66,6 @@ def estimate_rows(td: TopicData) -> tuple[np.ndarray, int]:
     whose digest verifies, the controller's rule), or, for bags recorded before the
     digest (no message of the current width verifies), the legacy one (header t, k; a
     tick's first well-formed message)."""
-    m = _m()
     has_new = f"data[{m.ESTIMATE_SIZE - 1}]" in td.fields
     rows = array_rows(td, m.ESTIMATE_SIZE, verify=m.estimate_verifies) if has_new \
         else np.zeros((0, m.ESTIMATE_SIZE))
@@ -84,13 +78,12 @@ def ins_per_tick(markers: TopicData, rate: TopicData, angle: TopicData, n: int,
                  rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
     """(rate, angle) the INS delivered at ticks 0..n-1, paired by its tick markers.
 
-    The graph consumers' rule (:func:`flv_ros.ros.messages.pair_ins_by_markers`): a
+    The graph consumers' rule (:func:`flv_ros.wire.digest.pair_ins_by_markers`): a
     tick's marker is its first one whose digest (``vector.z``) verifies, and its sample
     the queued message of the announced stamp whose values match; bags recorded before
     the digest (every ``vector.z`` 0) take a tick's first marker.  NaN where none was
     delivered.
     """
-    m = _m()
 
     def ticks(td: TopicData) -> np.ndarray:
         return np.rint(td.stamp_ns * rate_hz / 1e9).astype(np.int64)
@@ -145,7 +138,6 @@ def rebuild(bag: BagData, *, scenario: Scenario | None = None, mode: str | None 
     InputError
         If the bag lacks run info (and no ``scenario`` is given), a topic, or a tick.
     """
-    m = _m()
     info = bag.run_info()
     src = str(bag.path)
     if scenario is None:

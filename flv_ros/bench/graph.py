@@ -137,7 +137,7 @@ def bare_node(name: str, n_ticks: int) -> int:
     from std_msgs.msg import Float64MultiArray
 
     from flv_ros.ros import messages as m
-    from flv_ros.ros.common import TickSync, clock_qos, loop_qos, make_executor
+    from flv_ros.ros.common import clock_qos, loop_qos, make_executor
 
     rclpy.init()
     node = Node(f"bare_{name}")
@@ -197,13 +197,22 @@ def bare_node(name: str, n_ticks: int) -> int:
         def key(msg) -> int:
             return m.stamp_ns_to_tick(m.stamp_ns(msg), RATE)
 
-        sync = TickSync([key, key, key, m.array_tick],
-                        lambda items: p_cmd.publish(items[0]))
-        sub = [node.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, sync.subscriber(0), q),
-               node.create_subscription(Vector3Stamped, m.TOPIC_INS_ANGLE, sync.subscriber(1), q),
-               node.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, sync.subscriber(2), q),
-               node.create_subscription(Float64MultiArray, m.TOPIC_ESTIMATE, sync.subscriber(3),
-                                        q)]
+        held: dict[int, list] = {}  # tick -> its messages so far; all four: the command
+
+        def join(tick):  # a subscription callback adding to its tick
+            def put(msg) -> None:
+                items = held.setdefault(tick(msg), [])
+                items.append(msg)
+                if len(items) == 4:  # answer with a sample message, as the controller
+                    del held[tick(msg)]
+                    p_cmd.publish(next(x for x in items if isinstance(x, Vector3Stamped)))
+            return put
+
+        sub = [node.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, join(key), q),
+               node.create_subscription(Vector3Stamped, m.TOPIC_INS_ANGLE, join(key), q),
+               node.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, join(key), q),
+               node.create_subscription(Float64MultiArray, m.TOPIC_ESTIMATE,
+                                        join(m.array_tick), q)]
     if name != "plant":  # the others mimic use_sim_time's /clock subscription
         node.create_subscription(Clock, m.TOPIC_CLOCK, lambda _m: None, 1)
     ex = make_executor("events")

@@ -1,7 +1,7 @@
 """``scripts/bench recorder``: recorder CPU at 500 Hz, bag bytes per simulated second,
 ``flv-ros bag metrics`` on a 60 s bag.
 
-1. Recorder CPU: the synthetic publisher (:mod:`flv_ros.bags.synthetic`) at 500 Hz in
+1. Recorder CPU: the synthetic publisher (:mod:`flv_ros.testing.synthetic`) at 500 Hz in
    real time on 10 topics (the graph's count) and on 17; the recorder's CPU time
    (``/proc``) over the publishing span, as % of one core, and lost messages.
 2. A lockstep graph run of ``--seconds`` (default 60) simulated seconds recorded by the
@@ -37,14 +37,14 @@ def bench_synthetic(tmp: Path, *, extra: int, seconds: float) -> dict:
     import subprocess
     import sys
 
-    from flv_ros.bags import testing as T
+    from flv_ros.testing import ros_procs as T
 
     env = T.ros_env(T.new_domain_id(), shm=True)
     bag = tmp / f"syn{extra}"
     log = tmp / f"syn{extra}.log"
     rec = T.start_recorder(bag, env=env, params={"record_all": True}, log=log)
     assert T.wait_for_log(log, "recording", 30), log.read_text()
-    pub = subprocess.Popen([sys.executable, "-m", "flv_ros.bags.synthetic", "--duration",
+    pub = subprocess.Popen([sys.executable, "-m", "flv_ros.testing.synthetic", "--duration",
                             str(seconds), "--extra", str(extra)], env=env, cwd=T.ROOT,
                            stdout=subprocess.PIPE, text=True)
     time.sleep(1.0)  # matching + the publisher's 0.3 s settle
@@ -63,9 +63,9 @@ def bench_synthetic(tmp: Path, *, extra: int, seconds: float) -> dict:
 
 
 def bench_graph(tmp: Path, *, seconds: float) -> dict:
-    from flv_ros.bags import testing as T
-    from flv_ros.bags.launch_hook import record_graph_run
     from flv_ros.bags.result import load_run
+    from flv_ros.ros.record_run import record_graph_run
+    from flv_ros.testing import ros_procs as T
 
     bag = tmp / "graph60"
     env = T.ros_env(T.new_domain_id(), shm=True)
@@ -102,7 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"recorder, 500 Hz real time, {r['topics']} topics ({r['topics'] * 500} msg/s)"
                   f": CPU {r['cpu_pct']:.1f} % of one core, lost {r['lost']} of "
                   f"{r['messages']}", flush=True)
-        from flv_ros.bags.golden import DURATION_S, golden_path
+        from flv_ros.testing.golden import DURATION_S, golden_path
 
         for mode in ("none", "proposed"):
             g = golden_path(mode)

@@ -30,12 +30,12 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from flv_ros.ros.common import DONE_MARK, READY_MARK
+from flv_ros.ros.node_base import DONE_MARK, READY_MARK
+from flv_ros.wire.nodes import START_ORDER, STOP_ORDER
 
 HOLD_MARK = "flv_ros: hold for restart"  # the plant's log line (plant_node.HOLD_MARK)
 
-NODES = ("controller", "estimator", "ins", "plant")  # start order
-STOP_ORDER = ("plant", "ins", "estimator", "controller")
+NODES = START_ORDER  # start order: consumers first (the node registry)
 SHM_DIR = Path("/dev/shm")
 
 

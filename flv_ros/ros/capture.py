@@ -24,17 +24,14 @@ from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
+from flv_ros import wire as m
 from flv_ros.core.closed_loop import SimResult
 from flv_ros.core.ins import bending_rate
 from flv_ros.core.scenario import Scenario
-from flv_ros.ros import messages as m
-from flv_ros.ros.common import (
-    FlvNode,
-    ParamSpec,
-    diagnostic_values,
-    diagnostics_qos,
-    loop_qos,
-)
+from flv_ros.ros.health import diagnostic_values
+from flv_ros.ros.node_base import FlvNode
+from flv_ros.ros.params import ParamSpec
+from flv_ros.ros.qos import diagnostics_qos, loop_qos
 
 CAPTURED = (
     (m.TOPIC_TRUTH, Float64MultiArray),
@@ -218,7 +215,7 @@ class _Sg:
 
 def spin_in_thread(node: Node) -> tuple[threading.Thread, threading.Event, Any]:
     """Spin ``node`` on its own executor in a daemon thread; returns (thread, stop, executor)."""
-    from flv_ros.ros.common import make_executor
+    from flv_ros.ros.runner import make_executor
 
     executor = make_executor("events")
     executor.add_node(node)

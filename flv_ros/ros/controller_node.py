@@ -12,7 +12,7 @@ held); after ``STALE_TIMEOUT_S`` (20 ms) without an accepted sample the command 
 rigid autopilot alone with the vibration components faded out over 0.2 s, and they fade
 back in when samples return.
 
-Clocking (see :class:`flv_ros.ros.common.TickInputs`): tick k is produced when the INS
+Clocking (see :class:`flv_ros.wire.tick_inputs.TickInputs`): tick k is produced when the INS
 marker ``/flv/ins/tick`` of tick k is held together with the ``/flv/ins/rate`` and
 ``/flv/ins/angle`` messages it announces (none in a dropout) and, when the
 vibration-control mode needs the estimator, in lockstep the ``/flv/estimator/modes``
@@ -39,11 +39,16 @@ from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
+from flv_ros import wire as m
 from flv_ros.core.controller import VIBRATION_MODES, Controller, acts_at_frequencies
 from flv_ros.core.input_guard import REASONS
 from flv_ros.core.ins import InsSample
-from flv_ros.ros import messages as m
-from flv_ros.ros.common import FlvNode, Overruns, ParamSpec, TickInputs, clock_qos, run_node
+from flv_ros.ros.health import Overruns
+from flv_ros.ros.node_base import FlvNode
+from flv_ros.ros.params import ParamSpec
+from flv_ros.ros.qos import clock_qos
+from flv_ros.ros.runner import run_node
+from flv_ros.wire.tick_inputs import TickInputs
 
 WATCHDOG_GRACE_TICKS = 5  # real time: a marker this many ticks overdue = a missing tick
 WATCHDOG_GRACE_S = 0.02  # ... once no marker at all arrived for this long

@@ -4,12 +4,12 @@ The sub-band frequency estimators of both planes behind the core's input guard, 
 and called exactly as :func:`flv_ros.core.closed_loop.simulate` does: once per tick k,
 ``stage.update(sample_or_None, k=k)``.  The tick is clocked by the INS marker
 ``/flv/ins/tick``; the sample is the ``/flv/ins/rate`` message the marker announces, or
-None in a dropout (see :class:`flv_ros.ros.common.TickInputs`).  A non-finite, stale
+None in a dropout (see :class:`flv_ros.wire.tick_inputs.TickInputs`).  A non-finite, stale
 (stuck sensor) or missing sample is rejected by the guard, adaptation freezes and the
 estimates are held until samples return, as offline.  Both planes' outputs (omega_hat,
 amplitude, band SNR, lock, rejected count) go out in one ``/flv/estimator/modes``
 message stamped with tick k and carrying the digest of its tick and values (data[2],
-:func:`flv_ros.ros.messages.estimate_digest`), which the controller checks.
+:func:`flv_ros.wire.digest.estimate_digest`), which the controller checks.
 
 Health (``/diagnostics``): ``rejected_<reason>`` of the guard (missing, nonfinite,
 stale, future, shape), ``foreign_<reason>`` (messages that are not the INS's), locked
@@ -25,11 +25,14 @@ import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from std_msgs.msg import Float64MultiArray
 
+from flv_ros import wire as m
 from flv_ros.core.estimation import EstimationStage
 from flv_ros.core.input_guard import REASONS
 from flv_ros.core.ins import InsSample
-from flv_ros.ros import messages as m
-from flv_ros.ros.common import FlvNode, Overruns, TickInputs, run_node
+from flv_ros.ros.health import Overruns
+from flv_ros.ros.node_base import FlvNode
+from flv_ros.ros.runner import run_node
+from flv_ros.wire.tick_inputs import TickInputs
 
 ZERO2 = np.zeros(2)
 ZERO2.flags.writeable = False

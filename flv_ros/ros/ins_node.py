@@ -8,7 +8,7 @@ latency of L ticks, the sample of tick k - L; a stuck sensor repeats the previou
 sample, stamp included), then the tick marker ``/flv/ins/tick`` (stamp t_k; whether a
 sample went out, which, and the digest that binds the marker to those two messages).
 In a dropout only the marker goes out: the estimator and
-the controller still produce tick k (see :class:`flv_ros.ros.common.TickInputs`).
+the controller still produce tick k (see :class:`flv_ros.wire.tick_inputs.TickInputs`).
 Event driven in both timing modes: one marker per truth tick.
 
 Truth messages that cannot be the plant's next tick are rejected and counted by reason
@@ -25,9 +25,12 @@ import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from std_msgs.msg import Float64MultiArray
 
+from flv_ros import wire as m
 from flv_ros.core.ins import Ins
-from flv_ros.ros import messages as m
-from flv_ros.ros.common import FUTURE_TICKS, FlvNode, Overruns, run_node
+from flv_ros.ros.health import Overruns
+from flv_ros.ros.node_base import FlvNode
+from flv_ros.ros.runner import run_node
+from flv_ros.wire.tick_inputs import FUTURE_TICKS
 
 TRUTH_SIZE = m.TRUTH_OFFSET + 2 * m.NF_TRUTH
 

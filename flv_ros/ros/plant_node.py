@@ -24,7 +24,7 @@ limits and the clamps counted (``command_clamps``, ``servo_clamps``).  A command
 only if it is finite, stamped with the tick it must answer (lockstep: exactly the
 current tick; real time: newer than the last one used and not ahead of the current
 tick) and carries the digest of that tick and its values (``vector.x``, see
-:func:`flv_ros.ros.messages.command_digest`: a foreign command stamped with the tick due
+:func:`flv_ros.wire.digest.command_digest`: a foreign command stamped with the tick due
 cannot take the controller's place); otherwise it is rejected and counted
 (``rejected_nonfinite``, ``rejected_stale``, ``rejected_future``, ``rejected_unverified``).
 With ``hold_for_restarts`` (set by ``flv-ros launch`` in lockstep
@@ -50,19 +50,13 @@ from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
+from flv_ros import wire as m
 from flv_ros.core.plant import Plant
-from flv_ros.ros import messages as m
-from flv_ros.ros.common import (
-    CLOCK_PUBLISH_DEPTH,
-    DONE_MARK,
-    READY_MARK,
-    FlvNode,
-    ParamSpec,
-    clock_qos,
-    diagnostic_values,
-    diagnostics_qos,
-    run_node,
-)
+from flv_ros.ros.health import diagnostic_values
+from flv_ros.ros.node_base import DONE_MARK, READY_MARK, FlvNode
+from flv_ros.ros.params import ParamSpec
+from flv_ros.ros.qos import CLOCK_PUBLISH_DEPTH, clock_qos, diagnostics_qos
+from flv_ros.ros.runner import run_node
 
 PLANT_PARAMS = (
     ParamSpec("duration_s", 0.0, "simulated run length, s; 0: the scenario's duration",

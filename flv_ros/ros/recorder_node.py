@@ -4,7 +4,7 @@ What it does (see ``docs/bags.md``):
 
 * subscribes, from the start (before any publisher exists, so tick 0 is not missed), to
   every topic of ``msg_schemas/topics.yaml`` (without a contract: the graph's topics of
-  :mod:`flv_ros.ros.messages`; parameter ``topics`` for an explicit comma-separated list;
+  the node registry, :func:`flv_ros.wire.nodes.published_topics`; parameter ``topics`` for an explicit comma-separated list;
   ``record_all`` adds every other topic that appears), as raw serialized messages (no
   deserialization), with deep keep-last queues; the QoS is the contract's (reliable,
   volatile by default), or for discovered topics the one compatible with the offer;
@@ -47,13 +47,9 @@ from flv_ros.bags import runinfo, types
 from flv_ros.bags.preflight import check_output_path
 from flv_ros.bags.writer import COMPRESSIONS, STORAGES, BagWriter
 from flv_ros.core.errors import InputError
-from flv_ros.ros.common import (
-    COMMON_PARAMS,
-    ParamSpec,
-    declare_parameters,
-    diagnostics_qos,
-    run_node,
-)
+from flv_ros.ros.params import COMMON_PARAMS, ParamSpec, declare_parameters
+from flv_ros.ros.qos import diagnostics_qos
+from flv_ros.ros.runner import run_node
 
 NODE_NAME = "recorder"
 DIAG_NAME = f"flv_ros: {NODE_NAME}"
@@ -88,20 +84,10 @@ RECORDER_PARAMS: tuple[ParamSpec, ...] = (
 
 
 def default_topics() -> dict[str, str]:
-    """The graph's topics and types (:mod:`flv_ros.ros.messages`), used without a contract."""
-    from flv_ros.ros import messages as m
+    """The graph's topics and types (the node registry's), used without a contract."""
+    from flv_ros.wire.nodes import published_topics
 
-    vec, arr = "geometry_msgs/msg/Vector3Stamped", "std_msgs/msg/Float64MultiArray"
-    out = {
-        m.TOPIC_CLOCK: "rosgraph_msgs/msg/Clock",
-        m.TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
-        m.TOPIC_TRUTH: arr, m.TOPIC_DEFLECTION: vec, m.TOPIC_INS_RATE: vec,
-        m.TOPIC_INS_ANGLE: vec, m.TOPIC_ESTIMATE: arr, m.TOPIC_COMMAND: vec,
-        m.TOPIC_FREQUENCY_IN_USE: arr,
-    }
-    if hasattr(m, "TOPIC_INS_TICK"):  # the INS tick marker (Vector3Stamped)
-        out[m.TOPIC_INS_TICK] = vec
-    return out
+    return published_topics()
 
 
 class RecorderNode(Node):
@@ -202,7 +188,7 @@ class RecorderNode(Node):
             self._subscribe(topic, type_names[0])
 
     def _subscribe(self, topic: str, msgtype: str) -> None:
-        from flv_ros.bags import rosqos
+        from flv_ros.ros import bag_qos as rosqos
 
         depth = int(self.params["queue_depth"])
         if topic in self._contract_qos:

@@ -33,10 +33,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
 
-from flv_ros.bags import rosqos, types
+from flv_ros.bags import types
 from flv_ros.bags.reader import open_reader
 from flv_ros.bags.runinfo import RUN_INFO_TOPIC
 from flv_ros.core.errors import InputError
+from flv_ros.ros import bag_qos as rosqos
 
 
 @dataclass
@@ -119,8 +120,8 @@ def _upgrade_markers(bag: str | Path, names: list[str], ti: list[int], data: lis
     message of the announced stamp on each topic, the rule those bags were scored by),
     so today's consumers accept the replayed stream.  Bags whose markers already carry
     digests are left as they are.  Returns the number of markers rewritten (in place)."""
+    from flv_ros import wire as m
     from flv_ros.bags.reader import read_bag
-    from flv_ros.ros import messages as m
 
     if m.TOPIC_INS_TICK not in names:
         return 0
@@ -176,7 +177,7 @@ def _upgrade_estimates(names: list[str], ti: list[int], data: list[bytes]) -> in
     so today's controller accepts them; other messages on the topic are left as they
     are (foreign input then as now).  Bags with a message of the current layout that
     verifies are left as they are.  Returns the number of messages rewritten (in place)."""
-    from flv_ros.ros import messages as m
+    from flv_ros import wire as m
 
     if m.TOPIC_ESTIMATE not in names:
         return 0

@@ -14,12 +14,12 @@ import importlib.util
 import sys
 from collections.abc import Sequence
 
-NODE_NAMES = ("plant", "ins", "estimator", "controller", "recorder")
+from flv_ros.wire.nodes import NODES, node
 
 
 def available() -> list[str]:
-    """Node names whose module exists in this installation."""
-    return [n for n in NODE_NAMES if importlib.util.find_spec(f"flv_ros.ros.{n}_node")]
+    """Node names (of the registry) whose module exists in this installation."""
+    return [n.name for n in NODES if importlib.util.find_spec(n.module)]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -46,7 +46,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"flv-ros node: error: unknown node {name!r}; available: {', '.join(names)}",
               file=sys.stderr)
         return 2
-    module = importlib.import_module(f"flv_ros.ros.{name}_node")
+    module = importlib.import_module(node(name).module)
     return int(module.main([f"flv-ros-{name}", *argv[1:]]) or 0)
 
 

@@ -58,8 +58,7 @@ def rerun(bag: str, *, graph: bool, rtol: float = 0.0) -> tuple[list, list]:
     old = load_run(bag, with_estimator=True)
     mode = old.result.mode
     if graph:
-        from flv_ros.bags import testing
-        from flv_ros.bags.launch_hook import record_graph_run
+        from flv_ros.ros.record_run import new_domain_id, record_graph_run, ros_env
 
         tmp = Path(tempfile.mkdtemp(prefix="flv_ros_rerun_"))
         info = old.info
@@ -68,7 +67,7 @@ def rerun(bag: str, *, graph: bool, rtol: float = 0.0) -> tuple[list, list]:
         sfile.write_text(info["scenario_yaml"], encoding="utf-8")
         record_graph_run(tmp / "bag", duration_s=float(info.get("duration_s") or 0) or None,
                          vibration_control=mode, vehicle=str(vfile), scenario=str(sfile),
-                         env=testing.ros_env(testing.new_domain_id(), shm=True))
+                         env=ros_env(new_domain_id(), shm=True))
         new = load_run(str(tmp / "bag"), with_estimator=True).result
     else:
         new = simulate(old.vehicle, old.scenario, mode=mode, with_estimator=True)
@@ -99,8 +98,8 @@ def run(args: argparse.Namespace) -> int:
         return 1
     import rclpy
 
-    from flv_ros.ros.common import make_executor
     from flv_ros.ros.replay_node import Replayer, load_recorded, replay
+    from flv_ros.ros.runner import make_executor
 
     rec = load_recorded(args.bag, args.topics)
     rclpy.init(args=["flv-ros-replay"])

@@ -8,7 +8,6 @@ leaves no Fast DDS shared-memory files in ``/dev/shm`` to clean up.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -16,31 +15,9 @@ import time
 from collections.abc import Mapping
 from pathlib import Path
 
+from flv_ros.ros.record_run import new_domain_id, ros_env  # noqa: F401 - re-exported
+
 ROOT = Path(__file__).resolve().parents[2]
-_next_domain = [int(os.environ.get("FLV_TEST_DOMAIN_BASE", "150")) + (os.getpid() % 40)]
-
-
-def new_domain_id() -> int:
-    """A ROS domain id not used before by this process (150..229)."""
-    _next_domain[0] = 150 + (_next_domain[0] - 150 + 1) % 80
-    return _next_domain[0]
-
-
-def ros_env(domain_id: int, *, shm: bool = False, extra: Mapping[str, str] | None = None
-            ) -> dict[str, str]:
-    """Environment of an isolated ROS process (UDP only unless ``shm``)."""
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    env["PYTHONUNBUFFERED"] = "1"
-    env.pop("ROS_LOCALHOST_ONLY", None)
-    if not shm:
-        env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
-    env.update(extra or {})
-    return env
-
-
 def ros_args(params: Mapping[str, object]) -> list[str]:
     """``--ros-args -p name:=value ...`` of a parameter mapping."""
     out = ["--ros-args"]
@@ -65,7 +42,7 @@ def run_synthetic(*, env: Mapping[str, str], rate: float = 500.0, duration: floa
                   extra: int = 0, depth: int = 1000, burst: bool = False,
                   timeout: float = 120.0) -> dict:
     """Run the synthetic publisher to completion; its JSON report."""
-    cmd = [sys.executable, "-m", "flv_ros.bags.synthetic", "--rate", str(rate), "--duration",
+    cmd = [sys.executable, "-m", "flv_ros.testing.synthetic", "--rate", str(rate), "--duration",
            str(duration), "--extra", str(extra), "--depth", str(depth)]
     if burst:
         cmd.append("--burst")

@@ -1,6 +1,6 @@
 """A synthetic publisher for recorder tests and benchmarks (no numerics, no plant).
 
-``python -m flv_ros.bags.synthetic --rate 500 --duration 10 --extra 14`` publishes, every
+``python -m flv_ros.testing.synthetic --rate 500 --duration 10 --extra 14`` publishes, every
 tick k (stamp k / rate), ``/clock``, ``/flv/ins/rate`` and ``/flv/controller/command``
 (``geometry_msgs/Vector3Stamped``, y = pitch, z = yaw, values derived from k) and
 ``--extra`` more ``/flv/synthetic/tN`` topics (``TwistStamped``), reliable keep-last
@@ -33,7 +33,7 @@ def values(k: int) -> tuple[float, float]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="flv_ros.bags.synthetic")
+    ap = argparse.ArgumentParser(prog="flv_ros.testing.synthetic")
     ap.add_argument("--rate", type=float, default=500.0)
     ap.add_argument("--duration", type=float, default=2.0)
     ap.add_argument("--extra", type=int, default=0)

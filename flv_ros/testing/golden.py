@@ -24,8 +24,7 @@ def golden_path(mode: str) -> Path:
 
 def make(mode: str) -> Path:
     """(Re)record the golden bag of ``mode``; returns its folder."""
-    from flv_ros.bags import testing
-    from flv_ros.bags.launch_hook import record_graph_run
+    from flv_ros.ros.record_run import new_domain_id, record_graph_run, ros_env
 
     bag = golden_path(mode)
     if bag.exists():
@@ -33,7 +32,7 @@ def make(mode: str) -> Path:
     DATA.mkdir(parents=True, exist_ok=True)
     logs = DATA.parent / ".golden_logs" / mode
     shutil.rmtree(logs, ignore_errors=True)
-    env = testing.ros_env(testing.new_domain_id(), shm=True)
+    env = ros_env(new_domain_id(), shm=True)
     out = record_graph_run(bag, duration_s=DURATION_S, vibration_control=mode, env=env,
                            log_dir=logs, recorder_extra={"compression": "zstd"})
     shutil.rmtree(logs.parent, ignore_errors=True)

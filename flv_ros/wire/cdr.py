@@ -1,0 +1,173 @@
+"""Hand-written CDR codecs of the loop topics' standard messages.
+
+The nodes publish and take the loop topics as serialized messages (``publish(bytes)``,
+subscriptions with ``raw=True``): the standard types encoded here in CDR (little endian,
+encapsulation ``00 01 00 00``, ROS 2's wire format), which skips rclpy's per-field
+conversion to and from Python message objects.  The bytes are exactly what rclpy would
+send for the same message (padding zeroed); ``tests/test_topics_contract.py`` checks
+every encoder and decoder against rclpy's own serialization.  Another encoding a
+foreign publisher may use (big endian) is decoded by rosbags' CDR deserializer.
+
+Layout of a little-endian ``Vector3Stamped``: encapsulation (4 bytes), stamp sec (int32),
+nanosec (uint32), frame_id (uint32 length incl. NUL, bytes, NUL), padding to 8, then
+x, y, z (float64).  ``Float64MultiArray``: dims (uint32 count, then per dim label,
+padding to 4, size, stride), data_offset (uint32), data length (uint32), padding to 8,
+the float64 data.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from flv_ros.wire.layouts import (
+    ESTIMATE_LAYOUT,
+    ESTIMATE_SIZE,
+    FREQUENCY_IN_USE_LAYOUT,
+    FREQUENCY_IN_USE_SIZE,
+    TRUTH_LAYOUT,
+    TRUTH_SIZE,
+    ArrayLayout,
+    estimate_values,
+    frequency_in_use_values,
+    truth_values,
+)
+from flv_ros.wire.topics import FRAME_ID
+
+_ENCAP_LE = b"\x00\x01\x00\x00"
+_FRAME = FRAME_ID.encode() + b"\x00"
+_V3S = struct.Struct(f"<4siII{len(_FRAME)}s{(-(12 + len(_FRAME))) % 8}xddd")
+_CLOCK = struct.Struct("<4siI")
+_U32 = struct.Struct("<I")
+_IIU = struct.Struct("<iII")
+_DDD = struct.Struct("<ddd")
+
+
+class Stamped3:
+    """A decoded ``geometry_msgs/Vector3Stamped``: stamp (ns) and the vector."""
+
+    __slots__ = ("ns", "x", "y", "z")
+
+    def __init__(self, ns: int, x: float, y: float, z: float):
+        self.ns, self.x, self.y, self.z = ns, x, y, z
+
+    def finite(self) -> bool:
+        return math.isfinite(self.x) and math.isfinite(self.y) and math.isfinite(self.z)
+
+
+@lru_cache(maxsize=1)
+def _typestore() -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_KILTED)
+
+
+def _foreign(raw: bytes, msgtype: str) -> Any:
+    """A message of another CDR encoding (big endian), decoded by rosbags."""
+    return _typestore().deserialize_cdr(bytes(raw), msgtype)
+
+
+def v3_cdr(ns: int, x: float, y: float, z: float) -> bytes:
+    """Serialized ``Vector3Stamped`` (frame ``FRAME_ID``) stamped ``ns``."""
+    sec, nanosec = divmod(ns, 1_000_000_000)
+    return _V3S.pack(_ENCAP_LE, sec, nanosec, len(_FRAME), _FRAME, x, y, z)
+
+
+def v3_from_cdr(raw: bytes) -> Stamped3 | None:
+    """Decode a serialized ``Vector3Stamped``; None if it is not one."""
+    try:
+        if raw[:2] != b"\x00\x01":
+            msg = _foreign(raw, "geometry_msgs/msg/Vector3Stamped")
+            s, v = msg.header.stamp, msg.vector
+            return Stamped3(s.sec * 1_000_000_000 + s.nanosec, v.x, v.y, v.z)
+        sec, nanosec, n = _IIU.unpack_from(raw, 4)
+        rel = 12 + n
+        x, y, z = _DDD.unpack_from(raw, 4 + rel + (-rel) % 8)
+        return Stamped3(sec * 1_000_000_000 + nanosec, x, y, z)
+    except Exception:  # noqa: BLE001 - whatever it is, it is not a well-formed message
+        return None
+
+
+def clock_cdr(ns: int) -> bytes:
+    """Serialized ``rosgraph_msgs/Clock`` of ``ns``."""
+    sec, nanosec = divmod(ns, 1_000_000_000)
+    return _CLOCK.pack(_ENCAP_LE, sec, nanosec)
+
+
+def _layout_cdr(layout: ArrayLayout) -> bytes:
+    """CDR of a ``MultiArrayLayout`` (offsets relative to the start of the message)."""
+    out = bytearray()
+    out += _U32.pack(len(layout.dims))
+    for label, size, stride in layout.dims:
+        text = label.encode() + b"\x00"
+        out += _U32.pack(len(text)) + text
+        out += b"\x00" * ((-len(out)) % 4)
+        out += struct.pack("<II", size, stride)
+    out += _U32.pack(layout.data_offset)
+    return bytes(out)
+
+
+class ArrayCodec:
+    """Serialized ``Float64MultiArray`` messages of one layout and length."""
+
+    def __init__(self, layout: ArrayLayout, size: int):
+        head = _layout_cdr(layout) + _U32.pack(size)
+        self.prefix = _ENCAP_LE + head + b"\x00" * ((-len(head)) % 8)
+        self.size = size
+
+    def encode(self, values: np.ndarray) -> bytes:
+        return self.prefix + np.ascontiguousarray(values, dtype="<f8").tobytes()
+
+
+def f64_from_cdr(raw: bytes) -> np.ndarray | None:
+    """The ``data`` of a serialized ``Float64MultiArray`` (read-only float64 array);
+    None if it is not one."""
+    try:
+        if raw[:2] != b"\x00\x01":
+            msg = _foreign(raw, "std_msgs/msg/Float64MultiArray")
+            return np.asarray(msg.data, dtype=float)
+        (ndim,) = _U32.unpack_from(raw, 4)
+        if ndim > 64:
+            return None
+        rel = 4
+        for _ in range(ndim):
+            (n,) = _U32.unpack_from(raw, 4 + rel)
+            rel += 4 + n
+            rel += (-rel) % 4 + 8  # size, stride
+        (n,) = _U32.unpack_from(raw, 4 + rel + 4)  # after data_offset
+        rel += 8
+        rel += (-rel) % 8
+        return np.frombuffer(raw, dtype="<f8", count=n, offset=4 + rel)
+    except Exception:  # noqa: BLE001 - whatever it is, it is not a well-formed message
+        return None
+
+
+TRUTH_CODEC = ArrayCodec(TRUTH_LAYOUT, TRUTH_SIZE)
+ESTIMATE_CODEC = ArrayCodec(ESTIMATE_LAYOUT, ESTIMATE_SIZE)
+FREQUENCY_IN_USE_CODEC = ArrayCodec(FREQUENCY_IN_USE_LAYOUT, FREQUENCY_IN_USE_SIZE)
+
+
+def truth_cdr(truth) -> bytes:
+    """Serialized ``/flv/plant/truth`` message of one tick."""
+    return TRUTH_CODEC.encode(truth_values(truth))
+
+
+def estimate_cdr(sample_t: float, k: int, outs) -> bytes:
+    """Serialized ``/flv/estimator/modes`` message at tick ``k``."""
+    return ESTIMATE_CODEC.encode(estimate_values(sample_t, k, outs))
+
+
+def estimate_cdr_of(values: np.ndarray) -> bytes:
+    """Serialized ``/flv/estimator/modes`` message of ready data (current layout)."""
+    if np.size(values) != ESTIMATE_SIZE:
+        raise ValueError(f"estimate has {np.size(values)} values, expected {ESTIMATE_SIZE}")
+    return ESTIMATE_CODEC.encode(values)
+
+
+def frequency_in_use_cdr(k: int, t: float, omega_used) -> bytes:
+    """Serialized ``/flv/controller/frequency_in_use`` message of tick ``k``."""
+    return FREQUENCY_IN_USE_CODEC.encode(frequency_in_use_values(k, t, omega_used))

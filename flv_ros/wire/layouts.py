@@ -1,0 +1,242 @@
+"""Array layouts of the bundled topics (``std_msgs/Float64MultiArray``).
+
+The topics that carry many values per tick (plant truth, estimator output, the
+controller's frequencies in use) are float64 arrays with a (plane, field) layout: the
+first ``data_offset`` values are the sample header (time t_k in s and tick k as float64,
+exact below 2**53), then ``data[offset + plane * n_fields + field]``.  Everything is
+float64 and copied verbatim, so a value survives a message round trip bit for bit.
+
+The estimate's header also holds its digest (:func:`flv_ros.wire.digest.estimate_digest`);
+bags recorded before the digest carry the legacy layout (``LEGACY_ESTIMATE_*``: header
+(t_k, k), then the same array), read by :func:`estimate_offset` and
+:func:`upgraded_estimate`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from flv_ros.core.estimator import EstimatorOutput
+from flv_ros.core.plant import PlantTruth
+from flv_ros.wire.digest import estimate_digest
+from flv_ros.wire.topics import TOPIC_ESTIMATE, TOPIC_FREQUENCY_IN_USE, TOPIC_TRUTH
+
+
+@dataclass(frozen=True)
+class ArrayLayout:
+    """A ``MultiArrayLayout`` as plain data: dims (label, size, stride) and data offset."""
+
+    dims: tuple[tuple[str, int, int], ...]
+    data_offset: int
+
+
+def plane_layout(offset: int, n_fields: int) -> ArrayLayout:
+    """The (plane, field) layout of ``n_fields`` per plane after ``offset`` header values."""
+    return ArrayLayout((("plane", 2, 2 * n_fields), ("field", n_fields, n_fields)), offset)
+
+
+def array_data(msg: Any) -> np.ndarray:
+    """The float64 data of a ``Float64MultiArray`` message (or the array itself)."""
+    if isinstance(msg, np.ndarray):
+        return msg
+    d = msg.data
+    if hasattr(d, "typecode"):  # array.array('d'): rclpy's own buffer
+        return np.frombuffer(d, dtype=np.float64)
+    return np.asarray(d, dtype=float)
+
+
+def array_tick(msg: Any) -> int:
+    """Tick ``k`` of a sample array message (data[1])."""
+    return int(msg.data[1])
+
+
+def array_problem(msg: Any, size: int) -> str:
+    """Why a sample array (a message or its data) is unusable: ``shape`` (wrong length),
+    ``nonfinite`` (NaN/Inf in the header or the values), or ``""`` when well formed."""
+    d = array_data(msg)
+    if d.size != size:
+        return "shape"
+    if not np.isfinite(d).all():
+        return "nonfinite"
+    t, k = d[0], d[1]
+    if k != math.floor(k) or k < 0 or t < 0:
+        return "shape"
+    return ""
+
+
+# ------------------------------------------------------------------ plant truth
+# /flv/plant/truth: data[0:TRUTH_OFFSET] is the sample header (t_k s, k, flight time s);
+# then a (plane, field) array, fields TRUTH_FIELDS.
+TRUTH_HEADER = ("t", "k", "flight_time")
+TRUTH_FIELDS = (
+    "alpha", "q", "theta", "g1", "g2", "g3", "g1_dot", "g2_dot", "g3_dot",
+    "omega1", "omega2", "omega3", "sigma1", "sigma2", "sigma3", "delta", "delta_rate", "wind",
+)
+TRUTH_OFFSET = len(TRUTH_HEADER)
+NF_TRUTH = len(TRUTH_FIELDS)
+TRUTH_SIZE = TRUTH_OFFSET + 2 * NF_TRUTH
+TRUTH_LAYOUT = plane_layout(TRUTH_OFFSET, NF_TRUTH)
+
+
+def truth_values(truth: PlantTruth) -> np.ndarray:
+    """The ``/flv/plant/truth`` data of one tick (layout: :data:`TRUTH_FIELDS`)."""
+    out = np.empty(TRUTH_SIZE)
+    out[0:TRUTH_OFFSET] = (float(truth.t), float(truth.k), float(truth.flight_time))
+    rows = out[TRUTH_OFFSET:].reshape(2, NF_TRUTH)
+    rows[:, 0:3] = truth.rigid
+    rows[:, 3:6] = truth.g
+    rows[:, 6:9] = truth.g_dot
+    rows[:, 9:12] = truth.omega
+    rows[:, 12:15] = truth.sigma
+    rows[:, 15] = truth.delta
+    rows[:, 16] = truth.delta_rate
+    rows[:, 17] = truth.wind
+    return out
+
+
+def truth_from_message(msg: Any) -> PlantTruth:
+    """Rebuild the :class:`PlantTruth` of a ``/flv/plant/truth`` message (or its data),
+    bit for bit."""
+    d = array_data(msg)
+    if d.size != TRUTH_SIZE:
+        raise ValueError(f"truth message has {d.size} values, expected {TRUTH_SIZE}")
+    a = d[TRUTH_OFFSET:].reshape(2, NF_TRUTH)
+    return PlantTruth(
+        k=int(d[1]), t=float(d[0]), flight_time=float(d[2]),
+        rigid=a[:, 0:3].copy(), g=a[:, 3:6].copy(), g_dot=a[:, 6:9].copy(),
+        omega=a[:, 9:12].copy(), sigma=a[:, 12:15].copy(),
+        delta=a[:, 15].copy(), delta_rate=a[:, 16].copy(), wind=a[:, 17].copy(),
+    )
+
+
+# ------------------------------------------------------------------ estimator
+# /flv/estimator/modes: data[0:3] = (t_k s, k, digest) of the tick; then a (plane, field)
+# array, fields ESTIMATE_FIELDS.  The digest binds the message to its tick and values, so
+# the controller tells the estimator's estimate from a foreign one stamped with the tick.
+ESTIMATE_HEADER = ("t", "k", "digest")
+ESTIMATE_FIELDS = (
+    "omega_hat1", "omega_hat2", "omega_hat3", "amplitude1", "amplitude2", "amplitude3",
+    "snr_db1", "snr_db2", "snr_db3", "lock1", "lock2", "lock3", "rejected",
+)
+ESTIMATE_OFFSET = len(ESTIMATE_HEADER)
+NF_ESTIMATE = len(ESTIMATE_FIELDS)
+ESTIMATE_SIZE = ESTIMATE_OFFSET + 2 * NF_ESTIMATE
+ESTIMATE_DIGEST = 2  # index of the digest in data
+LEGACY_ESTIMATE_OFFSET = 2  # bags recorded before the digest: data[0:2] = (t_k, k)
+LEGACY_ESTIMATE_SIZE = LEGACY_ESTIMATE_OFFSET + 2 * NF_ESTIMATE
+ESTIMATE_LAYOUT = plane_layout(ESTIMATE_OFFSET, NF_ESTIMATE)
+
+
+def estimate_values(sample_t: float, k: int, outs: Sequence[EstimatorOutput]) -> np.ndarray:
+    """The ``/flv/estimator/modes`` data of both planes' outputs at tick ``k`` (with the
+    digest, :func:`flv_ros.wire.digest.estimate_digest`)."""
+    out = np.empty(ESTIMATE_SIZE)
+    out[0], out[1] = float(sample_t), float(k)
+    a = out[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
+    for i, o in enumerate(outs):
+        a[i, 0:3] = o.omega_hat
+        a[i, 3:6] = o.amplitude
+        a[i, 6:9] = o.snr_db
+        a[i, 9:12] = o.lock
+        a[i, 12] = o.rejected
+    out[ESTIMATE_DIGEST] = estimate_digest(int(k), out[0], out[ESTIMATE_OFFSET:])
+    return out
+
+
+def estimate_verifies(msg: Any) -> bool:
+    """Whether an estimate (message or data) has the current layout and carries the
+    digest of its own tick, time and values (the controller's rule for taking it)."""
+    d = array_data(msg)
+    if d.size != ESTIMATE_SIZE:
+        return False
+    k = d[1]
+    if not (math.isfinite(k) and k == math.floor(k) and 0 <= k < 2**62):
+        return False
+    return float(d[ESTIMATE_DIGEST]) == estimate_digest(int(k), float(d[0]),
+                                                        d[ESTIMATE_OFFSET:])
+
+
+def estimate_offset(size: int) -> int:
+    """``data_offset`` of an estimate of ``size`` values: the current or the legacy layout
+    (ValueError for any other size)."""
+    if size == ESTIMATE_SIZE:
+        return ESTIMATE_OFFSET
+    if size == LEGACY_ESTIMATE_SIZE:
+        return LEGACY_ESTIMATE_OFFSET
+    raise ValueError(f"estimate message has {size} values, expected {ESTIMATE_SIZE} "
+                     f"(or {LEGACY_ESTIMATE_SIZE} before the digest)")
+
+
+def upgraded_estimate(d: np.ndarray) -> np.ndarray:
+    """A legacy estimate's data (no digest) in the current layout, with its digest."""
+    d = np.asarray(d, dtype=float)
+    if d.size != LEGACY_ESTIMATE_SIZE:
+        raise ValueError(f"legacy estimate has {d.size} values, expected "
+                         f"{LEGACY_ESTIMATE_SIZE}")
+    out = np.empty(ESTIMATE_SIZE)
+    out[0:2] = d[0:2]
+    out[ESTIMATE_OFFSET:] = d[LEGACY_ESTIMATE_OFFSET:]
+    out[ESTIMATE_DIGEST] = estimate_digest(int(d[1]), float(d[0]), out[ESTIMATE_OFFSET:])
+    return out
+
+
+def estimator_outputs_from(msg: Any) -> list[EstimatorOutput]:
+    """Rebuild both planes' :class:`EstimatorOutput` (read-only arrays), bit for bit, from
+    an estimate of the current layout (or the legacy one, without the digest)."""
+    d = array_data(msg)
+    off = estimate_offset(d.size)
+    if d.flags.writeable:  # a message's own buffer: copy (a decoded one is read-only)
+        d = d.copy()
+        d.flags.writeable = False
+    a = d[off:].reshape(2, NF_ESTIMATE)
+    outs = []
+    for i in (0, 1):
+        lock = a[i, 9:12] > 0.5
+        lock.flags.writeable = False
+        outs.append(EstimatorOutput(a[i, 0:3], a[i, 3:6], lock, a[i, 6:9],
+                                    rejected=int(a[i, 12])))
+    return outs
+
+
+# ------------------------------------------------------------------ controller frequency
+# /flv/controller/frequency_in_use: published by the controller in ``proposed`` mode, one
+# per command.  data[0:2] = (t_k s, k); then a (plane, mode) array of the frequency each
+# vibration component acts at (rad/s), 0.0 where the component is off (NaN would make
+# the message non-finite, which the bag scoring drops).  This is the eps of the L1 check
+# (``used_freq_error_rel``).
+FREQUENCY_IN_USE_HEADER = ("t", "k")
+FREQUENCY_IN_USE_FIELDS = ("omega_used1", "omega_used2", "omega_used3")
+FREQUENCY_IN_USE_OFFSET = len(FREQUENCY_IN_USE_HEADER)
+NF_FREQUENCY_IN_USE = len(FREQUENCY_IN_USE_FIELDS)
+FREQUENCY_IN_USE_SIZE = FREQUENCY_IN_USE_OFFSET + 2 * NF_FREQUENCY_IN_USE
+FREQUENCY_IN_USE_LAYOUT = plane_layout(FREQUENCY_IN_USE_OFFSET, NF_FREQUENCY_IN_USE)
+
+
+def frequency_in_use_values(k: int, t: float, omega_used: Sequence[np.ndarray]) -> np.ndarray:
+    """The ``/flv/controller/frequency_in_use`` data of tick ``k`` (``omega_used``: per
+    plane the (3,) frequencies, NaN = off, as :meth:`VibrationControl.frequency_in_use`)."""
+    out = np.empty(FREQUENCY_IN_USE_SIZE)
+    out[0], out[1] = float(t), float(k)
+    w = np.asarray(omega_used, dtype=float).reshape(2, NF_FREQUENCY_IN_USE)
+    out[FREQUENCY_IN_USE_OFFSET:] = np.where(np.isfinite(w), w, 0.0).ravel()
+    return out
+
+
+def frequency_in_use_from(values: np.ndarray) -> np.ndarray:
+    """(n, 2, 3) frequencies in use from (n, FREQUENCY_IN_USE_SIZE) data rows, NaN = off."""
+    v = np.asarray(values, dtype=float)[:, FREQUENCY_IN_USE_OFFSET:]
+    v = v.reshape(-1, 2, NF_FREQUENCY_IN_USE)
+    return np.where(v > 0.0, v, np.nan)
+
+
+# the array topics' column names (CSV export, bag reading): header, then plane.field
+ARRAY_LAYOUTS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    TOPIC_TRUTH: (TRUTH_HEADER, TRUTH_FIELDS),
+    TOPIC_ESTIMATE: (ESTIMATE_HEADER, ESTIMATE_FIELDS),
+    TOPIC_FREQUENCY_IN_USE: (FREQUENCY_IN_USE_HEADER, FREQUENCY_IN_USE_FIELDS),
+}

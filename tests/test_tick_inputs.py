@@ -1,0 +1,201 @@
+"""The per-tick input join (:class:`flv_ros.wire.tick_inputs.TickInputs`) without a graph.
+
+Pure logic, no rclpy: the INS's stream of one run is fed as the serialized messages the
+nodes' raw subscriptions deliver (:func:`flv_ros.wire.cdr.v3_cdr`), with intruders
+(foreign samples, forged markers, foreign estimates) between them; every tick must be
+the INS's (and the estimator's), every intruder counted by reason.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flv_ros.wire.cdr import v3_cdr
+from flv_ros.wire.digest import marker_vector
+from flv_ros.wire.topics import tick_to_stamp_ns
+
+RATE = 500.0
+
+
+def sample(s: int, pair) -> tuple[int, float, float, float]:
+    """(stamp ns, x, y, z) of an INS sample stamped tick ``s`` with (pitch, yaw) ``pair``."""
+    return tick_to_stamp_ns(s, RATE), 0.0, float(pair[0]), float(pair[1])
+
+
+def marker(k: int, s: int | None, rate=None, angle=None) -> tuple[int, float, float, float]:
+    """(stamp ns, x, y, z) of the INS's marker ``k`` announcing samples stamped ``s``."""
+    return (tick_to_stamp_ns(k, RATE), *marker_vector(k, s, rate, angle))
+
+
+def _ins_stream(n: int, dropouts=(), latency: int = 0):
+    """The INS's messages of ticks 0..n-1 as (topic, msg) in publishing order."""
+    out = []
+    for k in range(n):
+        if k in dropouts:
+            out.append(("tick", marker(k, None)))
+            continue
+        s = max(k - latency, 0)
+        rate, angle = (0.01 * s, -0.02 * s), (0.1 * s, 0.2 * s)
+        out += [("rate", sample(s, rate)), ("angle", sample(s, angle)),
+                ("tick", marker(k, s, rate, angle))]
+    return out
+
+
+def _feed(inputs, stream):
+    for topic, msg in stream:  # serialized, as the nodes' subscriptions deliver them
+        {"rate": inputs.on_rate, "angle": inputs.on_angle,
+         "tick": inputs.on_marker}[topic](v3_cdr(*msg))
+
+
+@pytest.mark.parametrize("angle", [True, False], ids=["controller", "estimator"])
+def test_intruder_with_pending_tick_never_paired(angle):
+    """No graph: intruders stamped with ticks still pending (same stamp as the INS's next
+    samples, forged markers of those ticks, delivered and dropout) arrive before the INS's
+    own messages; every tick is still the INS's sample, and every intruder is counted."""
+    from flv_ros.wire.tick_inputs import TickInputs
+
+    got = {}
+    inputs = TickInputs(RATE, lambda k, r, a, _e: got.__setitem__(
+        k, None if r is None else (r.y, r.z, a.y if a else None)), angle=angle)
+    stream = _ins_stream(40, dropouts=(12, 13), latency=1)
+    _feed(inputs, stream[:30])  # ticks 0..9 produced
+    assert inputs.last_tick == 9
+    n_intruders = 0
+    for k in range(10, 16):  # intruders first, for ticks 10..15 (pending)
+        fake = sample(k - 1, (1.0, 1.0))
+        forged = marker(k, k - 1, (1.0, 1.0), (1.0, 1.0))
+        forged = (*forged[:3], float(k))  # a foreign publisher's own count, not the digest
+        fake_drop = marker(k, None)
+        fake_drop = (*fake_drop[:3], fake_drop[3] + 1.0)
+        intr = [("rate", fake), ("angle", fake), ("tick", forged)]
+        if k <= 12:  # within FUTURE_TICKS of the newest marker held: held as candidates
+            intr.append(("tick", fake_drop))
+        _feed(inputs, intr)
+        n_intruders += 3 + (k <= 12) - (not angle)
+    _feed(inputs, stream[30:])
+    want = {k: None if k in (12, 13) else (0.01 * max(k - 1, 0), -0.02 * max(k - 1, 0),
+                                           0.1 * max(k - 1, 0) if angle else None)
+            for k in range(40)}
+    assert got == want
+    assert inputs.lost == 0
+    # the intruders fed to a topic the consumer does not read are not seen at all
+    assert sum(inputs.foreign.values()) == n_intruders, inputs.foreign
+
+
+def test_foreign_estimate_with_pending_tick_never_used():
+    """No graph: the controller's lockstep join (``estimate="join"``); before the
+    estimator's estimate of each pending tick arrive foreign estimates stamped with it
+    (no digest, a digest of other values, the legacy layout); every tick takes the
+    estimator's, every intruder is counted, and a second verified estimate of a tick
+    already produced is stale."""
+    from flv_ros import wire as m
+    from flv_ros.wire.cdr import ArrayCodec
+    from flv_ros.wire.layouts import ArrayLayout
+    from flv_ros.wire.tick_inputs import TickInputs
+
+    got = {}
+    inputs = TickInputs(RATE, lambda k, _r, _a, e: got.__setitem__(k, e), angle=True,
+                        estimate="join", estimate_size=m.ESTIMATE_SIZE)
+
+    def estimate(k: int, x: float) -> np.ndarray:
+        d = np.full(m.ESTIMATE_SIZE, x)
+        d[0], d[1] = m.tick_time(k, RATE), float(k)
+        d[m.ESTIMATE_DIGEST] = m.estimate_digest(k, d[0], d[m.ESTIMATE_OFFSET:])
+        return d
+
+    def feed_est(d: np.ndarray) -> None:  # serialized, as the subscription delivers it
+        if d.size == m.ESTIMATE_SIZE:
+            inputs.on_estimate(m.estimate_cdr_of(d))
+        else:
+            inputs.on_estimate(ArrayCodec(ArrayLayout((), 0), d.size).encode(d))
+
+    stream = _ins_stream(30)
+    n_intruders = 0
+    for k in range(30):
+        _feed(inputs, stream[3 * k:3 * k + 3])  # the INS's tick k: waits for the estimate
+        if k % 2:
+            nodigest = estimate(k, 2.0)
+            nodigest[m.ESTIMATE_DIGEST] = float(k)
+            other = estimate(k, 3.0)
+            other[m.ESTIMATE_OFFSET] = 4.0  # a value the digest was not computed from
+            for d in (nodigest, other, np.delete(estimate(k, 5.0), m.ESTIMATE_DIGEST)):
+                feed_est(d)
+                n_intruders += 1
+            assert k not in got
+        feed_est(estimate(k, 0.5 + k))
+        assert k in got
+        if k % 5 == 4:  # a verified duplicate of the tick just produced
+            feed_est(estimate(k, 9.0))
+            n_intruders += 1
+    assert sorted(got) == list(range(30))
+    for k, e in got.items():
+        assert e.tobytes() == estimate(k, 0.5 + k).tobytes(), k
+    assert inputs.lost == 0
+    assert sum(inputs.foreign.values()) == n_intruders, inputs.foreign
+    assert (inputs.foreign["unverified"], inputs.foreign["shape"], inputs.foreign["stale"]) \
+        == (2 * 15, 15, 6)
+
+    # real time (estimate="latest"): the newest estimate that verifies is the one used
+    got.clear()
+    inputs = TickInputs(RATE, lambda k, _r, _a, e: got.__setitem__(k, e), angle=True,
+                        estimate="latest", estimate_size=m.ESTIMATE_SIZE)
+    for k in range(10):
+        feed_est(estimate(k, 0.5 + k))
+        fake = estimate(k + 1, 2.0)
+        fake[m.ESTIMATE_DIGEST] += 1.0
+        feed_est(fake)
+        _feed(inputs, stream[3 * k:3 * k + 3])
+    assert [got[k].tobytes() for k in range(10)] == \
+        [estimate(k, 0.5 + k).tobytes() for k in range(10)]
+    assert inputs.foreign["unverified"] == 10
+
+
+def test_forged_markers_cannot_stall_or_drop_a_tick():
+    """Forged markers of a pending tick whose samples never come do not make the INS's
+    tick be given up (MAX_PENDING counts only ticks whose marker verifies)."""
+    from flv_ros.wire.tick_inputs import MAX_PENDING, TickInputs
+
+    got = []
+    inputs = TickInputs(RATE, lambda k, r, a, _e: got.append((k, r is not None)), angle=True)
+    stream = _ins_stream(5 + MAX_PENDING)
+    _feed(inputs, stream[:15])  # ticks 0..4
+    k = 5  # its rate arrives late; forged markers keep arriving meanwhile
+    for i in range(2 * MAX_PENDING):  # each within FUTURE_TICKS of the newest held
+        forged = (*marker(k + 2 + 2 * i, k, (1.0, 1.0), (1.0, 1.0))[:3], 7.0)
+        _feed(inputs, [("tick", forged)])
+    rate5, angle5, tick5 = stream[15:18]
+    _feed(inputs, [angle5, tick5])
+    assert inputs.last_tick == 4
+    assert len(inputs._ticks) > MAX_PENDING
+    _feed(inputs, [rate5, *stream[18:]])
+    assert got == [(j, True) for j in range(5 + MAX_PENDING)]
+    assert inputs.lost == 0
+
+
+@pytest.mark.parametrize("markers_first", [False, True], ids=["in-order", "markers-first"])
+def test_lost_sample_given_up_with_linear_work(markers_first):
+    """A tick whose rate message never comes (lost, e.g. around an INS restart) while the
+    INS goes on delivering: it is given up once MAX_PENDING later ticks verify, every
+    other tick keeps its sample, and the join's work (``_resolve`` evaluations) stays
+    linear in the messages, also when the later ticks' markers all arrive before their
+    samples.  Before the join remembered its results, the waiting head re-checked every
+    later tick against the whole sample queue on every message (measured: 356 / 32 705
+    evaluations for these streams; now 206 / 504), and after a real-time INS restart a
+    controller was found still busy in that loop 7 s after SIGINT (py-spy), killed by the
+    launcher."""
+    from flv_ros.wire.tick_inputs import MAX_PENDING, TickInputs
+
+    got = []
+    inputs = TickInputs(RATE, lambda k, r, a, _e: got.append((k, r is not None)), angle=True)
+    n = 5 + 3 * MAX_PENDING
+    stream = _ins_stream(n)
+    lost = 5
+    del stream[3 * lost]  # tick 5's rate message
+    if markers_first:  # from tick 6 on: every marker, then every sample
+        head, tail = stream[:3 * lost + 1], stream[3 * lost + 1:]
+        stream = head + [x for x in tail if x[0] == "tick"] + [x for x in tail if x[0] != "tick"]
+    _feed(inputs, stream)
+    assert sorted(got) == [(k, k != lost) for k in range(n)]
+    assert inputs.lost == 1
+    assert inputs.resolve_calls <= 3 * len(stream), inputs.resolve_calls
