@@ -42,7 +42,7 @@ def _cpu_s(pid: int) -> float:
 def real_time(duration: float) -> dict:
     import rclpy
 
-    from flv_ros.ros import messages as m
+    from flv_ros import wire as m
     from flv_ros.ros.capture import Capture, spin_in_thread
     from flv_ros.tools.launch_cmd import launch
 
@@ -136,8 +136,10 @@ def bare_node(name: str, n_ticks: int) -> int:
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64MultiArray
 
-    from flv_ros.ros import messages as m
-    from flv_ros.ros.common import clock_qos, loop_qos, make_executor
+    from flv_ros import wire as m
+    from flv_ros.ros import messages as msgs
+    from flv_ros.ros.qos import clock_qos, loop_qos
+    from flv_ros.ros.runner import make_executor
 
     rclpy.init()
     node = Node(f"bare_{name}")
@@ -147,7 +149,7 @@ def bare_node(name: str, n_ticks: int) -> int:
     est = Float64MultiArray(data=[0.0] * (m.ESTIMATE_OFFSET + 2 * m.NF_ESTIMATE))
 
     def v3(k: int) -> Vector3Stamped:
-        return m.planes_stamped(m.time_msg(m.tick_to_stamp_ns(k, RATE)), (0.0, 0.0))
+        return msgs.planes_stamped(msgs.time_msg(m.tick_to_stamp_ns(k, RATE)), (0.0, 0.0))
 
     if name == "plant":
         p_truth = node.create_publisher(Float64MultiArray, m.TOPIC_TRUTH, q)
@@ -157,7 +159,7 @@ def bare_node(name: str, n_ticks: int) -> int:
         def tick(k: int) -> None:
             truth.data[1] = float(k)
             p_truth.publish(truth)
-            p_clock.publish(m.clock_msg(m.tick_to_stamp_ns(k, RATE)))
+            p_clock.publish(msgs.clock_msg(m.tick_to_stamp_ns(k, RATE)))
             p_defl.publish(v3(k))
 
         def on_cmd(_msg) -> None:
@@ -294,7 +296,7 @@ def soak(duration: float, bag_dir: str | None) -> int:
 
     import rclpy
 
-    from flv_ros.ros import messages as m
+    from flv_ros import wire as m
     from flv_ros.ros.capture import Capture, spin_in_thread
     from flv_ros.tools.launch_cmd import launch
 

@@ -2,8 +2,8 @@
 
 The wire format itself (topic names, stamps, array layouts, digests, CDR codecs) is the
 rclpy-free :mod:`flv_ros.wire`; this module builds the same messages as rclpy objects
-(tests, the bare-loop benchmark, foreign publishers) and, for the transition, re-exports
-the wire layer's names.
+(tests, the bare-loop benchmark, foreign publishers); the nodes themselves publish the
+wire layer's serialized bytes.
 """
 
 from __future__ import annotations
@@ -19,11 +19,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 
 from flv_ros.core.estimator import EstimatorOutput
 from flv_ros.core.plant import PlantTruth
-from flv_ros.wire.cdr import *  # noqa: F403 - transition re-exports
-from flv_ros.wire.cdr import Stamped3  # noqa: F401
-from flv_ros.wire.digest import *  # noqa: F403
 from flv_ros.wire.digest import marker_vector
-from flv_ros.wire.layouts import *  # noqa: F403
 from flv_ros.wire.layouts import (
     ESTIMATE_LAYOUT,
     FREQUENCY_IN_USE_LAYOUT,
@@ -33,8 +29,7 @@ from flv_ros.wire.layouts import (
     frequency_in_use_values,
     truth_values,
 )
-from flv_ros.wire.topics import *  # noqa: F403
-from flv_ros.wire.topics import FRAME_ID, stamp_ns, tick_to_stamp_ns  # noqa: F401
+from flv_ros.wire.topics import FRAME_ID, tick_to_stamp_ns
 
 
 def time_msg(ns: int) -> Time:

@@ -3,11 +3,12 @@
 What it does (see ``docs/bags.md``):
 
 * subscribes, from the start (before any publisher exists, so tick 0 is not missed), to
-  every topic of ``msg_schemas/topics.yaml`` (without a contract: the graph's topics of
-  the node registry, :func:`flv_ros.wire.nodes.published_topics`; parameter ``topics`` for an explicit comma-separated list;
-  ``record_all`` adds every other topic that appears), as raw serialized messages (no
-  deserialization), with deep keep-last queues; the QoS is the contract's (reliable,
-  volatile by default), or for discovered topics the one compatible with the offer;
+  every topic of ``msg_schemas/topics.yaml`` (without a contract: the topics of the node
+  registry, :func:`flv_ros.wire.nodes.published_topics`; parameter ``topics`` for an
+  explicit comma-separated list; ``record_all`` adds every other topic that appears),
+  as raw serialized messages (no deserialization), with deep keep-last queues; the QoS
+  is the contract's (reliable, volatile by default), or for discovered topics the one
+  compatible with the offer;
 * stamps each message with the node clock on receipt (sim time in lockstep: with
   ``timing: lockstep`` the node turns ``use_sim_time`` on);
 * stores each topic's offered QoS profiles and RIHS01 type hash as the publishers report
