@@ -35,6 +35,11 @@ def render(contract: dict[str, Any]) -> str:
         f"`{contract['frame_id']}`. SI units, radians; pitch about body y, yaw about body z.",
         "Every sample message carries the simulation time t_k = k / rate_hz of its sample "
         "(header stamp, or data[0] of an array), in both timing modes.", "",
+        "The code of the contract is the rclpy-free wire layer `flv_ros/wire/`: topic names "
+        "and stamps `topics.py`, array layouts `layouts.py`, digests `digest.py`, CDR codecs "
+        "`cdr.py`, the per-tick input join `tick_inputs.py`, and the node registry "
+        "`nodes.py` (which node publishes which topic; `tests/test_topics_contract.py` holds "
+        "this file to it).", "",
         "## QoS profiles", "", "| profile | reliability | durability | history | depth |",
         "|---|---|---|---|---|",
     ]

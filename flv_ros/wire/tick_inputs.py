@@ -85,8 +85,8 @@ class TickInputs:
         self._angles: deque = deque()
         self._ests: deque = deque()
         # the join's memory, so a waiting head does not re-scan every pending tick
-        # against the sample queues on every message (that was O(ticks x queue) per
-        # message and starved the controller after a real-time INS restart):
+        # against the sample queues on every message (O(ticks x queue) per message, too
+        # slow for a backlog of pending ticks, e.g. after a real-time INS restart):
         # * pending ticks found to verify, with the queue generation they were found at
         #   (a removal from a sample queue bumps it; an arrival cannot undo one);
         # * pending ticks found not to verify, until a sample with a stamp one of their
