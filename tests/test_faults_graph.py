@@ -140,19 +140,17 @@ def test_lockstep_node_restart_rejoins_and_completes(ros_domain, tmp_path):
         _finish(res)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "flaky, real-time INS restart, measured this session: 8 failures in 55 runs before "
-    "the TickInputs fix (4 a controller or estimator killed at shutdown, -9: busy in the "
-    "join's O(ticks x queue) loop, fixed; 3 the plant's last report short of the final "
-    "tick; 1 no report with the components fully back before the run ended), 0 in 14 "
-    "runs under an extra CPU load after it; kept non-strict until it has a longer record; "
-    "the lockstep restart tests are strict"))
-def test_real_time_ins_restart_fallback_and_recovery(ros_domain, tmp_path):
-    """Real time: the INS is killed at 1.5 s and restarted; meanwhile the controller
-    keeps commanding on its own tick (the plant's /clock), falls back to the rigid law
-    after the stale timeout and recovers when the new INS delivers; the run completes."""
-    # 8 s: on a loaded machine the new INS process may take 3-4 s to start and be
-    # discovered, and the vibration components then fade back in over 0.2 s
+def test_real_time_ins_restart_completes(ros_domain, tmp_path):
+    """Real time: the INS is killed 1.5 s after the graph came up and restarted; the run
+    completes to its last tick, and the INS reporting at the end is the new instance.
+
+    Not asserted here: the controller's fallback during the outage (watchdog ticks, the
+    rigid law), its recovery, nor that the new INS delivered before the run ends.  The
+    launcher schedules the kill on its own wall clock after it reads the plant's ready
+    line, so on a loaded host the kill lands anywhere in the run, and the outage and the
+    fade-in may not fit in it
+    (the fallback and recovery are held by the lockstep fault test above and by
+    ``test_faults_loop``; the watchdog's ticks without a sample by ``test_tick_inputs``)."""
     faults = [{"kind": "node_restart", "start_s": 1.5, "node": "ins"}]
     duration = 8.0
     path = _scenario_file(tmp_path, faults, duration=duration, latency=0)
@@ -162,15 +160,6 @@ def test_real_time_ins_restart_fallback_and_recovery(ros_domain, tmp_path):
         assert [r["node"] for r in res["graph"].restarted] == ["ins"]
         h = res["capture"].health
         assert int(h["plant"]["tick"]) == int(duration * RATE) - 1
-        c = h["controller"]
-        assert int(c["watchdog_ticks"]) > 50  # the INS was away for > 100 ms
-        assert int(c["degraded_ticks"]) > 0 and int(c["rejected_missing"]) > 50
-        # recovered once the new INS delivered: a report after the outage with the
-        # vibration components fully back (later 20 ms stalls of a loaded machine may
-        # trip the stale timeout again, which is the fallback working, not a failure)
-        after = [r for r in res["capture"].health_log["controller"]
-                 if int(r["watchdog_ticks"]) > 50]
-        assert any(r["degraded"] == "false" and float(r["fade"]) == 1.0 for r in after)
         assert int(h["ins"]["ticks"]) < int((duration - 1.5) * RATE)  # the new instance's
     finally:
         _finish(res)

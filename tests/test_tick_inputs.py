@@ -199,3 +199,23 @@ def test_lost_sample_given_up_with_linear_work(markers_first):
     assert sorted(got) == [(k, k != lost) for k in range(n)]
     assert inputs.lost == 1
     assert inputs.resolve_calls <= 3 * len(stream), inputs.resolve_calls
+
+
+def test_watchdog_ticks_without_sample_then_late_input_ignored():
+    """Real time: the controller's watchdog produces overdue ticks with no sample
+    (``emit_missing``) and the newest estimate; the INS's messages of those ticks arriving
+    later are not produced again, and the ticks after them take their samples."""
+    from flv_ros.wire.tick_inputs import TickInputs
+
+    got = []
+    inputs = TickInputs(RATE, lambda k, r, _a, e: got.append((k, None if r is None else r.y)),
+                        angle=True, now=lambda: 0.0)
+    stream = _ins_stream(12)
+    _feed(inputs, stream[:15])  # ticks 0..4
+    for k in (5, 6, 7):  # the INS is silent: the watchdog's ticks
+        inputs.emit_missing(k)
+    inputs.emit_missing(6)  # already produced: nothing
+    _feed(inputs, stream[15:])  # the INS's ticks 5..11 arrive late
+    assert got == [(k, 0.01 * k) for k in range(5)] + [(5, None), (6, None), (7, None)] \
+        + [(k, 0.01 * k) for k in range(8, 12)]
+    assert inputs.last_tick == 11 and inputs.lost == 0
