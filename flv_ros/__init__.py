@@ -3,6 +3,9 @@
 Layers (imports go one way only):
 
 * :mod:`flv_ros.core`  -- numerical core: numpy/scipy, never rclpy.
+* :mod:`flv_ros.wire`  -- what travels on the topics (names, layouts, digests, CDR codecs,
+  the per-tick input join, the node registry): no rclpy.
+* :mod:`flv_ros.bags`  -- rosbag2 bags (rosbags): writing, reading, scoring; no rclpy.
 * :mod:`flv_ros.ros`   -- ROS 2 adapters, one module per node.
 * :mod:`flv_ros.tools` -- command line, bags, reports.
 """
