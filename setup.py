@@ -11,7 +11,7 @@ from glob import glob
 
 from setuptools import setup
 
-NODES = ("plant", "ins", "estimator", "controller", "recorder")
+NODES = ("plant", "ins", "estimator", "controller", "recorder", "graph")
 scripts = ["flv-ros = flv_ros.tools.cli:main"]
 scripts += [f"flv-ros-{n} = flv_ros.ros.{n}_node:main" for n in NODES]
 if any(cmd in sys.argv for cmd in ("develop", "install")):

@@ -35,7 +35,8 @@ from flv_ros.ros.common import DONE_MARK, READY_MARK
 HOLD_MARK = "flv_ros: hold for restart"  # the plant's log line (plant_node.HOLD_MARK)
 
 NODES = ("controller", "estimator", "ins", "plant")  # start order
-STOP_ORDER = ("plant", "ins", "estimator", "controller")
+STOP_ORDER = ("graph", "plant", "ins", "estimator", "controller")
+COMPOSED = "graph"  # the one process of the composed graph (flv_ros.ros.graph_node)
 SHM_DIR = Path("/dev/shm")
 
 
@@ -56,7 +57,8 @@ def default_params_file() -> Path | None:
 
 
 def node_command(name: str) -> list[str]:
-    """Command line that starts node ``name`` with this interpreter."""
+    """Command line that starts node ``name`` (or the composed ``graph``) with this
+    interpreter."""
     return [sys.executable, "-m", f"flv_ros.ros.{name}_node"]
 
 
@@ -145,6 +147,13 @@ class Graph:
     wrappers : mapping
         ``{node: [argv prefix]}``: start that node under a wrapper command, e.g.
         ``["ip", "netns", "exec", "ns_b"]`` (another network namespace) or an ``ssh``.
+    compose : bool
+        Run the four nodes in one process (``graph``, :mod:`flv_ros.ros.graph_node`)
+        instead of four; same parameters, same topics.  ``node_restart`` faults need
+        the four processes.
+    node_args : mapping
+        ``{node: [args]}``: extra arguments after the node's module, before
+        ``--ros-args`` (e.g. ``{"graph": ["--capture", FILE]}``).
     """
 
     def __init__(
@@ -154,7 +163,8 @@ class Graph:
         log_dir: str | Path | None = None, env: Mapping[str, str] | None = None,
         wait_for_extra: Sequence[str] = (), echo: bool = False,
         nodes: Sequence[str] = NODES, restarts: Sequence[tuple[float, str]] = (),
-        wrappers: Mapping[str, Sequence[str]] | None = None,
+        wrappers: Mapping[str, Sequence[str]] | None = None, compose: bool = False,
+        node_args: Mapping[str, Sequence[str]] | None = None,
     ):
         self.timing = timing
         self.duration_s = float(duration_s)
@@ -169,12 +179,21 @@ class Graph:
         self.wait_for_extra = list(wait_for_extra)
         self.echo = echo
         self.nodes = [n for n in NODES if n in nodes]
+        self.compose = bool(compose)
+        if self.compose:
+            if restarts:
+                raise GraphError("node_restart faults need the 4-process graph (the "
+                                 "composed graph is one process)")
+            self.nodes = [COMPOSED]
+        self.main = COMPOSED if self.compose else "plant"  # the process that logs the marks
+        self.node_args = {k: list(v) for k, v in (node_args or {}).items()}
         self.procs: dict[str, NodeProc] = {}
         self.shm_before = shm_files()
         self.up = threading.Event()
         self.done = threading.Event()
         self.t_up: float | None = None
         self.t_done: float | None = None
+        self.done_line = ""
         self.restarts = sorted((float(t), str(n)) for t, n in restarts)
         self.restarted: list[dict] = []  # {"node", "t_kill", "t_started", "old_pid", "pid"}
         self._cmds: dict[str, list[str]] = {}
@@ -229,7 +248,7 @@ class Graph:
             self.log_dir.mkdir(parents=True, exist_ok=True)
         for name in self.nodes:
             self._cmds[name] = (self.wrappers.get(name, []) + node_command(name)
-                                + self.ros_args(name))
+                                + self.node_args.get(name, []) + self.ros_args(name))
             self._spawn(name, "w")
         if self.restarts and self.timing != "lockstep":
             threading.Thread(target=self._timed_restarts, daemon=True).start()
@@ -281,11 +300,12 @@ class Graph:
                     f.flush()
                 if self.echo:
                     sys.stderr.write(f"[{np_.name}] {line}")
-                if np_.name == "plant":
+                if np_.name == self.main:
                     if READY_MARK in line and not self.up.is_set():
                         self.t_up = time.perf_counter()
                         self.up.set()
                     if DONE_MARK in line:
+                        self.done_line = line.strip()  # the plant's own record of the run
                         self.t_done = time.perf_counter()
                         self.done.set()
                     if HOLD_MARK in line:  # "... of NODE at tick K"
@@ -309,16 +329,16 @@ class Graph:
             bad = self.failed()
             if bad:
                 raise GraphError(self.describe_failure(bad))
-            plant = self.procs.get("plant")
+            plant = self.procs.get(self.main)
             if plant is not None and plant.proc.poll() is not None:
-                raise GraphError(self.describe_failure(["plant"]))
+                raise GraphError(self.describe_failure([self.main]))
             if time.monotonic() > t_end:
                 raise GraphError(f"graph not up after {timeout:g} s")
 
     def wait_done(self, timeout: float | None = None, stop: threading.Event | None = None) -> bool:
         """Block until the plant has finished its run (or ``stop`` is set / timeout)."""
         t_end = None if timeout is None else time.monotonic() + timeout
-        plant = self.procs["plant"]
+        plant = self.procs[self.main]
         while True:
             if self.done.is_set() and plant.proc.poll() is not None:
                 return True
@@ -326,7 +346,7 @@ class Graph:
             if bad:
                 raise GraphError(self.describe_failure(bad))
             if plant.proc.poll() is not None and not self.done.is_set():
-                raise GraphError(self.describe_failure(["plant"]))
+                raise GraphError(self.describe_failure([self.main]))
             if stop is not None and stop.is_set():
                 return False
             if t_end is not None and time.monotonic() > t_end:

@@ -12,7 +12,10 @@ Timing (parameter ``timing``):
 * ``real-time``: a steady wall-clock timer at ``rate_hz``; each tick applies the latest
   command received (zero-order hold; a tick whose command has not arrived counts a
   ``late_command``).  Tick k goes out at wall time t0 + k / rate_hz: a late timer call
-  catches up (counted in ``overruns``), so the rate holds on average.
+  catches up (counted in ``overruns``), so the rate holds on average.  When more than
+  1 % of the commands so far were late (checked every second and at the end), the plant
+  warns once per run with the share and the remedy
+  (:func:`flv_ros.ros.graph_node.late_warning`).
 
 In both modes tick 0 goes out only once the graph is up: the plant's own endpoints are
 matched and the ins, controller (and, if the controller needs it, estimator) nodes
@@ -321,6 +324,19 @@ class PlantNode(FlvNode):
             if self._command_k != self.plant.k:
                 self.counters["late_commands"] += 1
             self._advance(self._command if self._command is not None else (0.0, 0.0))
+            if self.plant.k % int(self.rate_hz) == 0:
+                self._warn_late()
+
+    def _warn_late(self) -> None:
+        """Real time: warn once per run when commands miss their tick (share, remedy)."""
+        from flv_ros.ros.graph_node import late_warning
+
+        text = None if getattr(self, "_late_warned", False) else late_warning(
+            self.counters["late_commands"], self.plant.k, self.counters["overruns"],
+            self.rate_hz, getattr(self, "composed", False))
+        if text:
+            self._late_warned = True
+            self.get_logger().warning(text)
 
     def _finish(self) -> None:
         if not self.lockstep and self.state == "running" and self._command_k < self.n_ticks - 1:
@@ -331,6 +347,8 @@ class PlantNode(FlvNode):
             self._drain_timer = self.create_timer(0.005, self._drain, clock=self._steady)
             return
         self.state = "done"
+        if not self.lockstep:
+            self._warn_late()
         self.publish_health()
         for pub in (self.truth_pub, self.deflection_pub):  # let the last samples reach
             if pub.get_subscription_count() > 0:         # every reader (e.g. a recorder)

@@ -6,8 +6,15 @@ seconds (the plant stops and exits; in real time that is the same span of wall t
 or until SIGINT/SIGTERM, stops the nodes producers first, leaves no process and no
 FastDDS shared-memory file behind, and exits non-zero naming any node that failed.
 
-With ``--out DIR`` the node logs go to ``DIR/logs/`` and, in lockstep, the captured
-run is scored like ``flv-ros sim`` into ``DIR/summary.json``.  With ``--bag DIR`` the
+With ``--compose`` the four nodes run in one process (``graph``,
+:mod:`flv_ros.ros.graph_node`): the same nodes and topics, without a process hop per
+message.
+
+With ``--out DIR`` the node logs go to ``DIR/logs/`` and the captured run is scored like
+``flv-ros sim`` into ``DIR/summary.json`` (:mod:`flv_ros.tools.launch_score`); in real
+time the summary also holds the late share, the overruns and the sensor-to-command
+latency percentiles.  A capture missing any tick the plant ran (its own record) is not
+scored: the command exits 1 naming the ticks captured against the ticks run.  With ``--bag DIR`` the
 recorder (:mod:`flv_ros.bags.launch_hook`) records every topic of the contract into a
 bag at DIR; the plant waits for it before tick 0 and it is stopped after the graph.
 
@@ -29,6 +36,9 @@ from pathlib import Path
 from typing import Any
 
 from flv_ros.core.errors import InputError
+from flv_ros.tools.launch_score import IncompleteRun, write_summary
+
+__all__ = ["IncompleteRun", "add_arguments", "launch", "run", "write_summary"]
 
 TIMINGS = ("real-time", "lockstep")
 
@@ -49,6 +59,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="longest wait for the graph to come up, s")
     parser.add_argument("--quiet", action="store_true", help="do not echo node output")
     parser.add_argument("--bag", metavar="DIR", help="record the run into a bag at DIR")
+    parser.add_argument("--compose", action="store_true",
+                        help="run the four nodes in one process (the composed graph)")
     parser.add_argument("--node-wrapper", action="append", default=[], metavar="NODE=CMD",
                         help="start NODE under the command CMD (split on spaces), e.g. "
                              "'estimator=ip netns exec ns_b'; repeatable")
@@ -77,7 +89,7 @@ def launch(
     scenario: str | None = None, rate: float | None = None, start_timeout: float = 60.0,
     echo: bool = True, capture: bool = False, stop_event: threading.Event | None = None,
     on_up: Any = None, env: dict[str, str] | None = None, bag: str | Path | None = None,
-    wrappers: dict[str, list[str]] | None = None,
+    wrappers: dict[str, list[str]] | None = None, compose: bool = False,
 ) -> dict[str, Any]:
     """Run the graph once; returns ``{"status", "failed", "wall_s", "ticks_per_s", ...}``.
 
@@ -101,23 +113,34 @@ def launch(
     log_dir = out_dir / "logs" if out_dir else None
     overrides = {"*": common, "plant": {"start_timeout_s": float(start_timeout)}}
     restarts = node_restarts(scenario, vehicle)
+    if compose and (restarts or wrappers):
+        raise InputError("node_restart faults and node wrappers need the 4-process graph "
+                         "(the composed graph is one process)", source="--compose")
     bag_path = None
     if bag:
         from flv_ros.bags.preflight import check_output_path
 
         bag_path = check_output_path(bag, source="--bag")  # refused before anything starts
     cap = th = stop_spin = None
+    node_args: dict[str, list[str]] = {}
     if capture:
+        rclpy.init(args=["flv-ros-launch"])
+    if capture and compose:  # the capture runs inside the composed process
+        import tempfile
+
+        cap_dir = Path(tempfile.mkdtemp(prefix="flv_ros_capture_"))
+        node_args["graph"] = ["--capture", str(cap_dir / "capture.pickle")]
+    elif capture:
         from flv_ros.ros.capture import Capture, spin_in_thread
 
-        rclpy.init(args=["flv-ros-launch"])
         cap = Capture(rate_hz=rate or _scenario_rate(scenario, vehicle))
         th, stop_spin, _ex = spin_in_thread(cap)
     extra = (["capture"] if capture else []) + (["recorder"] if bag_path else [])
     graph = Graph(timing=timing, duration_s=duration or 0.0,
                   vibration_control=vibration_control, params_file=params,
                   overrides=overrides, log_dir=log_dir, echo=echo,
-                  wait_for_extra=extra, env=env, restarts=restarts, wrappers=wrappers)
+                  wait_for_extra=extra, env=env, restarts=restarts, wrappers=wrappers,
+                  compose=compose, node_args=node_args)
     stop = stop_event or threading.Event()
     result: dict[str, Any] = {"status": 0, "failed": [], "interrupted": False}
     t0 = time.perf_counter()
@@ -150,6 +173,8 @@ def launch(
             time.sleep(0.1)
             stop_spin.set()
             th.join(2.0)
+        elif node_args.get("graph"):
+            cap = _load_capture(Path(node_args["graph"][1]))
     result["wall_s"] = time.perf_counter() - t0
     result["exit_codes"] = codes
     bad = [n for n, c in codes.items() if c not in (0, 130, 143, -2, -15)]
@@ -163,6 +188,18 @@ def launch(
     result["graph"] = graph
     result["capture"] = cap
     return result
+
+
+def _load_capture(path: Path) -> Any:
+    """The composed process's capture record (None when it left none), file removed."""
+    import shutil
+
+    from flv_ros.ros.graph_node import load_capture
+
+    try:
+        return load_capture(path) if path.is_file() else None
+    finally:
+        shutil.rmtree(path.parent, ignore_errors=True)
 
 
 def _wrappers(items: list[str]) -> dict[str, list[str]]:
@@ -236,26 +273,6 @@ def _scenario_rate(scenario: str | None, vehicle: str | None) -> float:
     return load_scenario(scenario, vehicle=load_vehicle(vehicle)).rate_hz
 
 
-def write_summary(result: dict[str, Any], *, out: Path, vibration_control: str,
-                  vehicle: str | None, scenario: str | None, duration: float | None) -> dict:
-    """Score a captured lockstep run like ``flv-ros sim`` into ``out/summary.json``."""
-    from flv_ros.tools.sim_cmd import load_inputs, save_timeseries, write_json
-    from flv_ros.tools.summary import summarize
-
-    _veh, scen = load_inputs(vehicle, scenario)
-    if duration:
-        scen = scen.with_overrides(duration_s=float(duration))
-    res = result["capture"].result(scen, vibration_control)
-    summary = summarize(res, scen)
-    summary["graph"] = {"timing": "lockstep", "processes": 4,
-                        "wall_s": round(result.get("run_wall_s", float("nan")), 3),
-                        "ticks": int(len(res.t))}
-    out.mkdir(parents=True, exist_ok=True)
-    save_timeseries(res, out / "timeseries.npz")
-    write_json(out / "summary.json", summary)
-    return summary
-
-
 def run(args: argparse.Namespace) -> int:
     _check(args)
     stop = threading.Event()
@@ -264,7 +281,7 @@ def run(args: argparse.Namespace) -> int:
         stop.set()
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    capture = bool(args.out) and args.mode == "lockstep"
+    capture = bool(args.out)
     result: dict[str, Any] = {}
     try:
         result = launch(
@@ -273,12 +290,22 @@ def run(args: argparse.Namespace) -> int:
             rate=args.rate, start_timeout=args.start_timeout, echo=not args.quiet,
             capture=capture, stop_event=stop, bag=getattr(args, "bag", None),
             wrappers=_wrappers(getattr(args, "node_wrapper", [])),
+            compose=bool(getattr(args, "compose", False)),
         )
         if capture and result["status"] == 0 and not result["interrupted"]:
-            s = write_summary(result, out=Path(args.out), vibration_control=args.vibration_control,
-                              vehicle=args.vehicle, scenario=args.scenario,
-                              duration=args.duration)
-            print(json.dumps({k: s[k] for k in ("mode", "stable", "bending_rms_q_T")}))
+            try:
+                s = write_summary(result, out=Path(args.out), timing=args.mode,
+                                  vibration_control=args.vibration_control,
+                                  vehicle=args.vehicle, scenario=args.scenario,
+                                  duration=args.duration)
+            except IncompleteRun as exc:
+                result.update(status=1, error=str(exc), failed=["capture"])
+            else:
+                keys = ("mode", "stable", "bending_rms_q_T")
+                brief = {k: s[k] for k in keys}
+                if args.mode != "lockstep":
+                    brief.update({k: s["graph"][k] for k in ("late_share", "latency_ms_p99")})
+                print(json.dumps(brief))
     finally:
         for s, h in old.items():
             signal.signal(s, h)

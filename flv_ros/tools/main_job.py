@@ -1,12 +1,14 @@
 """What ``scripts/run`` runs: the node graph in lockstep on the default vehicle and scenario.
 
-Four node processes (plant, ins, estimator, controller) in lockstep, with the best
+The four nodes (plant, ins, estimator, controller) composed in one process
+(``--processes``: four node processes) in lockstep, with the best
 vibration-control mode registered (``proposed`` when it exists, else ``none``); the
 launching process captures the sample topics and scores them with the same code as
 ``flv-ros sim`` (:func:`flv_ros.tools.summary.summarize`).  Results go to
 ``runs/<timestamp>/`` (``summary.json``, ``timeseries.npz``, ``logs/``, and the rosbag2
 bag of the run in ``bag/`` recorded by the recorder node) and a short summary is
-printed.  ``--offline`` runs ``flv-ros sim`` instead (no ROS needed).
+printed.  A capture missing any tick the plant ran is not scored: exit 1, naming the
+ticks captured against the ticks run.  ``--offline`` runs ``flv-ros sim`` instead (no ROS needed).
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=None, help="simulated seconds")
     parser.add_argument("--out", default=None, help="run folder (default runs/<timestamp>)")
     parser.add_argument("--offline", action="store_true", help="offline closed loop, no ROS")
+    parser.add_argument("--processes", action="store_true",
+                        help="run the four nodes as four processes (default: composed)")
     parser.add_argument("--no-bag", action="store_true", help="do not record the run to a bag")
     args = parser.parse_args(argv)
     mode = args.mode or best_mode()
@@ -49,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     ns = argparse.Namespace(
         params=None, mode="lockstep", duration=args.duration, vibration_control=mode,
         out=str(out), vehicle=None, scenario=None, rate=None, start_timeout=60.0, quiet=True,
-        bag=None if args.no_bag else str(out / "bag"))
+        bag=None if args.no_bag else str(out / "bag"), compose=not args.processes)
     t0 = time.perf_counter()
     rc = launch_cmd.run(ns)
     if rc != 0:
@@ -58,7 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     g = summary.get("graph", {})
     q = ", ".join(f"{x:.2e}" for x in summary["bending_rms_q_T"])
     d = ", ".join(f"{x:.2e}" for x in summary["bending_rms_delta"])
-    print(f"graph lockstep (4 node processes), mode {mode}: {g.get('ticks')} ticks in "
+    shape = "4 node processes" if args.processes else "4 nodes composed in one process"
+    print(f"graph lockstep ({shape}), mode {mode}: {g.get('ticks')} ticks in "
           f"{g.get('wall_s')} s ({time.perf_counter() - t0:.1f} s total); stable="
           f"{summary['stable']}; bending RMS q_T [{q}] rad/s, delta [{d}] rad; "
           f"peak delta {summary['peak_delta_rad']:.4f} rad -> {out}")

@@ -3,7 +3,7 @@
 The pip equivalent of ``ros2 run flv_ros NAME``: everything after NAME is handed to
 rclpy untouched (``--ros-args -p rate_hz:=500.0 --params-file config/flv_ros.yaml
 -r __node:=plant2`` ...).  Nodes: plant, ins, estimator, controller (and recorder when
-it is installed).
+it is installed), and graph: the four loop nodes in one process.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import importlib.util
 import sys
 from collections.abc import Sequence
 
-NODE_NAMES = ("plant", "ins", "estimator", "controller", "recorder")
+NODE_NAMES = ("plant", "ins", "estimator", "controller", "recorder", "graph")
 
 
 def available() -> list[str]:

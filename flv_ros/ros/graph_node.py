@@ -1,0 +1,245 @@
+"""``graph``: the four loop nodes composed in one process (``ros2 run flv_ros graph``).
+
+The same node classes as the four processes (:class:`ControllerNode`,
+:class:`EstimatorNode`, :class:`InsNode`, :class:`PlantNode`), with the same names,
+parameters and topics (``ros2 topic echo`` sees them as usual), built consumers first in
+one rclpy context and spun on one executor (the plant's ``executor`` parameter: the
+EventsExecutor where this rclpy has it, else the SingleThreadedExecutor; both are
+spun with ``spin_until_future_complete(plant.done_future, timeout)``, never a bare
+``spin()``, so a signal is seen within ``SPIN_CHECK_S``).  The nodes' messages then go
+through one DDS participant, without a process hop per message: a lockstep tick is
+four callbacks in one thread instead of four context switches.
+
+Parameters come from the usual ``--ros-args``: ``--params-file`` sections per node name
+(``plant:``, ``ins:``, ...) and ``-p`` for every node.  The process runs until the plant
+finishes (or a node fails, or SIGINT/SIGTERM) and exits with the plant's status
+(0 done, 2 bad parameter, 3 graph not up/stalled, 130/143 after a signal).
+
+With ``--capture FILE`` (before ``--ros-args``; what ``flv-ros launch --compose --out``
+uses) a :class:`~flv_ros.ros.capture.Capture` node is spun on the same executor: it sees
+every message in tick order (a capture in another process can fall behind and lose
+messages beyond the queue depth), and its record (``rate_hz``, ``data``, ``arrival``,
+``health``) is pickled to FILE when the run ends (written to ``FILE.part``, then
+renamed: no half-written file).  :func:`load_capture` reads it back.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gc
+import pickle
+import signal
+import sys
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import rclpy
+
+from flv_ros.core.errors import InputError
+from flv_ros.ros.common import SPIN_CHECK_S, make_executor
+
+LOOP_NODES = ("controller", "estimator", "ins", "plant")  # built consumers first
+LATE_WARN_SHARE = 0.01  # real time: the plant warns once when more commands are late
+
+
+def late_warning(late: int, ticks: int, overruns: int, rate_hz: float,
+                 composed: bool) -> str | None:
+    """The plant's once-per-run warning when real time does not hold, or ``None``.
+
+    Parameters
+    ----------
+    late, ticks, overruns : int
+        Commands late for their tick, ticks run, timer overruns so far.
+    rate_hz : float
+        The graph rate.
+    composed : bool
+        The plant runs in the composed graph (the advice differs).
+    """
+    if ticks <= 0 or late <= LATE_WARN_SHARE * ticks:
+        return None
+    head = (f"{100.0 * late / ticks:.1f} % of commands late for their tick ({late} of "
+            f"{ticks}, {overruns} timer overruns): this host cannot hold {rate_hz:g} Hz")
+    if composed:
+        return f"{head} even with the nodes composed in one process; lower rate_hz"
+    return (f"{head} with 4 processes; use the composed graph (ros2 run flv_ros graph, "
+            f"flv-ros launch --compose, compose:=true) or lower rate_hz")
+
+
+def _node_class(name: str) -> type:
+    import importlib
+
+    module = importlib.import_module(f"flv_ros.ros.{name}_node")
+    return getattr(module, f"{name.capitalize()}Node")
+
+
+class ComposedGraph:
+    """The loop nodes (and ``extra`` nodes) of one process on one executor.
+
+    Parameters
+    ----------
+    extra : sequence of rclpy nodes
+        Nodes already built (e.g. a capture) spun with the loop; not destroyed here.
+
+    Raises
+    ------
+    flv_ros.core.errors.InputError
+        A node refused a parameter (the nodes built so far are destroyed).
+    """
+
+    def __init__(self, extra: Sequence[Any] = ()) -> None:
+        self.nodes: list[Any] = []
+        self.extra = list(extra)
+        self.executor = None
+        try:
+            for name in LOOP_NODES:
+                node = _node_class(name)()
+                self.nodes.append(node)
+                node.configure()
+        except BaseException:
+            self.close()
+            raise
+        self.plant = self.nodes[-1]
+        self.plant.composed = True  # its real-time warning names the right remedy
+        self.executor = make_executor(self.plant.params.get("executor", "events"))
+        for node in self.nodes + self.extra:
+            self.executor.add_node(node)
+
+    def add(self, node: Any) -> None:
+        """Spin an extra node (not destroyed here) with the loop."""
+        self.extra.append(node)
+        self.executor.add_node(node)
+
+    def failed(self) -> list[str]:
+        """Loop nodes that finished with a non-zero status."""
+        return [n.get_name() for n in self.nodes if n.finished and n.exit_code != 0]
+
+    def spin(self, stop: Callable[[], bool]) -> None:
+        """Spin until the plant is done, a node failed, or ``stop()`` is true."""
+        # what exists now lives as long as the run: keep it out of full collections
+        gc.collect()
+        gc.freeze()
+        future = self.plant.done_future
+        while not stop() and not self.plant.finished and not self.failed() and rclpy.ok():
+            self.executor.spin_until_future_complete(future, timeout_sec=SPIN_CHECK_S)
+
+    def exit_code(self, signum: int = 0) -> int:
+        """The plant's status when it finished, a failed node's, else 128 + signal."""
+        if self.plant.finished:
+            return self.plant.exit_code
+        bad = [n for n in self.nodes if n.finished and n.exit_code != 0]
+        if bad:
+            return bad[0].exit_code
+        return 128 + signum if signum else 0
+
+    def close(self) -> None:
+        """Final health reports, then destroy the loop nodes (before any shutdown)."""
+        for node in self.nodes:
+            if rclpy.ok() and hasattr(node, "publish_final_health"):
+                with contextlib.suppress(Exception):
+                    node.publish_final_health()
+        if self.executor is not None:
+            for node in self.nodes + self.extra:
+                with contextlib.suppress(Exception):
+                    self.executor.remove_node(node)
+        for node in reversed(self.nodes):
+            with contextlib.suppress(Exception):
+                node.destroy_node()
+        self.nodes = []
+        if self.executor is not None:
+            with contextlib.suppress(Exception):
+                self.executor.shutdown(timeout_sec=1.0)
+            self.executor = None
+
+
+CAPTURE_FIELDS = ("data", "arrival", "health", "health_log")
+
+
+def save_capture(capture: Any, path: Path) -> None:
+    """Pickle a capture's record to ``path`` (via ``path.part``, then renamed)."""
+    rec = {"rate_hz": capture.rate_hz, **{k: getattr(capture, k) for k in CAPTURE_FIELDS}}
+    part = path.with_name(path.name + ".part")
+    with open(part, "wb") as f:
+        pickle.dump(rec, f, protocol=pickle.HIGHEST_PROTOCOL)
+    part.replace(path)
+
+
+def load_capture(path: str | Path) -> Any:
+    """A :class:`~flv_ros.ros.capture.Capture` holding the record saved at ``path``
+    (needs an initialised rclpy context; the node subscribes to nothing)."""
+    from flv_ros.ros.capture import Capture
+
+    with open(path, "rb") as f:
+        rec = pickle.load(f)  # noqa: S301 - our own file, written by save_capture
+    cap = Capture("capture_record", topics=[], rate_hz=rec["rate_hz"])
+    for k in CAPTURE_FIELDS:
+        setattr(cap, k, rec[k])
+    return cap
+
+
+def _split_capture(argv: list[str]) -> tuple[list[str], Path | None]:
+    """``--capture FILE`` (before ``--ros-args``) out of ``argv``."""
+    end = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    if "--capture" in argv[:end]:
+        i = argv.index("--capture")
+        if i + 1 >= end:
+            raise InputError("expected a file name", source="--capture")
+        return argv[:i] + argv[i + 2:], Path(argv[i + 1])
+    return argv, None
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console entry point: ``graph [--capture FILE] [--ros-args ...]``; returns the exit
+    status."""
+    from rclpy.signals import SignalHandlerOptions
+
+    try:
+        argv, capture_path = _split_capture(list(sys.argv if args is None else args))
+    except InputError as exc:
+        print(f"[graph] error: {exc}", file=sys.stderr, flush=True)
+        return 2
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = {"signal": 0}
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop["signal"] = signum
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    graph = cap = None
+    rc = 0
+    try:
+        graph = ComposedGraph()
+        if capture_path is not None:
+            from flv_ros.ros.capture import Capture
+
+            cap = Capture(rate_hz=graph.plant.rate_hz,
+                          qos_depth=int(graph.plant.params["qos_depth"]))
+            graph.add(cap)
+        graph.spin(lambda: bool(stop["signal"]))
+        rc = graph.exit_code(stop["signal"])
+        if cap is not None:
+            t_end = time.monotonic() + 0.2  # the plant's last /diagnostics report
+            while time.monotonic() < t_end:
+                graph.executor.spin_once(timeout_sec=0.02)
+            save_capture(cap, capture_path)
+    except InputError as exc:
+        print(f"[graph] error: {exc}", file=sys.stderr, flush=True)
+        rc = 2
+    except Exception:
+        traceback.print_exc()
+        rc = 1
+    finally:
+        if graph is not None:
+            graph.close()
+        if cap is not None:
+            cap.destroy_node()
+        rclpy.try_shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())
