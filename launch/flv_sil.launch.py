@@ -1,51 +1,105 @@
 """ROS 2 launch file of the flv_ros SIL graph (for a ROS 2 install with colcon).
 
-    ros2 launch flv_ros flv_sil.launch.py timing:=lockstep vibration_control:=proposed
+    ros2 launch flv_ros flv_sil.launch.py timing:=lockstep vibration_control:=proposed \\
+        duration_s:=4.0 record:=true bag:=/tmp/run1 compose:=true
 
-Starts plant, ins, estimator and controller (executables under lib/flv_ros) with the
-packaged ``config/flv_ros.yaml``.  The pip equivalent is ``flv-ros launch``, which also
-cleans up FastDDS shared memory and scores lockstep runs.
+Arguments:
+
+* ``timing``: ``lockstep`` | ``real-time``; every node gets it (lockstep: the nodes but
+  the plant run on the plant's ``/clock``, ``use_sim_time``);
+* ``vibration_control``: the controller's mode (none, proposed, notch, ...);
+* ``duration_s``: simulated run length, s (0: the scenario's);
+* ``record`` / ``bag``: ``record:=true`` starts the recorder, writing the bag folder
+  ``bag`` (must not exist; default ``flv_bag_<time>`` in the working directory); the plant
+  waits for it before tick 0;
+* ``params_file``: the nodes' parameter file (default: the packaged
+  ``config/flv_ros.yaml``);
+* ``compose``: ``true`` runs the four nodes in one process (``graph``), same topics.
+
+The run's values go to the nodes in a second, node-specific parameter file written by
+:class:`flv_ros.ros.bringup.Graph` (a plain ``parameters=[{...}]`` dict is a wildcard
+entry and loses against the file's ``plant:`` section: ``duration_s`` was ignored so).
+When the plant (or the composed process) exits, the launch shuts down by itself
+(the recorder closes its bag on the shutdown's SIGINT).
 """
 
 import os
+import time
 
 from ament_index_python.packages import get_package_share_directory
-from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration, PythonExpression
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
+from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchDescription
 
-NODES = ("plant", "ins", "estimator", "controller")
+NODES = ("controller", "estimator", "ins", "plant")
+TIMINGS = ("lockstep", "real-time")
 PARAMS_FILE = os.path.join("config", "flv_ros.yaml")
+TRUE = ("true", "1", "yes", "on")
+
+
+def _nodes(context, *_args, **_kwargs):
+    from flv_ros.bags.launch_hook import recorder_params
+    from flv_ros.bags.preflight import check_output_path
+    from flv_ros.ros.bringup import Graph
+
+    def arg(name: str) -> str:
+        return LaunchConfiguration(name).perform(context)
+
+    timing = arg("timing")
+    if timing not in TIMINGS:
+        raise RuntimeError(f"timing: expected one of {', '.join(TIMINGS)}, got {timing!r}")
+    try:
+        duration = float(arg("duration_s"))
+    except ValueError as exc:
+        raise RuntimeError(f"duration_s: expected a number, got {arg('duration_s')!r}") from exc
+    mode, params_file = arg("vibration_control"), arg("params_file")
+    compose, record = arg("compose").lower() in TRUE, arg("record").lower() in TRUE
+    graph = Graph(timing=timing, duration_s=duration, vibration_control=mode,
+                  params_file=params_file, compose=compose,
+                  wait_for_extra=["recorder"] if record else [])
+    files = [str(graph.params_file), str(graph._override_file())]
+    actions = []
+    if compose:  # no name=: a node-name remap would rename all four nodes
+        main = Node(package="flv_ros", executable="graph", output="screen", parameters=files)
+        actions.append(main)
+    else:
+        for name in NODES:
+            actions.append(Node(package="flv_ros", executable=name, name=name,
+                                output="screen", parameters=files))
+        main = actions[-1]
+    if record:
+        bag = arg("bag") or f"flv_bag_{time.strftime('%Y%m%d-%H%M%S')}"
+        bag = str(check_output_path(bag, source="bag"))
+        rec = recorder_params(bag_dir=bag, timing=timing, vibration_control=mode,
+                              duration_s=duration, params_file=params_file)
+        actions.insert(0, Node(package="flv_ros", executable="recorder", name="recorder",
+                               output="screen", parameters=[rec]))
+    actions.append(RegisterEventHandler(OnProcessExit(
+        target_action=main,
+        on_exit=[EmitEvent(event=Shutdown(reason="the plant finished its run"))])))
+    return actions
 
 
 def generate_launch_description():
     share = get_package_share_directory("flv_ros")
-    params = os.path.join(share, PARAMS_FILE)
-    timing = LaunchConfiguration("timing")
-    sim_time = PythonExpression(["'", timing, "' == 'lockstep'"])
     args = [
         DeclareLaunchArgument("timing", default_value="real-time",
-                              description="real-time | lockstep"),
+                              description="real-time | lockstep", choices=list(TIMINGS)),
         DeclareLaunchArgument("vibration_control", default_value="none",
                               description="controller's vibration-control mode"),
         DeclareLaunchArgument("duration_s", default_value="0.0",
                               description="simulated run length, s (0: the scenario's)"),
-        DeclareLaunchArgument("params_file", default_value=params,
+        DeclareLaunchArgument("params_file", default_value=os.path.join(share, PARAMS_FILE),
                               description="ROS 2 parameter file of the nodes"),
+        DeclareLaunchArgument("record", default_value="false",
+                              description="true: record every contract topic to a bag"),
+        DeclareLaunchArgument("bag", default_value="",
+                              description="bag folder to create with record:=true"),
+        DeclareLaunchArgument("compose", default_value="false",
+                              description="true: the four nodes in one process (graph)"),
     ]
-    nodes = []
-    for name in NODES:
-        extra = {"timing": timing}
-        if name == "plant":
-            extra["duration_s"] = LaunchConfiguration("duration_s")
-        else:
-            extra["use_sim_time"] = sim_time
-        if name == "controller":
-            extra["vibration_control"] = LaunchConfiguration("vibration_control")
-        nodes.append(Node(
-            package="flv_ros", executable=name, name=name, output="screen",
-            parameters=[LaunchConfiguration("params_file"), extra],
-        ))
-    return LaunchDescription(args + nodes)
+    return LaunchDescription([*args, OpaqueFunction(function=_nodes)])

@@ -1,24 +1,26 @@
-"""Graph speed: real time at 500 Hz (drops, latency, CPU per node) and lockstep ticks/s.
+"""Graph speed: real time at 500 Hz (drops, latency, CPU per node) and lockstep ticks/s,
+each for the four node processes and for the composed graph (one process) in one run.
 
     scripts/bench graph [-- --duration 60 --lockstep-duration 10]
 
-1. Real time, all four nodes as processes at ``rate_hz`` for ``--duration`` s: a
-   monitor in this process subscribes to ``/flv/ins/rate`` and ``/flv/controller/command``
+1. Real time, the four nodes as processes, then composed, at ``rate_hz`` for
+   ``--duration`` s each: a monitor in this process subscribes to ``/flv/ins/rate`` and ``/flv/controller/command``
    like ``ros2 topic echo``; drops = ticks missing on either topic (and the nodes' own
    counters); sensor-to-command latency = arrival of the command minus arrival of the INS
    sample it answers (same stamp), both in the monitor's clock; CPU per node from
-   /proc (utime + stime over the window, % of one core); commands that missed their tick.
-2. Lockstep across processes: ticks per second of the graph (mode ``proposed`` when
-   registered) next to a bare-message loop of the same shape (four processes, the same
-   message types, counts and QoS per tick, the INS tick marker included, no numerics)
-   measured in the same run, as a
-   ratio (target >= 0.7) and as a multiple of real time (target >= 2).
+   /proc (utime + stime over the window, % of one core; the composed graph is one
+   process); commands that missed their tick (targets: 4 processes <= 1 %, composed
+   <= 0.1 % with p99 <= 2 ms).
+2. Lockstep, four processes then composed: ticks per second of the graph (mode
+   ``proposed`` when registered) next to a bare-message loop of the four-process shape
+   (the same message types, counts and QoS per tick, the INS tick marker included, no
+   numerics) measured in the same run; targets: composed >= 3x real time and >= 5x the
+   4-process rate.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import subprocess
 import sys
@@ -39,7 +41,7 @@ def _cpu_s(pid: int) -> float:
         return float("nan")
 
 
-def real_time(duration: float) -> dict:
+def real_time(duration: float, compose: bool = False) -> dict:
     import rclpy
 
     from flv_ros.ros import messages as m
@@ -63,7 +65,7 @@ def real_time(duration: float) -> dict:
         window["health"] = {k: dict(v) for k, v in mon.health.items()}
 
     res = launch(timing="real-time", duration=duration + 2.0, echo=False, on_up=on_up,
-                 capture=False)
+                 capture=False, compose=compose)
     time.sleep(0.2)
     stop.set()
     th.join(2.0)
@@ -89,7 +91,8 @@ def real_time(duration: float) -> dict:
             "overruns": plant.get("overruns"), "ticks": plant.get("tick")}
 
 
-def lockstep_graph(duration: float, mode: str) -> tuple[float, dict[str, float]]:
+def lockstep_graph(duration: float, mode: str,
+                   compose: bool = False) -> tuple[float, dict[str, float]]:
     """(ticks/s, CPU per node per tick in us) of a lockstep run: the CPU is read from
     /proc from the moment the graph is up until each node process exits."""
     import threading
@@ -117,7 +120,7 @@ def lockstep_graph(duration: float, mode: str) -> tuple[float, dict[str, float]]
         threading.Thread(target=poll, daemon=True).start()
 
     res = launch(timing="lockstep", duration=duration, vibration_control=mode, echo=False,
-                 on_up=on_up)
+                 on_up=on_up, compose=compose)
     if res["status"] != 0:
         raise RuntimeError(res.get("error"))
     time.sleep(0.1)
@@ -261,125 +264,6 @@ def bare_loop(n_ticks: int) -> float:
     return float(out.split("bare ticks/s")[1].split()[0])
 
 
-# ------------------------------------------------------------------ soak (scripts/soak)
-def _rss_mb(pid: int) -> float:
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return float("nan")
-
-
-def _fds(pid: int) -> int:
-    try:
-        return len(os.listdir(f"/proc/{pid}/fd"))
-    except OSError:
-        return -1
-
-
-def soak(duration: float, bag_dir: str | None) -> int:
-    """Real time at RATE for ``duration`` s with the recorder: drops, RSS and fd growth."""
-    import tempfile
-
-    import rclpy
-
-    from flv_ros.ros import messages as m
-    from flv_ros.ros.capture import Capture, spin_in_thread
-    from flv_ros.tools.launch_cmd import launch
-
-    have_rec = importlib.util.find_spec("flv_ros.ros.recorder_node") is not None
-    bag = None
-    if have_rec:
-        bag = Path(bag_dir) if bag_dir else Path(tempfile.mkdtemp(prefix="flv_soak_")) / "bag"
-    rclpy.init(args=["flv-soak"])
-    mon = Capture("capture", topics=[m.TOPIC_INS_RATE, m.TOPIC_COMMAND, m.TOPIC_INS_TICK])
-    th, stop, _ex = spin_in_thread(mon)
-    samples: dict = {}
-
-    def procs(graph) -> dict[str, int]:
-        out = {n: p.proc.pid for n, p in graph.procs.items()}
-        if "recorder" not in out:  # the recorder runs next to the graph (launch --bag)
-            for pid in os.listdir("/proc"):
-                if pid.isdigit():
-                    try:
-                        cmd = Path(f"/proc/{pid}/cmdline").read_bytes()
-                    except OSError:
-                        continue
-                    env_ok = f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '')}".encode()
-                    if b"flv_ros.ros.recorder_node" in cmd:
-                        try:
-                            if env_ok in Path(f"/proc/{pid}/environ").read_bytes():
-                                out["recorder"] = int(pid)
-                        except OSError:
-                            continue
-        return out
-
-    def on_up(graph, _cap) -> None:
-        time.sleep(5.0)  # warm-up: imports, first allocations, discovery
-        pids = procs(graph)
-        samples["start"] = {n: (_rss_mb(p), _fds(p)) for n, p in pids.items()}
-        c0 = {n: _cpu_s(p) for n, p in pids.items()}
-        t0 = time.perf_counter()
-        time.sleep(max(0.0, duration - 10.0))
-        samples["end"] = {n: (_rss_mb(p), _fds(p)) for n, p in pids.items()}
-        dt = time.perf_counter() - t0
-        samples["cpu"] = {n: 100.0 * (_cpu_s(p) - c0[n]) / dt for n, p in pids.items()}
-        samples["health"] = {k: dict(v) for k, v in mon.health.items()}
-
-    t_start = time.perf_counter()
-    res = launch(timing="real-time", duration=duration, echo=False, on_up=on_up,
-                 capture=False, bag=str(bag) if bag else None)
-    time.sleep(0.5)
-    stop.set()
-    th.join(2.0)
-    n = int(duration * RATE)
-    out = {"status": res["status"], "wall_s": round(time.perf_counter() - t_start, 1)}
-    for topic in (m.TOPIC_INS_RATE, m.TOPIC_INS_TICK, m.TOPIC_COMMAND):
-        # the monitor is not in the plant's start handshake: count from its first tick
-        k = np.round(mon.stamps_ns(topic) * RATE / 1e9).astype(np.int64)
-        k0 = int(k.min()) if k.size else 0
-        out[f"monitor drops {topic} (ticks {k0}..{n - 1})"] = int(
-            (n - k0) - len(set(k.tolist()) & set(range(k0, n))))
-    plant = mon.health.get("plant", {})
-    out["plant late_commands"] = plant.get("late_commands")
-    out["plant overruns"] = plant.get("overruns")
-    ctrl = mon.health.get("controller", {})
-    out["controller watchdog_ticks"] = ctrl.get("watchdog_ticks")
-    if bag is not None:
-        out["recorder rc"] = res.get("recorder_rc")
-        try:
-            from flv_ros.bags.reader import read_bag
-
-            data = read_bag(bag)
-            for topic in (m.TOPIC_TRUTH, m.TOPIC_INS_RATE, m.TOPIC_COMMAND):
-                td = data.topics.get(topic)
-                out[f"bag drops {topic}"] = n - (len(td) if td is not None else 0)
-        except Exception as exc:  # report, do not hide the other figures
-            out["bag read error"] = repr(exc)
-    mon.destroy_node()
-    rclpy.try_shutdown()
-    print(f"soak: real time {RATE:g} Hz, {duration:g} s, recorder "
-          f"{'on -> ' + str(bag) if bag else 'not installed'}")
-    for k, v in out.items():
-        print(f"  {k}: {v}")
-    ok = res["status"] == 0 and all(v == 0 for k, v in out.items() if "drops" in k)
-    growth_ok = True
-    print("  per node: RSS start -> end (MB), growth; open fds start -> end; CPU %")
-    for name, (r0, f0) in samples.get("start", {}).items():
-        r1, f1 = samples["end"].get(name, (float("nan"), -1))
-        g = r1 - r0
-        flag = "" if (g < 5.0 and f1 <= f0) else "  <-- FAIL"
-        growth_ok &= not flag
-        print(f"    {name:10s} {r0:7.1f} -> {r1:7.1f}  {g:+6.2f} MB   fds {f0} -> {f1}   "
-              f"CPU {samples['cpu'].get(name, float('nan')):.1f}{flag}")
-    ok = ok and growth_ok and bool(samples.get("start"))
-    print(f"soak {'PASSED' if ok else 'FAILED'} (zero drops, RSS growth < 5 MB per node, "
-          "no growth of open files)")
-    return 0 if ok else 1
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="scripts/bench graph", description=__doc__)
     parser.add_argument("--duration", type=float, default=60.0, help="real-time window, s")
@@ -392,6 +276,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.soak:
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        from flv_ros.bench.soak import soak
+
         return soak(args.soak, args.bag)
     if args.bare_node:
         return bare_node(args.bare_node[0], int(args.bare_node[1]))
@@ -399,23 +285,36 @@ def main(argv: list[str] | None = None) -> int:
     from flv_ros.core.controller import VIBRATION_MODES
 
     mode = "proposed" if "proposed" in VIBRATION_MODES else "none"
-    rt = real_time(args.duration)
-    print(f"real time {RATE:g} Hz, {args.duration:g} s, 4 node processes: drops {rt['drops']} "
-          f"({rt['samples']} samples seen), plant ticks {rt['ticks']}, commands late for their "
-          f"tick {rt['late_commands']}, timer overruns {rt['overruns']}")
-    print(f"  sensor-to-command latency: median {rt['latency_ms_median']:.3f} ms, "
-          f"p99 {rt['latency_ms_p99']:.3f} ms (target p99 <= 3 ms)")
-    print("  CPU per node (% of one core): " + ", ".join(
-        f"{n} {c:.1f}" for n, c in rt["cpu_percent"].items()))
+    status = 0
+    for compose, shape in ((False, "4 node processes"), (True, "composed, 1 process")):
+        rt = real_time(args.duration, compose)
+        status = status or rt["status"]
+        ticks = int(rt["ticks"] or 0)
+        late = int(rt["late_commands"] or 0)
+        target = "<= 0.1 %" if compose else "<= 1 %"
+        print(f"real time {RATE:g} Hz, {args.duration:g} s, {shape}: drops {rt['drops']} "
+              f"({rt['samples']} samples seen), plant ticks {ticks}, commands late for their "
+              f"tick {late} ({100.0 * late / max(ticks, 1):.2f} %, target {target}), timer "
+              f"overruns {rt['overruns']}")
+        print(f"  sensor-to-command latency: median {rt['latency_ms_median']:.3f} ms, "
+              f"p99 {rt['latency_ms_p99']:.3f} ms"
+              + (" (target p99 <= 2 ms)" if compose else ""))
+        print("  CPU per process (% of one core): " + ", ".join(
+            f"{n} {c:.1f}" for n, c in rt["cpu_percent"].items()))
     n = int(args.lockstep_duration * RATE)
     bare = bare_loop(n)
-    graph, cpu_tick = lockstep_graph(args.lockstep_duration, mode)
-    print(f"lockstep across processes ({mode}): {graph:.0f} ticks/s; bare loop of the same "
-          f"shape {bare:.0f} ticks/s; ratio {graph / bare:.2f} (target >= 0.70); "
-          f"{graph / RATE:.2f}x real time (target >= 2)")
-    print("  lockstep CPU per tick (us, incl. shutdown): " + ", ".join(
-        f"{n} {c:.0f}" for n, c in cpu_tick.items()) + f"; total {sum(cpu_tick.values()):.0f}")
-    return 0 if rt["status"] == 0 else 1
+    rates = {}
+    for compose, shape in ((False, "4 node processes"), (True, "composed, 1 process")):
+        rates[compose], cpu_tick = lockstep_graph(args.lockstep_duration, mode, compose)
+        print(f"lockstep, {shape} ({mode}): {rates[compose]:.0f} ticks/s = "
+              f"{rates[compose] / RATE:.2f}x real time; {rates[compose] / bare:.2f}x the "
+              f"bare 4-process loop ({bare:.0f} ticks/s)")
+        print("  lockstep CPU per tick (us, incl. shutdown): " + ", ".join(
+            f"{k} {c:.0f}" for k, c in cpu_tick.items())
+            + f"; total {sum(cpu_tick.values()):.0f}")
+    print(f"composed / 4-process lockstep: {rates[True] / rates[False]:.2f}x (target >= 5); "
+          f"composed {rates[True] / RATE:.2f}x real time (target >= 3)")
+    return 0 if status == 0 else 1
 
 
 if __name__ == "__main__":

@@ -1,0 +1,279 @@
+"""The package as a ROS user drives it: colcon build, ``ros2 launch``, ``ros2 run``,
+``ros2 topic echo``, ``ros2 param describe`` (the real ROS 2 command line).
+
+``ros2`` comes from a sourced ROS 2 install (``ROS_DISTRO`` set), or else from
+``../shared/ros2-tools/install.sh`` run into this test environment by the ``ros2``
+fixture (the folder is looked up beside the repository root and beside the main
+checkout of a git worktree, or at ``$FLV_ROS2_TOOLS``); without either the tests skip
+with the reason.  One colcon build is shared by the module.
+
+* ``ros2 launch flv_ros flv_sil.launch.py timing:=lockstep duration_s:=2 record:=true
+  bag:=DIR`` ends by itself and the bag, scored by ``flv-ros bag metrics``, equals the
+  offline run of 2 s (so ``duration_s`` is honoured and every tick was recorded);
+* ``flv_sil_composed.launch.py`` (one ``graph`` process) ends by itself after its ticks;
+* ``ros2 run flv_ros plant`` with the three other nodes in real time: ``ros2 topic echo
+  --once`` of every sample topic of the contract shows finite values in physical range
+  and stamps on the tick grid; ``ros2 param describe`` shows the descriptors' ranges.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from tests.conftest import new_domain_id
+from tests.test_colcon import _colcon, _copy_sources
+
+pytest.importorskip("rclpy")
+pytestmark = pytest.mark.graph
+ROOT = Path(__file__).resolve().parents[1]
+CONTRACT = yaml.safe_load((ROOT / "msg_schemas" / "topics.yaml").read_text())
+RATE = float(CONTRACT["rate_hz"])
+# magnitude a physical value of these units cannot reach in this bench
+BOUNDS = {"rad": 10.0, "rad/s": 2000.0, "m": 100.0, "m/s": 1000.0, "rad/m": 100.0,
+          "s": 1.0e4, "dB": 400.0}
+SAMPLE_TYPES = ("geometry_msgs/msg/Vector3Stamped", "std_msgs/msg/Float64MultiArray")
+
+
+def _tools_dir() -> Path | None:
+    cands = [os.environ.get("FLV_ROS2_TOOLS", ""), str(ROOT.parent / "shared" / "ros2-tools")]
+    with contextlib.suppress(OSError, subprocess.SubprocessError):
+        common = subprocess.run(["git", "rev-parse", "--path-format=absolute",
+                                 "--git-common-dir"], cwd=ROOT, capture_output=True,
+                                text=True, timeout=30).stdout.strip()
+        if common:  # a worktree: beside the main checkout
+            cands.append(str(Path(common).parent.parent / "shared" / "ros2-tools"))
+    return next((Path(c) for c in cands if c and (Path(c) / "install.sh").is_file()), None)
+
+
+@pytest.fixture(scope="module")
+def ros2() -> str:
+    if os.environ.get("ROS_DISTRO"):
+        import shutil
+
+        found = shutil.which("ros2")
+        if found:
+            return found
+    exe = Path(sys.executable).parent / "ros2"
+    if exe.is_file():
+        return str(exe)
+    tools = _tools_dir()
+    if tools is None:
+        pytest.skip("no ros2: no sourced ROS 2 install and no ../shared/ros2-tools/install.sh")
+    p = subprocess.run(["bash", str(tools / "install.sh"), sys.executable],
+                       capture_output=True, text=True, timeout=1800)
+    if p.returncode != 0 or not exe.is_file():
+        pytest.skip(f"ros2-tools install failed: {(p.stderr or p.stdout).strip()[-300:]}")
+    return str(exe)
+
+
+@pytest.fixture(scope="module")
+def install(tmp_path_factory, ros2) -> Path:
+    colcon = _colcon()
+    ws = tmp_path_factory.mktemp("ws")
+    _copy_sources(ws / "src" / "flv_ros")
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}:{os.environ['PATH']}")
+    env.pop("PYTHONPATH", None)
+    b = subprocess.run([colcon, "build", "--event-handlers", "console_direct-"], cwd=ws,
+                       env=env, capture_output=True, text=True, timeout=900)
+    assert b.returncode == 0, (b.stdout + b.stderr)[-3000:]
+    return ws / "install" / "flv_ros"
+
+
+def _env(inst: Path) -> dict[str, str]:
+    site = next(inst.glob("lib/python3*/site-packages"))
+    return dict(os.environ, PYTHONPATH=str(site), AMENT_PREFIX_PATH=str(inst),
+                PATH=f"{Path(sys.executable).parent}:{os.environ['PATH']}",
+                PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0")
+
+
+def _stop(procs: list[subprocess.Popen]) -> None:
+    for p in procs:
+        if p.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, signal.SIGINT)
+    for p in procs:
+        try:
+            p.wait(20)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(5)
+
+
+def _launch(ros2: str, inst: Path, cwd: Path, *args: str) -> subprocess.CompletedProcess:
+    p = subprocess.Popen([ros2, "launch", "flv_ros", *args], env=_env(inst), cwd=cwd,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         start_new_session=True)
+    try:
+        out, _ = p.communicate(timeout=300)  # it must end by itself
+    finally:
+        _stop([p])
+    return subprocess.CompletedProcess(p.args, p.returncode, out, "")
+
+
+def test_ros2_launch_lockstep_records_a_bag_equal_to_offline(ros2, install, tmp_path,
+                                                            ros_domain):
+    from flv_ros.core.closed_loop import simulate
+    from flv_ros.core.scenario import load_scenario
+    from flv_ros.core.vehicle import load_vehicle
+    from flv_ros.tools.summary import summarize
+
+    bag = tmp_path / "bag"
+    r = _launch(ros2, install, tmp_path, "flv_sil.launch.py", "timing:=lockstep",
+                "duration_s:=2.0", "record:=true", f"bag:={bag}", "vibration_control:=proposed")
+    assert r.returncode == 0, r.stdout[-3000:]
+    assert "run complete: 1000 ticks" in r.stdout, r.stdout[-3000:]
+    m = subprocess.run([sys.executable, "-m", "flv_ros.tools.cli", "bag", "metrics", str(bag)],
+                       capture_output=True, text=True, timeout=300)
+    assert m.returncode == 0, m.stderr[-2000:]
+    got = json.loads(m.stdout)
+    v = load_vehicle()
+    scen = load_scenario(vehicle=v).with_overrides(duration_s=2.0)
+    ref = summarize(simulate(v, scen, mode="proposed", with_estimator=True), scen)
+    assert got["duration_s"] == 2.0 and got["mode"] == "proposed"
+    for key in ("bending_rms_q_T", "bending_rms_delta", "yaw_bending_rms_q_T"):
+        np.testing.assert_allclose(got[key], ref[key], rtol=1e-12, err_msg=key)
+
+
+def test_ros2_launch_composed_ends_by_itself(ros2, install, tmp_path, ros_domain):
+    r = _launch(ros2, install, tmp_path, "flv_sil_composed.launch.py", "timing:=lockstep",
+                "duration_s:=1.0")
+    assert r.returncode == 0, r.stdout[-3000:]
+    assert "run complete: 500 ticks" in r.stdout, r.stdout[-3000:]
+    assert "[graph-1]" in r.stdout and "[plant-" not in r.stdout  # one process
+
+
+# ------------------------------------------------------------------ ros2 run + echo
+def _echo_topics() -> list[dict]:
+    return [t for t in CONTRACT["topics"] if t["type"] in SAMPLE_TYPES]
+
+
+@pytest.fixture(scope="module")
+def live(ros2, install, tmp_path_factory):
+    """The four nodes by ``ros2 run`` (real time, proposed); one echo of every sample
+    topic and ``ros2 param describe`` outputs."""
+    from flv_ros.ros.bringup import clean_shm, shm_files
+
+    before = shm_files()
+    dom = new_domain_id()
+    cwd = tmp_path_factory.mktemp("live")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("ROS_DOMAIN_ID", str(dom))
+        mp.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        env = _env(install)
+        params = {"plant": ["-p", "duration_s:=300.0"],
+                  "controller": ["-p", "vibration_control:=proposed"]}
+        nodes = [subprocess.Popen(
+            [ros2, "run", "flv_ros", n, "--ros-args", *params.get(n, [])], env=env, cwd=cwd,
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            start_new_session=True) for n in ("controller", "estimator", "ins", "plant")]
+        try:
+            plant = nodes[-1]
+            t_end = time.monotonic() + 120
+            lines = []
+            while time.monotonic() < t_end:
+                line = plant.stdout.readline()
+                lines.append(line)
+                if "graph up" in line or (not line and plant.poll() is not None):
+                    break
+            assert any("graph up" in x for x in lines), "".join(lines[-20:])
+            time.sleep(2.0)  # past the estimators' first locks
+            echoes = {t["name"]: subprocess.Popen(
+                [ros2, "topic", "echo", "--once", "--full-length", t["name"], t["type"]],
+                env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                for t in _echo_topics()}
+            out = {}
+            for name, p in echoes.items():
+                so, se = p.communicate(timeout=120)
+                out[name] = (p.returncode, so, se)
+            desc = {}
+            for node, param in (("controller", "vibration_control"), ("plant", "rate_hz"),
+                                ("plant", "duration_s")):
+                d = subprocess.run([ros2, "param", "describe", f"/{node}", param], env=env,
+                                   cwd=cwd, capture_output=True, text=True, timeout=120)
+                desc[(node, param)] = d.stdout + d.stderr
+            yield out, desc
+        finally:
+            _stop(nodes)
+            clean_shm(before)
+
+
+def _fields(topic: dict, msg: dict) -> list[tuple[str, str, float]]:
+    """(name, units, value) of every contract field of an echoed message."""
+    rows = []
+    if "layout" in topic:
+        lay, data = topic["layout"], msg["data"]
+        for h in lay["header"]:
+            rows.append((h["name"], h["units"], data[h["index"]]))
+        planes = lay["dims"][0]["size"]
+        n = lay["dims"][1]["size"]
+        for p in range(planes):
+            for f in lay["fields"]:
+                rows.append((f"{f['name']}[{p}]", f["units"],
+                             data[lay["data_offset"] + p * n + f["index"]]))
+        assert len(data) == lay["data_offset"] + planes * n, (topic["name"], len(data))
+    else:
+        for key, f in topic.get("fields", {}).items():
+            part, comp = key.split(".")
+            rows.append((key, f["units"], msg[part][comp]))
+    return rows
+
+
+def _stamp_tick(topic: dict, msg: dict) -> float:
+    if "layout" in topic:
+        return msg["data"][0] * RATE
+    s = msg["header"]["stamp"]
+    return (s["sec"] + s["nanosec"] * 1e-9) * RATE
+
+
+@pytest.mark.parametrize("topic", _echo_topics(), ids=lambda t: t["name"])
+def test_topic_echo_shows_physical_values(live, topic):
+    out, _ = live
+    rc, so, se = out[topic["name"]]
+    assert rc == 0 and so.strip(), f"{topic['name']}: {se[-500:]}"
+    msg = yaml.safe_load(so.split("\n---")[0])
+    k = _stamp_tick(topic, msg)
+    assert k >= 0 and abs(k - round(k)) < 1e-6, f"{topic['name']}: stamp off the tick grid"
+    for name, units, value in _fields(topic, msg):
+        assert np.isfinite(value), f"{topic['name']} {name}: {value}"
+        if units in BOUNDS:
+            assert abs(value) <= BOUNDS[units], f"{topic['name']} {name} = {value} {units}"
+        if name.startswith("omega"):  # frequencies: positive, or 0 = none/off
+            assert value >= 0.0, f"{topic['name']} {name} = {value}"
+
+
+@pytest.mark.xfail(strict=True, reason="digests still sit in physical messages "
+                   "(/flv/controller/command vector.x, /flv/ins/tick vector.z, "
+                   "/flv/estimator/modes data[2]): their removal is issue 15 item 1 "
+                   "(branch rosarch), not landed in this branch")
+def test_topic_echo_shows_no_digest(live):
+    out, _ = live
+    carrying = []
+    for topic in _echo_topics():
+        names = [k for k, f in topic.get("fields", {}).items() if "digest" in f["meaning"]]
+        names += [h["name"] for h in topic.get("layout", {}).get("header", [])
+                  if "digest" in h["meaning"] or h["name"] == "digest"]
+        if names and out[topic["name"]][1].strip():
+            carrying.append(f"{topic['name']}: {', '.join(names)}")
+    assert not carrying, "digest values in echoed messages: " + "; ".join(carrying)
+
+
+def test_param_describe_shows_descriptors(live):
+    _, desc = live
+    text = desc[("controller", "vibration_control")]
+    assert "Type: string" in text and "Description:" in text, text
+    assert "proposed" in text, text  # the modes are named in the description
+    text = desc[("plant", "rate_hz")]
+    assert "Type: double" in text and "Min value: 10.0" in text and "Max value: 5000.0" in text
+    text = desc[("plant", "duration_s")]
+    assert "Min value: 0.0" in text, text
