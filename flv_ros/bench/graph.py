@@ -4,13 +4,13 @@ each for the four node processes and for the composed graph (one process) in one
     scripts/bench graph [-- --duration 60 --lockstep-duration 10]
 
 1. Real time, the four nodes as processes, then composed, at ``rate_hz`` for
-   ``--duration`` s each: a monitor in this process subscribes to ``/flv/ins/rate`` and ``/flv/controller/command``
-   like ``ros2 topic echo``; drops = ticks missing on either topic (and the nodes' own
-   counters); sensor-to-command latency = arrival of the command minus arrival of the INS
-   sample it answers (same stamp), both in the monitor's clock; CPU per node from
-   /proc (utime + stime over the window, % of one core; the composed graph is one
-   process); commands that missed their tick (targets: 4 processes <= 1 %, composed
-   <= 0.1 % with p99 <= 2 ms).
+   ``--duration`` s each: a monitor in this process subscribes to ``/flv/ins/rate`` and
+   ``/flv/controller/command`` like ``ros2 topic echo``; drops = ticks missing on either
+   topic (and the nodes' own counters); sensor-to-command latency = arrival of the
+   command minus arrival of the INS sample it answers (same stamp), both in the
+   monitor's clock; CPU per node from /proc (utime + stime over the window, % of one
+   core; the composed graph is one process); commands that missed their tick (targets:
+   4 processes <= 1 %, composed <= 0.1 % with p99 <= 2 ms).
 2. Lockstep, four processes then composed: ticks per second of the graph (mode
    ``proposed`` when registered) next to a bare-message loop of the four-process shape
    (the same message types, counts and QoS per tick, the INS tick marker included, no
