@@ -33,9 +33,9 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from flv_ros.wire.nodes import LOOP_NODES as NODES  # the node registry
 from launch import LaunchDescription
 
-NODES = ("controller", "estimator", "ins", "plant")
 TIMINGS = ("lockstep", "real-time")
 PARAMS_FILE = os.path.join("config", "flv_ros.yaml")
 TRUE = ("true", "1", "yes", "on")
@@ -67,10 +67,10 @@ def _nodes(context, *_args, **_kwargs):
         main = Node(package="flv_ros", executable="graph", output="screen", parameters=files)
         actions.append(main)
     else:
-        for name in NODES:
+        for name in NODES:  # the plant waits for the others before tick 0
             actions.append(Node(package="flv_ros", executable=name, name=name,
                                 output="screen", parameters=files))
-        main = actions[-1]
+        main = actions[NODES.index("plant")]
     if record:
         bag = arg("bag") or f"flv_bag_{time.strftime('%Y%m%d-%H%M%S')}"
         bag = str(check_output_path(bag, source="bag"))

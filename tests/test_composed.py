@@ -139,7 +139,7 @@ def test_composed_lockstep_equals_offline(ros_domain):
 @pytest.mark.graph
 def test_capture_losing_ticks_fails_the_launch(ros_domain, tmp_path, monkeypatch, capsys):
     pytest.importorskip("rclpy")
-    from flv_ros.ros import messages as m
+    from flv_ros import wire as m
     from flv_ros.tools import launch_cmd
 
     real = launch_cmd._load_capture

@@ -44,7 +44,7 @@ def _cpu_s(pid: int) -> float:
 def real_time(duration: float, compose: bool = False) -> dict:
     import rclpy
 
-    from flv_ros.ros import messages as m
+    from flv_ros import wire as m
     from flv_ros.ros.capture import Capture, spin_in_thread
     from flv_ros.tools.launch_cmd import launch
 
@@ -139,8 +139,10 @@ def bare_node(name: str, n_ticks: int) -> int:
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64MultiArray
 
-    from flv_ros.ros import messages as m
-    from flv_ros.ros.common import TickSync, clock_qos, loop_qos, make_executor
+    from flv_ros import wire as m
+    from flv_ros.ros import messages as msgs
+    from flv_ros.ros.qos import clock_qos, loop_qos
+    from flv_ros.ros.runner import make_executor
 
     rclpy.init()
     node = Node(f"bare_{name}")
@@ -150,7 +152,7 @@ def bare_node(name: str, n_ticks: int) -> int:
     est = Float64MultiArray(data=[0.0] * (m.ESTIMATE_OFFSET + 2 * m.NF_ESTIMATE))
 
     def v3(k: int) -> Vector3Stamped:
-        return m.planes_stamped(m.time_msg(m.tick_to_stamp_ns(k, RATE)), (0.0, 0.0))
+        return msgs.planes_stamped(msgs.time_msg(m.tick_to_stamp_ns(k, RATE)), (0.0, 0.0))
 
     if name == "plant":
         p_truth = node.create_publisher(Float64MultiArray, m.TOPIC_TRUTH, q)
@@ -160,7 +162,7 @@ def bare_node(name: str, n_ticks: int) -> int:
         def tick(k: int) -> None:
             truth.data[1] = float(k)
             p_truth.publish(truth)
-            p_clock.publish(m.clock_msg(m.tick_to_stamp_ns(k, RATE)))
+            p_clock.publish(msgs.clock_msg(m.tick_to_stamp_ns(k, RATE)))
             p_defl.publish(v3(k))
 
         def on_cmd(_msg) -> None:
@@ -200,13 +202,22 @@ def bare_node(name: str, n_ticks: int) -> int:
         def key(msg) -> int:
             return m.stamp_ns_to_tick(m.stamp_ns(msg), RATE)
 
-        sync = TickSync([key, key, key, m.array_tick],
-                        lambda items: p_cmd.publish(items[0]))
-        sub = [node.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, sync.subscriber(0), q),
-               node.create_subscription(Vector3Stamped, m.TOPIC_INS_ANGLE, sync.subscriber(1), q),
-               node.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, sync.subscriber(2), q),
-               node.create_subscription(Float64MultiArray, m.TOPIC_ESTIMATE, sync.subscriber(3),
-                                        q)]
+        held: dict[int, list] = {}  # tick -> its messages so far; all four: the command
+
+        def join(tick):  # a subscription callback adding to its tick
+            def put(msg) -> None:
+                items = held.setdefault(tick(msg), [])
+                items.append(msg)
+                if len(items) == 4:  # answer with a sample message, as the controller
+                    del held[tick(msg)]
+                    p_cmd.publish(next(x for x in items if isinstance(x, Vector3Stamped)))
+            return put
+
+        sub = [node.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, join(key), q),
+               node.create_subscription(Vector3Stamped, m.TOPIC_INS_ANGLE, join(key), q),
+               node.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, join(key), q),
+               node.create_subscription(Float64MultiArray, m.TOPIC_ESTIMATE,
+                                        join(m.array_tick), q)]
     if name != "plant":  # the others mimic use_sim_time's /clock subscription
         node.create_subscription(Clock, m.TOPIC_CLOCK, lambda _m: None, 1)
     ex = make_executor("events")

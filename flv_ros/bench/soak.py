@@ -40,7 +40,7 @@ def soak(duration: float, bag_dir: str | None) -> int:
 
     import rclpy
 
-    from flv_ros.ros import messages as m
+    from flv_ros import wire as m
     from flv_ros.ros.capture import Capture, spin_in_thread
     from flv_ros.tools.launch_cmd import launch
 

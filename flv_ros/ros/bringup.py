@@ -30,13 +30,15 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from flv_ros.ros.common import DONE_MARK, READY_MARK
+from flv_ros.ros.node_base import DONE_MARK, READY_MARK
+from flv_ros.wire.nodes import START_ORDER
+from flv_ros.wire.nodes import STOP_ORDER as LOOP_STOP_ORDER
 
 HOLD_MARK = "flv_ros: hold for restart"  # the plant's log line (plant_node.HOLD_MARK)
 
-NODES = ("controller", "estimator", "ins", "plant")  # start order
-STOP_ORDER = ("graph", "plant", "ins", "estimator", "controller")
+NODES = START_ORDER  # start order: consumers first (the node registry)
 COMPOSED = "graph"  # the one process of the composed graph (flv_ros.ros.graph_node)
+STOP_ORDER = (COMPOSED, *LOOP_STOP_ORDER)  # producers first
 SHM_DIR = Path("/dev/shm")
 
 

@@ -39,9 +39,11 @@ from typing import Any
 import rclpy
 
 from flv_ros.core.errors import InputError
-from flv_ros.ros.common import SPIN_CHECK_S, make_executor
+from flv_ros.ros.runner import SPIN_CHECK_S, make_executor
+from flv_ros.wire.nodes import START_ORDER
+from flv_ros.wire.nodes import node as node_spec
 
-LOOP_NODES = ("controller", "estimator", "ins", "plant")  # built consumers first
+LOOP_NODES = START_ORDER  # built consumers first (the node registry)
 LATE_WARN_SHARE = 0.01  # real time: the plant warns once when more commands are late
 
 
@@ -71,7 +73,7 @@ def late_warning(late: int, ticks: int, overruns: int, rate_hz: float,
 def _node_class(name: str) -> type:
     import importlib
 
-    module = importlib.import_module(f"flv_ros.ros.{name}_node")
+    module = importlib.import_module(node_spec(name).module)
     return getattr(module, f"{name.capitalize()}Node")
 
 

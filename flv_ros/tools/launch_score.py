@@ -111,7 +111,7 @@ def write_summary(result: dict[str, Any], *, out: Path, timing: str, vibration_c
     IncompleteRun
         The capture misses ticks the plant ran (nothing is written).
     """
-    from flv_ros.ros import messages as m
+    from flv_ros import wire as m
     from flv_ros.tools.sim_cmd import load_inputs, save_timeseries, write_json
     from flv_ros.tools.summary import summarize
 
