@@ -314,17 +314,19 @@ def main(argv: list[str] | None = None) -> int:
             f"{n} {c:.1f}" for n, c in rt["cpu_percent"].items()))
     n = int(args.lockstep_duration * RATE)
     bare = bare_loop(n)
-    rates = {}
-    for compose, shape in ((False, "4 node processes"), (True, "composed, 1 process")):
-        rates[compose], cpu_tick = lockstep_graph(args.lockstep_duration, mode, compose)
-        print(f"lockstep, {shape} ({mode}): {rates[compose]:.0f} ticks/s = "
-              f"{rates[compose] / RATE:.2f}x real time; {rates[compose] / bare:.2f}x the "
-              f"bare 4-process loop ({bare:.0f} ticks/s)")
-        print("  lockstep CPU per tick (us, incl. shutdown): " + ", ".join(
-            f"{k} {c:.0f}" for k, c in cpu_tick.items())
-            + f"; total {sum(cpu_tick.values()):.0f}")
-    print(f"composed / 4-process lockstep: {rates[True] / rates[False]:.2f}x (target >= 5); "
-          f"composed {rates[True] / RATE:.2f}x real time (target >= 3)")
+    # the modes: the best one, and "none" (no estimator numerics: the transport's share)
+    for m_ in dict.fromkeys((mode, "none")):
+        rates = {}
+        for compose, shape in ((False, "4 node processes"), (True, "composed, 1 process")):
+            rates[compose], cpu_tick = lockstep_graph(args.lockstep_duration, m_, compose)
+            print(f"lockstep, {shape} ({m_}): {rates[compose]:.0f} ticks/s = "
+                  f"{rates[compose] / RATE:.2f}x real time; {rates[compose] / bare:.2f}x the "
+                  f"bare 4-process loop ({bare:.0f} ticks/s)")
+            print("  lockstep CPU per tick (us, incl. shutdown): " + ", ".join(
+                f"{k} {c:.0f}" for k, c in cpu_tick.items())
+                + f"; total {sum(cpu_tick.values()):.0f}")
+        print(f"lockstep ({m_}): composed / 4-process {rates[True] / rates[False]:.2f}x "
+              f"(target >= 5); composed {rates[True] / RATE:.2f}x real time (target >= 3)")
     return 0 if status == 0 else 1
 
 
