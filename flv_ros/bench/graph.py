@@ -129,6 +129,19 @@ def lockstep_graph(duration: float, mode: str,
     return duration * RATE / res["run_wall_s"], per_tick
 
 
+def offline_rate(duration: float, mode: str) -> float:
+    """Ticks/s of :func:`flv_ros.core.closed_loop.simulate` (estimator on), this process."""
+    from flv_ros.core.closed_loop import simulate
+    from flv_ros.core.scenario import load_scenario
+    from flv_ros.core.vehicle import load_vehicle
+
+    v = load_vehicle()
+    scen = load_scenario(vehicle=v)
+    t0 = time.perf_counter()
+    simulate(v, scen, mode=mode, duration=duration, with_estimator=True)
+    return duration * RATE / (time.perf_counter() - t0)
+
+
 # ------------------------------------------------------------------ the bare loop
 def bare_node(name: str, n_ticks: int) -> int:
     """One node of the bare loop: same topics, types, counts and QoS; no numerics."""
@@ -316,6 +329,9 @@ def main(argv: list[str] | None = None) -> int:
     bare = bare_loop(n)
     # the modes: the best one, and "none" (no estimator numerics: the transport's share)
     for m_ in dict.fromkeys((mode, "none")):
+        off = offline_rate(args.lockstep_duration, m_)
+        print(f"offline loop ({m_}, the same numerics without ROS): {off:.0f} ticks/s, the "
+              "ceiling of any lockstep graph")
         rates = {}
         for compose, shape in ((False, "4 node processes"), (True, "composed, 1 process")):
             rates[compose], cpu_tick = lockstep_graph(args.lockstep_duration, m_, compose)
