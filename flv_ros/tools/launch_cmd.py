@@ -133,7 +133,12 @@ def launch(
     elif capture:
         from flv_ros.ros.capture import Capture, spin_in_thread
 
-        cap = Capture(rate_hz=rate or _scenario_rate(scenario, vehicle))
+        cap_rate = rate or _scenario_rate(scenario, vehicle)
+        depth = 1000
+        if timing == "lockstep" and params is None:  # queues as deep as the run: a capture
+            depth = min(100000, _run_ticks(scenario, vehicle, duration, cap_rate) + 1000)
+            common["qos_depth"] = depth  # in another process that falls behind loses nothing
+        cap = Capture(rate_hz=cap_rate, qos_depth=depth)
         th, stop_spin, _ex = spin_in_thread(cap)
     extra = (["capture"] if capture else []) + (["recorder"] if bag_path else [])
     graph = Graph(timing=timing, duration_s=duration or 0.0,
@@ -264,6 +269,15 @@ def _stop_recorder(proc: Any) -> int:
     if hasattr(proc.log_file, "close"):
         proc.log_file.close()
     return rc
+
+
+def _run_ticks(scenario: str | None, vehicle: str | None, duration: float | None,
+               rate: float) -> int:
+    from flv_ros.core.scenario import load_scenario
+    from flv_ros.core.vehicle import load_vehicle
+
+    sc = load_scenario(scenario, vehicle=load_vehicle(vehicle))
+    return int(round((duration or sc.duration_s) * rate))
 
 
 def _scenario_rate(scenario: str | None, vehicle: str | None) -> float:
