@@ -5,7 +5,8 @@ run is refused naming both counts, the latency percentiles equal numpy's on the 
 pairs, the late-share warning's threshold and wording.  Graph (one process each): the
 composed lockstep run equals ``flv-ros sim`` sample for sample; a capture that loses
 ticks (injected deterministically into the record the composed process hands back)
-makes ``flv-ros launch`` exit 1 naming captured against run, writing nothing; a real-time
+makes ``flv-ros launch`` and the main job (``scripts/run``) exit 1 naming captured
+against run, writing nothing; a real-time
 run with ``--out`` writes the late share and latency percentiles.
 """
 
@@ -157,6 +158,14 @@ def test_capture_losing_ticks_fails_the_launch(ros_domain, tmp_path, monkeypatch
     assert rc == 1
     assert "capture incomplete: 100 of 500 ticks captured" in err, err
     assert not (out / "summary.json").exists()
+    # the main job (scripts/run, composed by default) follows the same rule
+    from flv_ros.tools import main_job
+
+    job = tmp_path / "job"
+    rc = main_job.main(["--mode", "none", "--duration", "1", "--no-bag", "--out", str(job)])
+    err = capsys.readouterr().err
+    assert rc == 1 and "capture incomplete: 100 of 500 ticks captured" in err, err
+    assert not (job / "summary.json").exists()
 
 
 @pytest.mark.graph
