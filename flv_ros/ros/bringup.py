@@ -1,7 +1,9 @@
 """Process management of the node graph: start, wait for it, stop in order, clean up.
 
 Used by ``flv-ros launch``, the main job, the graph tests and the graph benchmark.
-Every node runs as its own process (``python -m flv_ros.ros.<name>_node --ros-args ...``).
+Every node runs as its own process (``python -m flv_ros.ros.<name>_node --ros-args ...``),
+or, composed, the four in one process (``python -m flv_ros.ros.graph_node``, named
+``graph``; it logs the plant's marks).
 Start order is consumers first (controller, estimator, ins, plant), stop order is
 producers first (plant, ins, estimator, controller), each with SIGINT, then SIGTERM,
 then SIGKILL after a grace period.  FastDDS shared-memory files in ``/dev/shm`` that
