@@ -92,6 +92,24 @@ def test_late_warning_threshold_and_remedy():
     assert late_warning(0, 0, 0, 500.0, False) is None
 
 
+def test_compose_refuses_node_restart_faults_before_starting(tmp_path):
+    import subprocess
+    import sys
+
+    from tests.helpers_core import scenario_dict, write_yaml
+
+    d = scenario_dict()
+    d.update(duration_s=3.0, settle_s=1.0, faults=[{"kind": "node_restart", "start_s": 1.0,
+                                      "node": "controller"}])
+    path = write_yaml(tmp_path / "restart.yaml", d)
+    p = subprocess.run([sys.executable, "-m", "flv_ros.tools.cli", "launch", "--compose",
+                        "--scenario", str(path), "--quiet"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert "--compose" in p.stderr and "4-process graph" in p.stderr, p.stderr
+    assert "graph up" not in p.stderr
+
+
 # ------------------------------------------------------------------ graph runs
 def _ns(**kw) -> argparse.Namespace:
     base = dict(params=None, mode="lockstep", duration=1.0, vibration_control="none",
