@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 RATE = 500.0
+STALL_S = 30.0  # bare loop: no tick for this long is a stall (a lost message), s
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
@@ -250,8 +251,14 @@ def bare_node(name: str, n_ticks: int) -> int:
         state["future"] = done
         t0 = time.perf_counter()
         tick(0)
+        last = (0, time.monotonic())
         while not state["done"]:  # as run_node spins the graph's nodes
             ex.spin_until_future_complete(done, timeout_sec=0.05)
+            if state["k"] != last[0]:
+                last = (state["k"], time.monotonic())
+            elif time.monotonic() - last[1] > STALL_S:  # a lost message: no answer comes
+                print(f"bare loop stalled at tick {state['k']}", flush=True)
+                return 1
         print(f"bare ticks/s {n_ticks / (state['t1'] - t0):.1f}", flush=True)
     else:
         try:
@@ -274,8 +281,11 @@ def bare_loop(n_ticks: int) -> float:
                                stderr=subprocess.DEVNULL)
               for n in ("controller", "estimator", "ins")]
     try:
-        out = subprocess.run(cmd + ["plant", str(n_ticks)], capture_output=True, text=True,
-                             timeout=300).stdout
+        try:
+            out = subprocess.run(cmd + ["plant", str(n_ticks)], capture_output=True,
+                                 text=True, timeout=300).stdout
+        except subprocess.TimeoutExpired:
+            out = "bare loop timed out"
     finally:
         for p in others:
             p.send_signal(2)
@@ -285,6 +295,9 @@ def bare_loop(n_ticks: int) -> float:
             except subprocess.TimeoutExpired:
                 p.kill()
         clean_shm(before)
+    if "bare ticks/s" not in out:
+        print(f"  bare loop failed: {out.strip()[-200:]}", flush=True)
+        return float("nan")
     return float(out.split("bare ticks/s")[1].split()[0])
 
 
