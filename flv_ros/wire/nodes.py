@@ -51,6 +51,7 @@ NODES: tuple[NodeSpec, ...] = (
         (t.TOPIC_COMMAND, VECTOR3_STAMPED), (t.TOPIC_FREQUENCY_IN_USE, FLOAT64_ARRAY),
         _DIAG)),
     NodeSpec("recorder", False, ()),
+    NodeSpec("graph", False, ()),  # the four loop nodes composed in one process
 )
 
 LOOP_NODES: tuple[str, ...] = tuple(n.name for n in NODES if n.loop)  # data-flow order
