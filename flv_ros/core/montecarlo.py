@@ -83,9 +83,12 @@ fraction of runs whose bending content grew by more than 6 dB, the fraction with
 zeta_hat < ``DAMPING_MIN`` and the distribution of zeta_hat.
 
 The loop is :func:`flv_ros.core.batch.simulate_batch` (validated against ``simulate``);
-chunks of runs go to worker processes (``concurrent.futures``), results are assembled
-in run order, so a campaign is deterministic for a given seed and independent of the
-number of workers.
+a chunk of runs (:func:`run_chunk`) is the unit of work.  :func:`run_campaign` sends the
+chunks to local worker processes (``concurrent.futures``); :mod:`flv_ros.campaign` sends
+them to a Dask cluster and keeps a results store.  Results are assembled in run order, so
+a campaign is deterministic for a given seed and independent of the number of workers.
+The failure fraction of each design comes with its Clopper-Pearson interval
+(:mod:`flv_ros.core.mc_stats`).
 """
 
 from __future__ import annotations
@@ -101,6 +104,7 @@ from scipy import signal
 
 from flv_ros.core.batch import MODES, BatchVehicle, simulate_batch
 from flv_ros.core.estimator import bands_from_table
+from flv_ros.core.mc_stats import failure_record
 from flv_ros.core.metrics import band_pass
 from flv_ros.core.scenario import Scenario, load_scenario
 from flv_ros.core.vehicle import PLANES, Vehicle, load_vehicle
@@ -114,6 +118,9 @@ DAMPING_LAG_S = 1.0  # s: lag of the envelope's AR(1) fit (module docstring)
 DAMPING_TRIM_S = 0.5  # s: cut at both ends of the post-settle window (edge effects)
 AERO_KEYS = ("Cz_alpha", "Cx0", "Cz_q", "Cm_q", "Cy_beta", "Cy_r", "Cn_r")
 MC_TAG = 0x4D43
+# per-run result arrays of run_chunk (first axis: run), in the order the store keeps them
+RESULT_KEYS = ("stable", "bounded", "limit_late", "clamps", "content", "growth_db",
+               "growth_5s_db", "damping", "omega_factor")
 
 
 @dataclass(frozen=True)
@@ -137,7 +144,14 @@ class Campaign:
     modes: tuple[str, ...] = MODES
     dispersion: Dispersion = field(default_factory=Dispersion)
     band_margin: float = 0.30
-    chunk: int = 250  # runs per batch: per-tick Python overhead is shared by more runs
+    chunk: int = 250  # runs per batch (task): per-tick Python overhead is shared by more runs
+    target_failure: float | None = None  # bound on the failure probability (mc_stats)
+
+    def tasks(self) -> list[list[int]]:
+        """The runs of each task: consecutive ranges of ``chunk`` runs (fixed by the
+        campaign, not by the workers, so a resumed campaign has the same tasks)."""
+        return [list(range(i, min(i + self.chunk, self.n_runs)))
+                for i in range(0, self.n_runs, self.chunk)]
 
 
 def draw(seed: int, r: int, d: Dispersion) -> dict:
@@ -169,8 +183,11 @@ def run_scenario(base: Scenario, dr: dict) -> Scenario:
     return base.with_overrides(seed=dr["seed"], sensor=sensor)
 
 
-def campaign_scenario(c: Campaign, vehicle: Vehicle) -> Scenario:
-    sc = load_scenario(vehicle=vehicle)
+def campaign_scenario(c: Campaign, vehicle: Vehicle, scenario_path: str | None = None
+                      ) -> Scenario:
+    """The campaign's base scenario: ``scenario_path`` (None: the packaged one) over the
+    campaign's flight-time window."""
+    sc = load_scenario(scenario_path, vehicle=vehicle)
     return sc.with_overrides(duration_s=c.duration_s, flight_time_start_s=c.flight_time_start_s,
                              name=f"mc-{c.flight_time_start_s:g}s-{c.duration_s:g}s")
 
@@ -186,11 +203,12 @@ def window_bands(vehicle: Vehicle, t0: float, t1: float, margin: float) -> list:
 
 
 def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
-              progress: Callable[[float], None] | None = None) -> dict:
+              progress: Callable[[float], None] | None = None,
+              scenario_path: str | None = None) -> dict:
     """Simulate runs ``runs`` of the campaign; per-run metrics (module docstring)."""
     vehicle = load_vehicle(vehicle_path)
     draws = [draw(c.seed, r, c.dispersion) for r in runs]
-    base = campaign_scenario(c, vehicle)
+    base = campaign_scenario(c, vehicle, scenario_path)
     scs = [run_scenario(base, dr) for dr in draws]
     bands = window_bands(vehicle, c.flight_time_start_s,
                          c.flight_time_start_s + c.duration_s, c.band_margin)
@@ -282,34 +300,38 @@ def _rms(y: np.ndarray) -> np.ndarray:
 
 
 def _worker(args) -> dict:
-    c, runs, path = args
-    return run_chunk(c, runs, path)
+    c, runs, path, spath = args
+    return run_chunk(c, runs, path, scenario_path=spath)
 
 
 def run_campaign(c: Campaign, *, workers: int = 1, vehicle_path: str | None = None,
-                 progress: Callable[[int, int], None] | None = None) -> dict:
+                 progress: Callable[[int, int], None] | None = None,
+                 scenario_path: str | None = None) -> dict:
     """All chunks (in worker processes when ``workers`` > 1), assembled in run order."""
-    chunks = [list(range(i, min(i + c.chunk, c.n_runs))) for i in range(0, c.n_runs, c.chunk)]
+    chunks = c.tasks()
     parts: list[dict] = []
     done = 0
     if workers <= 1:
         for ch in chunks:
-            parts.append(run_chunk(c, ch, vehicle_path))
+            parts.append(run_chunk(c, ch, vehicle_path, scenario_path=scenario_path))
             done += len(ch)
             if progress:
                 progress(done, c.n_runs)
     else:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
         with ProcessPoolExecutor(max_workers=workers) as ex:
-            for part in ex.map(_worker, [(c, ch, vehicle_path) for ch in chunks]):
+            for part in ex.map(_worker, [(c, ch, vehicle_path, scenario_path) for ch in chunks]):
                 parts.append(part)
                 done += len(part["runs"])
                 if progress:
                     progress(done, c.n_runs)
-    cat = {k: np.concatenate([p[k] for p in parts]) for k in
-           ("stable", "bounded", "limit_late", "clamps", "content", "growth_db",
-            "growth_5s_db", "damping", "omega_factor")}
-    cat["runs"] = [r for p in parts for r in p["runs"]]
+    return concat_parts(parts)
+
+
+def concat_parts(parts: Sequence[dict]) -> dict:
+    """Chunk results joined in the order given (``runs``: the run indices)."""
+    cat = {k: np.concatenate([p[k] for p in parts]) for k in RESULT_KEYS}
+    cat["runs"] = [int(r) for p in parts for r in p["runs"]]
     return cat
 
 
@@ -323,16 +345,18 @@ def _dist(x: np.ndarray) -> dict:
 
 
 def summarize_campaign(c: Campaign, res: dict) -> dict:
-    """Stable fractions and suppression distributions per control mode (JSON-able)."""
+    """Stable fractions, failure intervals and suppression distributions per control mode
+    over the runs of ``res`` (JSON-able)."""
     modes = list(c.modes)
     i0 = modes.index("none") if "none" in modes else None
-    out = {"n_runs": c.n_runs, "seed": c.seed, "duration_s": c.duration_s,
+    out = {"n_runs": len(res["runs"]), "seed": c.seed, "duration_s": c.duration_s,
            "flight_time_start_s": c.flight_time_start_s, "dispersion": vars(c.dispersion),
            "band_margin": c.band_margin, "modes": {}}
     content = res["content"]
     for m, name in enumerate(modes):
         st = res["stable"][:, m]
         rec = {"stable_fraction": float(np.mean(st)), "n_unstable": int(np.sum(~st)),
+               "failure": failure_record(st, c.target_failure),
                "bounded_fraction": float(np.mean(res["bounded"][:, m])),
                "servo_limit_late_fraction": float(np.mean(res["limit_late"][:, m])),
                "unstable_runs": [int(res["runs"][i]) for i in np.flatnonzero(~st)][:50],

@@ -1,97 +1,122 @@
-"""``flv-ros montecarlo -n N [--workers W] --out DIR``: dispersed-vehicle campaign.
+"""``flv-ros montecarlo [--campaign FILE] [-n N] [--workers W | --scheduler ADDR] --out DIR``.
 
-Every run flies every control mode (paired, same dispersion and noise); see
-:mod:`flv_ros.core.montecarlo` for the dispersions, the estimator bands and the metrics,
-and :mod:`flv_ros.core.batch` for the vectorized loop.  Writes ``DIR/montecarlo.json``
-(stable fractions, suppression distributions per mode, wall time) and
-``DIR/montecarlo.md`` (the table); a progress bar goes to stderr.
+A dispersed-vehicle campaign on Dask (:mod:`flv_ros.campaign`; the numerics are
+:mod:`flv_ros.core.montecarlo`): every run flies every design (control mode), paired.
+The campaign is the file's keys (:mod:`flv_ros.campaign.spec`) overridden by the flags
+given.  Each finished task goes to the store under ``DIR`` as it arrives;
+``--resume`` continues an interrupted campaign with the missing tasks only.  From the
+store: ``DIR/montecarlo.json`` (stable fractions, failure intervals, suppression
+distributions per design, failed tasks with their seeds) and ``DIR/montecarlo.md``.
+Progress on stderr (a bar on a terminal, a line every 10 s otherwise).  Exit 0 when
+every run is stored, 1 when some task failed (the report is still written), 2 for bad
+input (nothing written), 130 when interrupted (the store keeps the finished tasks).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
+from flv_ros.campaign.progress import Progress
+from flv_ros.campaign.runner import dask_client, run_tasks
+from flv_ros.campaign.spec import CampaignSpec, from_args
+from flv_ros.campaign.store import Store
 from flv_ros.core.batch import MODES
 from flv_ros.core.errors import InputError
-from flv_ros.core.montecarlo import Campaign, fmt_table, run_campaign, summarize_campaign
+from flv_ros.core.mc_stats import fmt_failures
+from flv_ros.core.montecarlo import fmt_table, summarize_campaign
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("-n", "--runs", type=int, default=1000, help="number of runs")
-    parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    parser.add_argument("--out", required=True, help="output directory")
-    parser.add_argument("--seed", type=int, default=1, help="campaign seed (default 1)")
-    parser.add_argument("--duration", type=float, default=30.0, help="run length, s")
-    parser.add_argument("--start", type=float, default=60.0, help="flight time at start, s")
-    parser.add_argument("--modes", default=",".join(MODES),
-                        help="comma-separated control modes (none is always included)")
-    parser.add_argument("--chunk", type=int, default=250,
-                        help="runs per batch (default 250: fewer, wider numpy steps)")
+    parser.add_argument("--campaign", help="campaign YAML (docs/campaigns.md); flags override")
+    parser.add_argument("-n", "--runs", type=int, help="number of runs (default 1000)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="processes of the embedded Dask cluster (default 1)")
+    parser.add_argument("--scheduler", help="address of a running Dask scheduler "
+                        "(tcp://host:8786) instead of the embedded cluster")
+    parser.add_argument("--out", required=True, help="output directory (the store)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the campaign stored in --out (missing tasks only)")
+    parser.add_argument("--seed", type=int, help="campaign seed (default 1)")
+    parser.add_argument("--duration", type=float, help="run length, s (default 30)")
+    parser.add_argument("--start", type=float, help="flight time at start, s (default 60)")
+    parser.add_argument("--modes", help=f"comma-separated designs from {', '.join(MODES)} "
+                        "(none is always included; default all)")
+    parser.add_argument("--chunk", "--task-size", dest="chunk", type=int,
+                        help="runs per task, the batch width (default 100)")
+    parser.add_argument("--target-failure", type=float,
+                        help="failure-probability bound: report the runs needed to show it")
     parser.add_argument("--vehicle", help="vehicle YAML (default: the packaged vehicle)")
 
 
-def _bar(done: int, total: int, t0: float) -> None:
-    frac = done / max(total, 1)
-    el = time.perf_counter() - t0
-    eta = el / frac - el if frac > 0 else float("nan")
-    n = int(30 * frac)
-    sys.stderr.write(f"\r[{'#' * n}{'.' * (30 - n)}] {done}/{total} runs  "
-                     f"{el:5.1f} s elapsed, eta {eta:5.1f} s")
-    if done >= total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
+def report(spec: CampaignSpec, store: Store, extra: dict) -> tuple[dict, str] | None:
+    """montecarlo.json's content and montecarlo.md's text, from the store."""
+    res = store.read()
+    failures = store.failures()
+    if res is None:
+        return None
+    c = spec.campaign
+    summary = summarize_campaign(c, res)
+    summary.update({"n_runs_planned": c.n_runs, "task_size": c.chunk,
+                    "vehicle": spec.vehicle_path, "scenario": spec.scenario_path,
+                    "failed_tasks": failures, **extra})
+    summary["failed_runs"] = sum(len(f["runs"]) for f in failures)
+    md = [f"# Monte Carlo: {summary['n_runs']} of {c.n_runs} runs of {c.duration_s:g} s from "
+          f"t = {c.flight_time_start_s:g} s, seed {c.seed}", "",
+          fmt_table(summary), "", "Failure (not stable) per design:", "", fmt_failures(summary)]
+    if failures:
+        md += ["", f"{len(failures)} task(s) failed; their runs are not in the statistics:", ""]
+        md += [f"- runs {f['runs'][0]}-{f['runs'][-1]} (campaign seed {f['campaign_seed']}, "
+               f"noise seeds {f['noise_seeds'][:3]}...): {f['error']}" for f in failures]
+    if "wall_s" in extra:
+        md += ["", f"this invocation: {extra['computed_runs']} runs computed in "
+               f"{extra['wall_s']:.1f} s ({extra['runs_per_s']:.2f} runs/s) on "
+               f"{extra['cluster']}"]
+    return summary, "\n".join(md) + "\n"
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.runs < 1:
-        raise InputError(f"must be >= 1, got {args.runs}", source="-n")
     if args.workers < 1:
         raise InputError(f"must be >= 1, got {args.workers}", source="--workers")
-    if args.chunk < 1:
-        raise InputError(f"must be >= 1, got {args.chunk}", source="--chunk")
-    if not (math.isfinite(args.duration) and args.duration > 5.0):
-        raise InputError(f"must be > 5 s (the settle time), got {args.duration}",
-                         source="--duration")
-    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
-    bad = [m for m in modes if m not in MODES]
-    if bad:
-        raise InputError(f"unknown mode {bad[0]!r}; available: {', '.join(MODES)}",
-                         source="--modes")
-    modes = tuple(m for m in MODES if m in modes or m == "none")
-    c = Campaign(n_runs=args.runs, seed=args.seed, duration_s=args.duration,
-                 flight_time_start_s=args.start, modes=modes)
-    c = replace(c, chunk=min(args.chunk, max(1, math.ceil(args.runs / args.workers))))
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create output directory ({exc.__class__.__name__})",
-                         source=str(out)) from None
-    if args.vehicle:
-        from flv_ros.core.scenario import check_window, load_scenario
-        from flv_ros.core.vehicle import load_vehicle
-        check_window(load_scenario().with_overrides(
-            duration_s=args.duration, flight_time_start_s=args.start),
-            load_vehicle(args.vehicle))
+    spec = from_args(args)
+    store = Store(args.out)
+    identity = spec.identity()
+    store.check(identity, resume=args.resume)
+    before = store.stored_runs() if store.exists() else 0
+    cluster = args.scheduler or f"an embedded LocalCluster of {args.workers} worker(s)"
+    progress = Progress(spec.campaign.n_runs, before)
     t0 = time.perf_counter()
-    res = run_campaign(c, workers=args.workers, vehicle_path=args.vehicle,
-                       progress=lambda d, n: _bar(d, n, t0))
+    try:
+        with dask_client(args.workers, args.scheduler) as client:
+            store.create(identity)  # after connecting: a bad address writes nothing
+            out = run_tasks(client, spec, store, progress)
+    except KeyboardInterrupt:
+        progress.close()
+        print(f"interrupted: {store.stored_runs()} of {spec.campaign.n_runs} runs stored in "
+              f"{args.out}; continue with --resume", file=sys.stderr)
+        return 130
+    progress.close()
     wall = time.perf_counter() - t0
-    summary = summarize_campaign(c, res)
-    summary.update({"wall_s": wall, "workers": args.workers, "runs_per_s": args.runs / wall,
-                    "chunk": c.chunk})
-    (out / "montecarlo.json").write_text(json.dumps(summary, indent=1) + "\n")
-    table = fmt_table(summary)
-    (out / "montecarlo.md").write_text(
-        f"# Monte Carlo: {args.runs} runs of {args.duration:g} s from t = {args.start:g} s, "
-        f"seed {args.seed}\n\nwall {wall:.1f} s with {args.workers} worker(s), "
-        f"{args.runs / wall:.2f} runs/s (every run flies {len(modes)} modes)\n\n{table}\n")
-    print(table)
-    print(f"wall {wall:.1f} s, {args.runs / wall:.2f} runs/s; wrote {out}/montecarlo.json")
+    extra = {"wall_s": wall, "computed_runs": out["computed_runs"], "stored_before": before,
+             "runs_per_s": out["computed_runs"] / wall, "cluster": cluster,
+             "workers": None if args.scheduler else args.workers}
+    made = report(spec, store, extra)
+    if made is None:
+        print(f"no run finished: {len(out['failed'])} task(s) failed, first: "
+              f"{out['failed'][0]['error']}", file=sys.stderr)
+        return 1
+    summary, md = made
+    Path(args.out, "montecarlo.json").write_text(json.dumps(summary, indent=1) + "\n")
+    Path(args.out, "montecarlo.md").write_text(md)
+    print(fmt_table(summary))
+    print(fmt_failures(summary))
+    print(f"{out['computed_runs']} runs computed in {wall:.1f} s "
+          f"({extra['runs_per_s']:.2f} runs/s), {summary['n_runs']} of "
+          f"{spec.campaign.n_runs} in the store; wrote {args.out}/montecarlo.json")
+    if out["failed"] or store.failures():
+        print(f"{summary['failed_runs']} runs failed (see montecarlo.md)", file=sys.stderr)
+        return 1
     return 0
