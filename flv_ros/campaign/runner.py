@@ -24,6 +24,7 @@ import os
 import tempfile
 import traceback
 import uuid
+from collections import Counter
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -94,8 +95,9 @@ def run_tasks(client, spec: CampaignSpec, store: Store, progress: Progress | Non
               task: Callable = campaign_task) -> dict:
     """Submit the tasks missing from ``store``, store each result as it arrives.
 
-    Returns ``{"computed_runs", "failed"}``: the runs computed by this call and the
-    failure records of the tasks that raised (also in the store)."""
+    Returns ``{"computed_runs", "failed", "tasks_per_worker"}``: the runs computed by
+    this call, the failure records of the tasks that raised (also in the store) and how
+    many tasks each worker address computed."""
     from distributed import as_completed
 
     c = spec.campaign
@@ -104,11 +106,13 @@ def run_tasks(client, spec: CampaignSpec, store: Store, progress: Progress | Non
     tag = uuid.uuid4().hex[:8]
     futures = {client.submit(task, c, t, vehicle, scenario, retries=0, pure=False,
                              key=f"flv-mc-{tag}-{t[0]:06d}"): t for t in todo}
-    computed, failed = 0, []
+    computed, failed, per_worker = 0, [], Counter()
     for fut in as_completed(futures):
         t = futures[fut]
         ok = fut.status == "finished"
         if ok:
+            for addr in client.who_has(fut).get(fut.key, ()):
+                per_worker[addr] += 1
             part = fut.result()
             store.write(part, seeds_of(c, t)["noise_seeds"])
             computed += len(t)
@@ -122,4 +126,5 @@ def run_tasks(client, spec: CampaignSpec, store: Store, progress: Progress | Non
         fut.release()
         if progress is not None:
             progress.update(len(t), failed=not ok)
-    return {"computed_runs": computed, "failed": failed}
+    return {"computed_runs": computed, "failed": failed,
+            "tasks_per_worker": dict(sorted(per_worker.items()))}

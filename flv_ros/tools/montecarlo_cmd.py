@@ -102,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - t0
     extra = {"wall_s": wall, "computed_runs": out["computed_runs"], "stored_before": before,
              "runs_per_s": out["computed_runs"] / wall, "cluster": cluster,
+             "tasks_per_worker": out["tasks_per_worker"],
              "workers": None if args.scheduler else args.workers}
     made = report(spec, store, extra)
     if made is None:
