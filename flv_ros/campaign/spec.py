@@ -160,7 +160,12 @@ def from_args(args: argparse.Namespace) -> CampaignSpec:
         raise InputError(f"the run ({c.duration_s:g} s) must be longer than the settle time "
                          f"({sc.settle_s:g} s)", source=where,
                          key="window.duration_s" if args.campaign else None)
-    check_window(sc, vehicle)
+    try:
+        check_window(sc, vehicle)
+    except InputError as exc:
+        if not args.campaign or args.start is not None or args.duration is not None:
+            raise
+        raise InputError(exc.message, source=args.campaign, key="window") from None
     if sc.faults or sc.sensor.latency_samples:
         raise InputError("faults and INS latency are not simulated in a campaign (batched "
                          "loop)", source=scenario_path or "scenario",
