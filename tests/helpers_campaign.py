@@ -14,16 +14,18 @@ import numpy as np
 
 from flv_ros.core.montecarlo import RESULT_KEYS, Campaign, run_campaign
 
-# 20 runs x 6 s (settle 5 s), two designs, tasks of 4 runs: 5 tasks
-TINY = Campaign(n_runs=20, duration_s=6.0, modes=("none", "proposed"), chunk=4)
-TINY_ARGS = ["-n", "20", "--duration", "6", "--modes", "proposed", "--chunk", "4"]
+# 20 runs x 3 s (settle 0.5 s), two designs, tasks of 4 runs: 5 tasks
+SCENARIO = str(Path(__file__).resolve().parent / "data" / "campaign_scenario.yaml")
+TINY = Campaign(n_runs=20, duration_s=3.0, modes=("none", "proposed"), chunk=4)
+TINY_ARGS = ["-n", "20", "--duration", "3", "--modes", "proposed", "--chunk", "4",
+             "--scenario", SCENARIO]
 DASK = str(Path(sys.executable).parent / "dask")
 ENV = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
 
 
 def reference() -> dict:
     """The tiny campaign in this process, no Dask (core.montecarlo.run_campaign)."""
-    return run_campaign(TINY)
+    return run_campaign(TINY, scenario_path=SCENARIO)
 
 
 def assert_identical(res: dict, ref: dict) -> None:
@@ -43,8 +45,8 @@ def start_scheduler(tmp: Path, *, wrap: tuple[str, ...] = (), host: str | None =
            "--scheduler-file", str(f)]
     if host:
         cmd += ["--host", host]
-    p = subprocess.Popen(cmd, env=ENV, stdout=subprocess.DEVNULL,
-                         stderr=open(tmp / "scheduler.log", "w"))
+    with open(tmp / "scheduler.log", "w") as log:
+        p = subprocess.Popen(cmd, env=ENV, stdout=subprocess.DEVNULL, stderr=log)
     t0 = time.monotonic()
     while not f.exists():
         if p.poll() is not None or time.monotonic() - t0 > 60:
@@ -58,8 +60,8 @@ def start_worker(tmp: Path, address: str, name: str, *, wrap: tuple[str, ...] = 
     """``dask worker ADDRESS`` without a nanny (killing it kills the worker), 1 thread."""
     cmd = [*wrap, DASK, "worker", address, "--nthreads", "1", "--no-nanny", "--name", name,
            "--no-dashboard"]
-    return subprocess.Popen(cmd, env=ENV, stdout=subprocess.DEVNULL,
-                            stderr=open(tmp / f"worker-{name}.log", "w"))
+    with open(tmp / f"worker-{name}.log", "w") as log:
+        return subprocess.Popen(cmd, env=ENV, stdout=subprocess.DEVNULL, stderr=log)
 
 
 def wait_workers(address: str, n: int, timeout: float = 90.0) -> None:

@@ -32,7 +32,7 @@ def test_campaign_file_keys_and_flag_overrides(tmp_path):
     v = tmp_path / "veh.yaml"
     from flv_ros.core.vehicle import default_vehicle_path
 
-    v.write_text(open(default_vehicle_path()).read())
+    v.write_text(default_vehicle_path().read_text())
     f = tmp_path / "c.yaml"
     f.write_text("designs: [notch]\nruns: 40\nseed: 7\nwindow: {start_s: 70, duration_s: 12}\n"
                  "dispersion: {omega: 0.1}\nvehicle: veh.yaml\ntask_size: 8\n"

@@ -68,7 +68,7 @@ def dask_client(workers: int = 1, scheduler: str | None = None) -> Iterator:
 
     if scheduler:
         try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)  # module global: tests set it
         except (OSError, TimeoutError) as exc:
             raise InputError(f"cannot connect to the scheduler ({exc.__class__.__name__}: "
                              f"{exc})".splitlines()[0], source="--scheduler") from None
@@ -79,7 +79,8 @@ def dask_client(workers: int = 1, scheduler: str | None = None) -> Iterator:
         return
     os.environ.update(BLAS_ENV)  # the spawned workers inherit it
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.ERROR,
+                      dashboard_address=None, scheduler_kwargs={"dashboard": False},
+                      silence_logs=logging.ERROR,
                       env=dict(BLAS_ENV)) as cluster, Client(cluster) as client:
         yield client
 

@@ -10,7 +10,7 @@ The file (every key optional; paths relative to the file)::
                  noise_log2: 1.0}                # half-ranges (flv_ros.core.montecarlo)
     vehicle: vehicle.yaml
     scenario: scenario.yaml
-    task_size: 100                               # runs per task (the batch width)
+    task_size: 125                               # runs per task (default min(250, runs/8))
     band_margin: 0.30
     target_failure: 0.001                        # bound for the runs-needed column
 
@@ -34,7 +34,14 @@ from flv_ros.core.vehicle import load_vehicle
 
 TOP_KEYS = ("designs", "runs", "seed", "window", "dispersion", "vehicle", "scenario",
             "task_size", "band_margin", "target_failure")
-DEFAULT_TASK_SIZE = 100
+TASK_SIZE_MAX = 250  # runs per task by default: at most, and n_runs / 8 when smaller
+
+
+def default_task_size(n_runs: int) -> int:
+    """Runs per task when not given: ``min(250, ceil(n_runs / 8))``, so a campaign has at
+    least 8 tasks (progress, load balance, little work lost with a worker) and a task is
+    wide enough for the batch loop's per-tick overhead (the benchmark)."""
+    return min(TASK_SIZE_MAX, max(1, -(-n_runs // 8)))
 
 
 @dataclass(frozen=True)
@@ -132,7 +139,7 @@ def from_args(args: argparse.Namespace) -> CampaignSpec:
     kw = read_file(args.campaign) if args.campaign else {}
     flags = {"n_runs": args.runs, "seed": args.seed, "duration_s": args.duration,
              "flight_time_start_s": args.start, "chunk": args.chunk,
-             "target_failure": args.target_failure, "vehicle": args.vehicle}
+             "target_failure": args.target_failure}
     for name, flag in (("n_runs", "-n"), ("chunk", "--chunk"), ("seed", "--seed")):
         v = flags[name]
         if v is not None and v < (0 if name == "seed" else 1):
@@ -144,16 +151,18 @@ def from_args(args: argparse.Namespace) -> CampaignSpec:
         out = _modes([m.strip() for m in args.modes.split(",") if m.strip()], "--modes")
         kw["modes"] = out
     kw.update({k: v for k, v in flags.items() if v is not None})
-    if args.vehicle is not None:
-        kw["vehicle"] = args.vehicle
+    for k in ("vehicle", "scenario"):
+        if getattr(args, k) is not None:
+            kw[k] = getattr(args, k)
     vehicle_path, scenario_path = kw.pop("vehicle", None), kw.pop("scenario", None)
     whole = kw.pop("window", None) == "whole" and args.start is None and args.duration is None
     vehicle = load_vehicle(vehicle_path)
     if whole:
         kw["flight_time_start_s"] = vehicle.t_start
         kw["duration_s"] = vehicle.t_end - vehicle.t_start
-    kw.setdefault("chunk", DEFAULT_TASK_SIZE)
     c = replace(Campaign(), **kw)
+    if "chunk" not in kw:
+        c = replace(c, chunk=default_task_size(c.n_runs))
     sc = campaign_scenario(c, vehicle, scenario_path)
     where = args.campaign or "--duration"
     if not c.duration_s > sc.settle_s:

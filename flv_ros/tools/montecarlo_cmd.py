@@ -46,10 +46,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--modes", help=f"comma-separated designs from {', '.join(MODES)} "
                         "(none is always included; default all)")
     parser.add_argument("--chunk", "--task-size", dest="chunk", type=int,
-                        help="runs per task, the batch width (default 100)")
+                        help="runs per task, the batch width (default min(250, runs / 8))")
     parser.add_argument("--target-failure", type=float,
                         help="failure-probability bound: report the runs needed to show it")
     parser.add_argument("--vehicle", help="vehicle YAML (default: the packaged vehicle)")
+    parser.add_argument("--scenario", help="scenario YAML (default: the packaged scenario; "
+                        "its window is replaced by the campaign's)")
 
 
 def report(spec: CampaignSpec, store: Store, extra: dict) -> tuple[dict, str] | None:
