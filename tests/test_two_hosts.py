@@ -10,7 +10,6 @@ skipped with the reason otherwise.
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -18,53 +17,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.helpers_netns import ip_unavailable, make_namespace_pair, remove_namespaces
+
 pytest.importorskip("rclpy")
 
 pytestmark = pytest.mark.graph
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _ip_available() -> str:
-    if os.geteuid() != 0:
-        return "not root: creating network namespaces and a veth pair needs root"
-    if shutil.which("ip") is None:
-        r = subprocess.run("apt-get install -y -q iproute2", shell=True,
-                           capture_output=True, text=True, timeout=300)
-        if shutil.which("ip") is None:
-            return f"iproute2 (ip) missing and could not be installed: {r.stderr[-200:]}"
-    return ""
-
-
-def _sh(*cmd: str) -> None:
-    subprocess.run(list(cmd), check=True, capture_output=True, text=True, timeout=30)
-
-
 @pytest.fixture
 def two_namespaces(ros_domain):
-    why = _ip_available()
+    why = ip_unavailable()
     if why:
         pytest.skip(why)
-    tag = f"{os.getpid() % 10000}"
-    a, b = f"flv_a{tag}", f"flv_b{tag}"
-    va, vb = f"fva{tag}", f"fvb{tag}"
     try:
-        _sh("ip", "netns", "add", a)
-        _sh("ip", "netns", "add", b)
-        _sh("ip", "link", "add", va, "type", "veth", "peer", "name", vb)
-        _sh("ip", "link", "set", va, "netns", a)
-        _sh("ip", "link", "set", vb, "netns", b)
-        for ns, dev, addr in ((a, va, "10.77.0.1/24"), (b, vb, "10.77.0.2/24")):
-            _sh("ip", "-n", ns, "addr", "add", addr, "dev", dev)
-            _sh("ip", "-n", ns, "link", "set", dev, "up", "multicast", "on")
-            _sh("ip", "-n", ns, "link", "set", "lo", "up")
-            _sh("ip", "-n", ns, "route", "add", "224.0.0.0/4", "dev", dev)
+        a, b = make_namespace_pair("flv", "10.77.0")
     except (subprocess.CalledProcessError, OSError) as exc:
-        for ns in (a, b):
-            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
         pytest.skip(f"cannot create network namespaces here: {exc}")
     yield a, b
-    for ns in (a, b):  # deleting the namespaces removes the veth pair too
-        subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+    remove_namespaces(a, b)
 
 
 def test_lockstep_across_two_namespaces_equals_one_host(two_namespaces, tmp_path, ros_domain):
