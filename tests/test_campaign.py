@@ -86,6 +86,7 @@ def test_existing_store_needs_resume_and_the_same_campaign(tmp_path):
     with pytest.raises(InputError, match="--resume"):
         st.check(ident, resume=False)
     st.check(ident, resume=True)
+    st.check(from_args(_args(runs=4, target_failure=0.01)).identity(), resume=True)
     other = from_args(_args(runs=4, seed=9)).identity()
     with pytest.raises(InputError, match=r"campaign\.seed"):
         st.check(other, resume=True)

@@ -98,26 +98,41 @@ def test_worker_killed_mid_campaign_completes_identically(tmp_path, ref, cluster
     assert_identical(store.read(), ref)
 
 
-def test_interrupted_client_resumes_only_the_missing_runs(tmp_path, ref):
-    out = tmp_path / "s"
+def _interrupt_after(out, more: int, sig: int, *extra: str) -> int:
+    """Start the command-line client on the tiny campaign, send ``sig`` once ``more``
+    task files have been added to the store, wait for it; the runs then stored."""
+    before = len(list(out.glob("runs/task-*.parquet")))
     cmd = [sys.executable, "-m", "flv_ros.tools.cli", "montecarlo", *TINY_ARGS,
-           "--workers", "1", "--out", str(out)]
+           "--workers", "1", "--out", str(out), *extra]
     p = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)
     t0 = time.monotonic()
-    while not list(out.glob("runs/task-*.parquet")):
-        assert p.poll() is None and time.monotonic() - t0 < 240, p.communicate()
-        time.sleep(0.1)
-    p.send_signal(signal.SIGINT)  # Ctrl-C of the client
+    while len(list(out.glob("runs/task-*.parquet"))) < before + more:
+        assert p.poll() is None and time.monotonic() - t0 < 300, p.communicate()
+        time.sleep(0.05)
+    p.send_signal(sig)
     _, err = p.communicate(timeout=120)
-    assert p.returncode == 130, err[-2000:]
-    stored = Store(out).stored_runs()
-    assert 4 <= stored < 20 and "continue with --resume" in err
+    if sig == signal.SIGINT:  # Ctrl-C: the client says what is stored, exit 130
+        assert p.returncode == 130 and "continue with --resume" in err, err[-2000:]
+    else:
+        assert p.returncode == -sig
+    return Store(out).stored_runs()
+
+
+def test_interrupted_client_resumes_only_the_missing_runs(tmp_path, ref):
+    """A client killed (SIGKILL) after one task, resumed and interrupted (Ctrl-C) after
+    one more, resumed to the end: each resume computes only the missing runs."""
+    out = tmp_path / "s"
+    killed = _interrupt_after(out, 1, signal.SIGKILL)
+    assert 4 <= killed < 20
+    stopped = _interrupt_after(out, 1, signal.SIGINT, "--resume")
+    assert killed < stopped < 20
     assert cli_main(["montecarlo", *TINY_ARGS, "--workers", "2", "--out", str(out),
                      "--resume"]) == 0
     s = json.loads((out / "montecarlo.json").read_text())
-    assert (s["stored_before"], s["computed_runs"]) == (stored, 20 - stored)
+    assert (s["stored_before"], s["computed_runs"]) == (stopped, 20 - stopped)
     assert_identical(Store(out).read(), ref)
+    assert not list(out.glob("runs/.*"))  # a temporary file of a killed write is removed
     assert cli_main(["montecarlo", *TINY_ARGS, "--out", str(out), "--resume"]) == 0
     assert json.loads((out / "montecarlo.json").read_text())["computed_runs"] == 0
 

@@ -56,6 +56,7 @@ class CampaignSpec:
         """What makes two campaigns the same (a store resumes only its own campaign)."""
         c = asdict(self.campaign)
         c["modes"] = list(c["modes"])
+        del c["target_failure"]  # a reporting setting: a resume may change it
         return {"campaign": c, "vehicle_sha256": _sha(self.vehicle_path),
                 "scenario_sha256": _sha(self.scenario_path)}
 

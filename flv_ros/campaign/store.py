@@ -113,12 +113,17 @@ class Store:
                                  key=f"{k}{sub}")
 
     def create(self, identity: dict) -> None:
+        """Make the directories and the manifest (kept when resuming); remove the
+        temporary files of writes a killed client did not finish."""
         try:
             self.runs_dir.mkdir(parents=True, exist_ok=True)
             self.fail_dir.mkdir(exist_ok=True)
         except OSError as exc:
             raise InputError(f"cannot create the store ({exc.__class__.__name__})",
                              source=str(self.root)) from None
+        for d in (self.runs_dir, self.fail_dir):  # a write cut by a killed client
+            for tmp in d.glob(".task-*.tmp-*"):
+                tmp.unlink()
         if not self.exists():
             _atomic_write(self.root / MANIFEST,
                           lambda p: p.write_text(json.dumps(identity, indent=1) + "\n"))
