@@ -36,6 +36,12 @@ from flv_ros.core.errors import InputError
 from flv_ros.core.montecarlo import RESULT_KEYS, Campaign, draw, run_chunk
 
 BLAS_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+# A worker's event-loop thread wakes for the statistical profiler (every 10 ms) and the
+# tick monitor (20 ms); each wake takes the GIL from the task's thread, which then can wait
+# for the OS to run the other thread (long on a loaded machine).  The embedded cluster turns the
+# profiler off and ticks once a second (docs/campaigns.md: the same for `dask worker`).
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                 "distributed.admin.tick.interval": "1s"}
 CONNECT_TIMEOUT_S = 30
 
 
@@ -77,11 +83,13 @@ def dask_client(workers: int = 1, scheduler: str | None = None) -> Iterator:
         finally:
             client.close()
         return
+    import dask
+
     os.environ.update(BLAS_ENV)  # the spawned workers inherit it
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None, scheduler_kwargs={"dashboard": False},
-                      silence_logs=logging.ERROR,
-                      env=dict(BLAS_ENV)) as cluster, Client(cluster) as client:
+    with dask.config.set(WORKER_CONFIG), LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+            scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR,
+            env=dict(BLAS_ENV)) as cluster, Client(cluster) as client:
         yield client
 
 
