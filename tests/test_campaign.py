@@ -122,3 +122,12 @@ def test_progress_lines_when_not_a_terminal():
     lines = buf.getvalue().splitlines()
     assert lines[0].startswith("montecarlo: 6/10 runs (60.0 %),") and "runs/s, eta" in lines[0]
     assert lines[1].startswith("montecarlo: 6/10 runs (60.0 %), 4 failed,")
+
+
+def test_progress_bar_on_a_terminal():
+    buf = io.StringIO()
+    p = Progress(10, 2, stream=buf, tty=True)
+    p.update(4)
+    p.close()
+    out = buf.getvalue()
+    assert "montecarlo" in out and "6/10" in out and "run/s" in out, out
