@@ -1,21 +1,4 @@
-r"""Stability margins of the rigid loop and the L1 small-gain check of the proposed control.
-
-Margins (DESIGN §5).  The loop is broken at the actuator input, L(z) = -K(z) P_rigid(z)
-(:mod:`flv_ros.core.linear_loop`, discrete and exact at the graph rate, bending removed so
-the margins are those of the rigid loop with the vibration control's filters in it).  On
-a dense logarithmic grid up to 0.99 Nyquist the crossings are bracketed and refined with
-``scipy.optimize.brentq`` on the exact response:
-
-* gain crossovers |L(j w_gc)| = 1, phase margin PM = 180 deg + arg L(j w_gc) (wrapped to
-  (-180, 180]); the reported PM is the one of smallest magnitude (python-control's rule),
-  ``crossover_rad_s`` its w_gc;
-* phase crossovers arg L(j w_pc) = -180 deg, gain margin GM = -20 log10 |L(j w_pc)| dB;
-  the reported GM is the one closest to 0 dB (python-control's rule; negative: a gain
-  reduction margin of the unstable-aero vehicle);
-* delay margin = PM [rad] / w_gc [rad/s] (s).
-PM cost of a mode = PM(none) - PM(mode) on the same rigid plant.
-
-L1 small-gain theorem (the form used).  If G is a stable LTI discrete system and Delta a
+r"""L1 small-gain theorem (the form used).  If G is a stable LTI discrete system and Delta a
 causal operator with l-infinity induced gain gamma (for a nonlinear one: Lipschitz constant
 gamma), the loop v = Delta G v + r is l-infinity stable when ||G||_L1 gamma < 1, where
 ||G||_L1 = max_i sum_j sum_k |g_ij[k]| is the induced gain of G (the discrete counterpart of
@@ -86,8 +69,6 @@ the actuator input) -> z = (M_1 q_T, M_2 q_T, M_3 q_T) closed loop, Delta = diag
 unscaled ||G||_L1 and the Perron root rho(N) (N = n 1^T, rho = sum_i n_i).  It neglects
 O(eps^2) and, adding the three channels' norms, the combination at the one actuator.
 
-L1 norm.  From the impulse response with a rigorous tail bound, :func:`l1_norm` (block
-powers, ||A^c||_2 <= 1/2); summed until the tail is <= 1e-6 of the norm.
 """
 
 from __future__ import annotations
@@ -96,13 +77,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import fft as sp_fft
-from scipy.fft import next_fast_len
-from scipy.optimize import brentq
 
-from flv_ros.core.freq_bound import FrequencyErrorBound, load_bound
+from flv_ros.core.analysis.l1_norm import FactoredLoop, l1_norm
+from flv_ros.core.analysis.margins import spectral_radius
 from flv_ros.core.linear_loop import (
-    LINEAR_MODES,
     FrozenLoop,
     StateSpace,
     closed_loop,
@@ -129,209 +107,6 @@ FREQ_ERROR_BOUND_CL = (0.08, 0.075, 0.06)
 # the acquisition transient after a mode's component first comes on, left out of L (s)
 ACQUISITION_S = 4.0
 L1_GRID = 5  # points per axis of the eps box
-L1_TAIL_REL = 1e-6
-
-
-@dataclass(frozen=True)
-class Margins:
-    """Classical margins of a loop broken at the actuator input."""
-
-    gain_margin_db: float
-    phase_margin_deg: float
-    delay_margin_s: float
-    crossover_rad_s: float
-    phase_crossover_rad_s: float
-
-
-def _siso(loop: StateSpace, w: float) -> complex:
-    return complex(loop.freqresp(np.array([w]))[0, 0, 0])
-
-
-def margins(loop: StateSpace, *, n_grid: int = 6000, w_min: float = 0.01) -> Margins:
-    """Gain, phase and delay margins of ``loop`` (module docstring)."""
-    w_max = 0.99 * np.pi / loop.dt
-    w = np.logspace(np.log10(w_min), np.log10(w_max), n_grid)
-    h = loop.freqresp(w)[:, 0, 0]
-    mag = np.abs(h) - 1.0
-    phase = np.unwrap(np.angle(h))
-    pms, wgcs = [], []
-    for i in np.flatnonzero(np.sign(mag[:-1]) != np.sign(mag[1:])):
-        wc = brentq(lambda x: abs(_siso(loop, x)) - 1.0, w[i], w[i + 1], xtol=1e-12)
-        pm = np.degrees(np.angle(_siso(loop, wc))) + 180.0
-        pm = (pm + 180.0) % 360.0 - 180.0
-        pms.append(pm)
-        wgcs.append(wc)
-    gms, wpcs = [], []
-    # phase crossings of -180 deg (mod 360): zeros of Im L with Re L < 0
-    for i in np.flatnonzero(np.sign(h.imag[:-1]) != np.sign(h.imag[1:])):
-        if h.real[i] >= 0 and h.real[i + 1] >= 0:
-            continue
-        wp = brentq(lambda x: _siso(loop, x).imag, w[i], w[i + 1], xtol=1e-12)
-        val = _siso(loop, wp)
-        if val.real < 0:
-            gms.append(-20.0 * np.log10(abs(val)))
-            wpcs.append(wp)
-    del phase
-    if pms:
-        k = int(np.argmin(np.abs(pms)))
-        pm, wgc = float(pms[k]), float(wgcs[k])
-    else:
-        pm, wgc = float("inf"), float("nan")
-    if gms:
-        k = int(np.argmin(np.abs(gms)))
-        gm, wpc = float(gms[k]), float(wpcs[k])
-    else:
-        gm, wpc = float("inf"), float("nan")
-    return Margins(gm, pm, float(np.radians(pm) / wgc) if pms else float("inf"), wgc, wpc)
-
-
-def spectral_radius(A: np.ndarray) -> float:
-    return float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
-
-
-def modal_damping(fl: FrozenLoop) -> np.ndarray:
-    """Closed-loop damping ratio of the eigenvalue nearest each mode (flexible loop)."""
-    lam = np.linalg.eigvals(fl.closed().A).astype(complex)
-    lam = lam[np.abs(lam) > 1e-12]
-    s = np.log(lam) / fl.dt
-    out = []
-    for w in fl.model.omega:
-        i = int(np.argmin(np.abs(s - 1j * w)))
-        out.append(float(-s[i].real / abs(s[i])))
-    return np.array(out)
-
-
-def _impulse_blocks(A: np.ndarray, B: np.ndarray,
-                    block: int) -> tuple[np.ndarray, np.ndarray, int, float]:
-    """Blocks of the impulse response's state part, shared by the L1 norm and the
-    impulse response: X = [B, A B, ..., A^(c-1) B] (columns (k, j)), P = A^c with c a
-    power of two >= ``block`` and ||P||_2 <= 1/2, and q = ||P||_2 (the tail's ratio)."""
-    if np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
-        raise ValueError("system is not stable (spectral radius >= 1)")
-    X = B.astype(float).copy()
-    P = A.astype(float).copy()
-    c = 1
-    while c < block or np.linalg.norm(P, 2) > 0.5:
-        X = np.hstack([X, P @ X])
-        P = P @ P
-        c *= 2
-    return X, P, c, float(np.linalg.norm(P, 2))
-
-
-def l1_norm(ss: StateSpace, *, tail_rel: float = L1_TAIL_REL, block: int = 1024,
-            max_steps: int = 50_000_000) -> tuple[float, np.ndarray, int, float]:
-    """l1 norm of a stable discrete system's impulse response (module docstring, "L1 norm").
-
-    The impulse response g_0 = D, g_k = C A^(k-1) B is summed in blocks of c steps,
-    X_{b+1} = A^c X_b, with c a power of two (>= ``block``) such that q = ||A^c||_2 <= 1/2.
-    After the blocks summed so far, the rest is bounded by (rigorous for any A, also
-    non-normal or defective, unlike a modal bound)::
-
-        sum_{k >= K} |g_ij[k]| <= ||c_i||_2 sum_{x in X_b} ||x_j||_2 / (1 - q)
-
-    (X_b the next block's states x_K .. x_{K+c-1} of input j; every later block is A^c
-    times the previous one).  Summation stops when the largest row of the bound is
-    <= ``tail_rel`` times the norm.
-
-    Parameters
-    ----------
-    ss : StateSpace
-        Stable discrete system (spectral radius < 1).
-    tail_rel : float
-        Relative bound on the truncated tail.
-    block, max_steps : int
-        Minimum block length and the step limit (the bound is reported either way).
-
-    Returns
-    -------
-    norm : float
-        max_i sum_j sum_k |g_ij[k]| (the l-infinity induced gain).
-    sums : numpy.ndarray
-        Entry-wise sums, shape (n_out, n_in).
-    steps : int
-        Number of impulse-response samples summed after g_0.
-    tail : float
-        Bound on the largest row of the truncated tail.
-    """
-    A, B, C, D = ss.A, ss.B, ss.C, ss.D
-    sums = np.abs(D).astype(float)
-    n, m = A.shape[0], B.shape[1]
-    if n == 0:
-        return float(sums.sum(axis=1).max()), sums, 0, 0.0
-    X, P, c, q = _impulse_blocks(A, B, block)
-    c_norm = np.linalg.norm(C, axis=1)
-    steps = 0
-    while True:
-        sums += np.abs(C @ X).reshape(C.shape[0], c, m).sum(axis=1)
-        steps += c
-        X = P @ X
-        x_norm = np.linalg.norm(X, axis=0).reshape(c, m).sum(axis=0)
-        tail = float((c_norm[:, None] * x_norm[None, :]).sum(axis=1).max() / (1.0 - q))
-        norm = float(sums.sum(axis=1).max())
-        if tail <= tail_rel * norm or steps >= max_steps:
-            return norm, sums, steps, tail
-
-
-def impulse_response(ss: StateSpace, *, tail_rel: float = 1e-9, block: int = 1024,
-                     max_steps: int = 50_000_000) -> tuple[np.ndarray, np.ndarray]:
-    """Impulse response g[0..K] (shape (K+1, n_out, n_in)) and the bound on each entry's
-    tail sum_{k>K} |g_ij[k]| (shape (n_out, n_in)), same blocks and bound as
-    :func:`l1_norm`; stops when the largest row of the bound is <= ``tail_rel`` times the
-    largest row sum."""
-    A, B, C, D = ss.A, ss.B, ss.C, ss.D
-    n, m, p = A.shape[0], B.shape[1], C.shape[0]
-    if n == 0:
-        return D[None].astype(float), np.zeros((p, m))
-    X, P, c, q = _impulse_blocks(A, B, block)
-    c_norm = np.linalg.norm(C, axis=1)
-    out = [D[None].astype(float)]
-    sums = np.abs(D).astype(float)
-    steps = 0
-    while True:
-        g = (C @ X).reshape(p, c, m).transpose(1, 0, 2)
-        out.append(g)
-        sums += np.abs(g).sum(axis=0)
-        steps += c
-        X = P @ X
-        x_norm = np.linalg.norm(X, axis=0).reshape(c, m).sum(axis=0)
-        tail = c_norm[:, None] * x_norm[None, :] / (1.0 - q)
-        if (tail.sum(axis=1).max() <= tail_rel * sums.sum(axis=1).max()
-                or steps >= max_steps):
-            return np.concatenate(out, axis=0), tail
-
-
-class FactoredLoop:
-    """||Delta S||_L1 for many Delta (2 -> 1) and one S (1 -> 2), by convolving impulse
-    responses: h = sum_i h_Delta,i * s_i.  With the truncated responses (sums n, tails t)
-    the truncation error of the norm is at most
-    sum_i [(n_Delta,i + t_Delta,i) t_s,i + t_Delta,i (n_s,i + t_s,i)], which is added:
-    the value returned is an upper bound."""
-
-    def __init__(self, S: StateSpace, *, tail_rel: float = 1e-9):
-        self.s, self.s_tail = impulse_response(S, tail_rel=tail_rel)
-        self.s_sum = np.abs(self.s).sum(axis=0)[:, 0]  # (n_y,)
-        self.s_tail = self.s_tail[:, 0]
-        self.tail_rel = tail_rel
-        self._n = 0
-        self._sf = None
-
-    def _s_fft(self, n_delta: int) -> tuple[int, np.ndarray]:
-        need = self.s.shape[0] + n_delta - 1
-        if self._sf is None or need > self._n:
-            self._n = next_fast_len(self.s.shape[0] + max(n_delta, 16384), real=True)
-            self._sf = sp_fft.rfft(self.s[:, :, 0], n=self._n, axis=0)
-        return self._n, self._sf
-
-    def norm(self, delta: StateSpace) -> tuple[float, float]:
-        """(upper bound of ||delta S||_L1, its truncation allowance)."""
-        hd, td = impulse_response(delta, tail_rel=self.tail_rel)
-        hd, td = hd[:, 0, :], td[0]  # (K, n_y), (n_y,)
-        nd = np.abs(hd).sum(axis=0)
-        n, sf = self._s_fft(hd.shape[0])
-        h = sp_fft.irfft((sp_fft.rfft(hd, n=n, axis=0) * sf).sum(axis=1), n=n)
-        h = h[:self.s.shape[0] + hd.shape[0] - 1]
-        err = float(np.sum((nd + td) * self.s_tail + td * (self.s_sum + self.s_tail)))
-        return float(np.abs(h).sum()) + err, err
 
 
 def _derivative_ss(fl: FrozenLoop, j: int, design: ProposedDesign, h: float = 1e-6
@@ -513,73 +288,3 @@ def eigen_check_eps(vehicle: Vehicle, t: float, eps, *, plane: str = "pitch",
                      design=design)
     return spectral_radius(fl.closed().A)
 
-
-def analyze(
-    vehicle: Vehicle, *, times: Sequence[float] | None = None,
-    modes: Sequence[str] = LINEAR_MODES, plane: str = "pitch", rate_hz: float = 500.0,
-    bound: FrequencyErrorBound | Sequence[float] | float | None = None,
-    design: ProposedDesign = DEFAULT_DESIGN, with_l1: bool = True, n_grid: int = L1_GRID,
-) -> list[dict]:
-    """One record per flight-time point and mode (``flv-ros analyze --json``).
-
-    ``bound``: L of the exact frozen-error L1 check, whose result is ``l1_norm`` /
-    ``l1_margin`` (``l1_bound``: the L used at that point): a table L_j(t)
-    (:class:`~flv_ros.core.freq_bound.FrequencyErrorBound`; default ``None``: the packaged
-    measured table), or one L per mode (or one value for all) at every point.  The
-    first-order check of the earlier analysis is kept as ``l1_first_order_*`` (at the
-    estimator's 3 %) and ``l1_structured*``.
-    """
-    table = load_bound() if bound is None else bound
-    records = []
-    for t in vehicle.times if times is None else times:
-        L = np.asarray(table.at(float(t)) if isinstance(table, FrequencyErrorBound)
-                       else np.broadcast_to(np.asarray(table, dtype=float), (3,)), dtype=float)
-        for mode in modes:
-            fl = frozen_loop(vehicle, float(t), mode, plane=plane, rate_hz=rate_hz,
-                             design=design)
-            m = margins(fl.loop(rigid=True))
-            rec = {
-                "t": float(t), "mode": mode, "plane": plane,
-                "gain_margin_db": m.gain_margin_db,
-                "phase_margin_deg": m.phase_margin_deg,
-                "delay_margin_s": m.delay_margin_s,
-                "crossover_rad_s": m.crossover_rad_s,
-                "flexible_spectral_radius": spectral_radius(fl.closed().A),
-                "modal_damping": modal_damping(fl).tolist(),
-            }
-            if mode == "proposed" and with_l1:
-                ex = exact_l1(fl, L, design, n_grid=n_grid)
-                fo_norm, sums, steps, tail = l1_norm(l1_loop(fl, design))
-                rho, _ = structured_l1(sums)
-                rho_l = float(max(abs(np.linalg.eigvals(L[:, None] * np.asarray(sums)))))
-                rec.update({
-                    # the defended formulation: exact frozen error, loop gain at the actuator
-                    "l1_norm": ex.sup_bound, "l1_margin": ex.margin,
-                    "l1_bound": L.tolist(),
-                    "l1_grid_max": ex.grid_max, "l1_worst_eps": list(ex.worst_eps),
-                    "l1_interp_remainder": ex.remainder,
-                    "l1_resolve_term": ex.resolve_term,
-                    "l1_tail_rel": ex.tail,
-                    "l1_grid_spectral_radius": float(ex.spectral_radius.max()),
-                    "l1_grid_points": int(ex.grid.size),
-                    "l1_two_factor": list(ex.nominal_two_factor),
-                    # the first-order formulation (v -> z = dT/d eps q_T, Delta = diag eps)
-                    "l1_first_order_norm": fo_norm,
-                    "l1_first_order_margin_3pct": 1.0 - fo_norm * FREQ_ERROR_BOUND,
-                    "l1_entrywise": sums.tolist(), "l1_structured": rho,
-                    "l1_structured_margin": 1.0 - rho * FREQ_ERROR_BOUND,
-                    "l1_eps_star": 1.0 / rho,
-                    "l1_structured_margin_20db": 1.0 - rho * FREQ_ERROR_BOUND_20DB,
-                    "l1_structured_margin_cl": 1.0 - rho_l,
-                    "l1_steps": steps, "l1_tail_bound": tail,
-                    "eps_check_spectral_radius": max(
-                        eigen_check_eps(vehicle, float(t), e, plane=plane, rate_hz=rate_hz,
-                                        design=design)
-                        for e in (-FREQ_ERROR_BOUND, FREQ_ERROR_BOUND)),
-                })
-            records.append(rec)
-    none = {r["t"]: r["phase_margin_deg"] for r in records if r["mode"] == "none"}
-    for r in records:
-        if r["t"] in none:
-            r["pm_cost_deg"] = none[r["t"]] - r["phase_margin_deg"]
-    return records
