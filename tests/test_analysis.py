@@ -4,6 +4,7 @@ exact frozen-error L1 small-gain check against the exact frozen loops."""
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 
 import control
 import numpy as np
@@ -13,18 +14,22 @@ from scipy import signal
 from flv_ros.core.analysis import (
     FREQ_ERROR_BOUND_CL,
     FactoredLoop,
-    _combination,
     analyze,
     controller_at,
     exact_l1,
+    flex_bands,
+    flex_margins,
     frequency_error_loop,
     l1_norm,
     margins,
+    modal_damping,
     spectral_radius,
     structured_l1,
 )
+from flv_ros.core.analysis.h2 import buffet_loop, buffet_response, modal_rate_rms
+from flv_ros.core.analysis.l1 import _combination
 from flv_ros.core.freq_bound import load_bound
-from flv_ros.core.linear_loop import StateSpace, closed_loop, frozen_loop
+from flv_ros.core.linear_loop import StateSpace, closed_loop, frozen_loop, plant_ss
 from flv_ros.core.vehicle import load_vehicle
 
 FS = 500.0
@@ -270,3 +275,89 @@ def test_structured_l1_records(records):
                    strict=True)
 def test_first_order_structured_margin_positive_at_closed_loop_bound(records):
     assert all(r["l1_structured_margin_cl"] > 0 for r in records if r["mode"] == "proposed")
+
+
+# --- requirements fields (issue 13): margins, flex margins, damping, buffet H2 ---------
+
+def _control_margins(L, w):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sys = control.frd(control.ss(L.A, L.B, L.C, L.D, L.dt), w)
+        return control.stability_margins(sys, returnall=True)
+
+
+@pytest.mark.parametrize("t,mode", [(0.0, "notch"), (72.0, "proposed")])
+def test_both_sided_gain_margins_match_python_control(vehicle, t, mode):
+    L = frozen_loop(vehicle, t, mode).loop(rigid=True)
+    ours = margins(L)
+    w = np.logspace(-2, np.log10(0.99 * np.pi * FS), 6000)
+    gm, _, _, wpc, _, _ = _control_margins(L, w)
+    gm_db = 20 * np.log10(np.asarray(gm))  # python-control: gm = 1/|L(w_pc)|
+    assert ours.gain_margin_low_db == pytest.approx(min(-gm_db[gm_db < 0]), abs=0.02)
+    assert ours.gain_margin_high_db == pytest.approx(min(gm_db[gm_db > 0]), abs=0.02)
+
+
+@pytest.mark.parametrize("t,mode", [(72.0, "proposed"), (150.0, "none")])
+def test_flex_margins_match_python_control(vehicle, t, mode):
+    fl = frozen_loop(vehicle, t, mode)
+    L = fl.loop(rigid=False)
+    ours = flex_margins(L, fl.model.omega)
+    w = np.logspace(np.log10(5.0), np.log10(0.99 * np.pi * FS), 8000)
+    _, pm, _, _, wgc, _ = _control_margins(L, w)
+    pm, wgc = np.atleast_1d(pm), np.atleast_1d(wgc)
+    mag = np.abs(control.ss(L.A, L.B, L.C, L.D, L.dt)(np.exp(1j * w * L.dt)))
+    for (lo, hi), m in zip(flex_bands(fl.model.omega, L.dt), ours, strict=True):
+        inside = (wgc >= lo) & (wgc <= hi)
+        if m["type"] == "phase":
+            dist = np.abs((pm[inside] + 180.0) % 360.0 - 180.0)
+            assert m["value"] == pytest.approx(dist.min(), abs=0.05)
+        else:
+            assert not inside.any()
+            band = (w >= lo) & (w <= hi)
+            assert m["value"] == pytest.approx(-20 * np.log10(mag[band].max()), abs=0.05)
+
+
+def _decoupled(vehicle, t):
+    """The loop with the bending neither excited by the actuator nor seen by the INS."""
+    fl = frozen_loop(vehicle, t, "none")
+    model = replace(fl.model, kf=np.zeros(3), sigma=np.zeros(3))
+    return replace(fl, model=model, plant=plant_ss(model, fl.servo, fl.dt))
+
+
+def test_modal_damping_of_decoupled_modes_is_structural(vehicle):
+    fl = _decoupled(vehicle, 72.0)
+    assert modal_damping(fl) == pytest.approx(fl.model.zeta, rel=1e-9)
+
+
+def test_buffet_h2_closed_form_of_decoupled_modes(vehicle):
+    # g'' + 2 zeta w g' + w^2 g = d, d white of intensity W: var g' = W / (4 zeta w)
+    fl = _decoupled(vehicle, 72.0)
+    W = np.array([8e-7, 2e-6, 5e-6])
+    m = fl.model
+    assert modal_rate_rms(fl, W) == pytest.approx(np.sqrt(W / (4 * m.zeta * m.omega)),
+                                                  rel=1e-6)
+
+
+@pytest.mark.parametrize("mode", ["notch", "proposed"])
+def test_buffet_h2_matches_python_control_h2norm(vehicle, mode):
+    fl = frozen_loop(vehicle, 72.0, mode)
+    W = np.full(3, 8e-7)
+    ours = buffet_response(fl, W)
+    sys = buffet_loop(fl, W)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = [control.norm(control.ss(sys.A, sys.B, sys.C[i:i + 1], sys.D[i:i + 1],
+                                       sys.dt), p=2) for i in range(3)]
+    assert [ours.q_T, ours.delta, ours.delta_rate] == pytest.approx(ref, rel=1e-6)
+
+
+def test_buffet_h2_does_not_depend_on_the_sample_rate(vehicle):
+    # the intensity is continuous-time: the reference (rigid loop on q_r, bending open
+    # loop) gives the structure's response at any rate; the loop itself within 2 %
+    W = np.full(3, 8e-7)
+    a = [buffet_response(frozen_loop(vehicle, 72.0, "proposed", rate_hz=r), W)
+         for r in (500.0, 1000.0)]
+    b = [buffet_response(frozen_loop(vehicle, 72.0, "none", rate_hz=r), W,
+                         open_loop_reference=True) for r in (500.0, 1000.0)]
+    assert b[0].q_T == pytest.approx(b[1].q_T, rel=2e-3)
+    assert a[0].q_T == pytest.approx(a[1].q_T, rel=0.02)
