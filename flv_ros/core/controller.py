@@ -34,6 +34,9 @@ from typing import Any
 import numpy as np
 
 from flv_ros.core.autopilot import AutopilotGains, design_gains
+from flv_ros.core.designs.classical import StreamingFilter, classical_design, resolved_gains
+from flv_ros.core.designs.oracle import ORACLE_DESIGN, true_estimates
+from flv_ros.core.designs.robust import BlendedController, robust_table
 from flv_ros.core.errors import InputError
 from flv_ros.core.input_guard import InputGuard
 from flv_ros.core.ins import InsSample
@@ -149,11 +152,96 @@ class ProposedControl(VibrationControl):
         return self.planes[plane].gain_correction
 
 
+class OracleControl(ProposedControl):
+    """``oracle``: proposed fed the plant's true frequencies (:mod:`.designs.oracle`)."""
+
+    name = "oracle"
+    needs_estimator = False
+    design = ORACLE_DESIGN
+
+    def __init__(self, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float):
+        super().__init__(vehicle, scenario, rate_hz=rate_hz)
+        self._ticks = 0  # ticks with a command (plane 0 calls), the scenario time
+        self._truth = ()
+
+    def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
+        super().update_model(state, gains)
+        self._state = state
+
+    def component(self, plane: int, rate: float, estimate: Any | None) -> float:
+        if plane == 0:
+            self._truth = true_estimates(self._state, self.scenario, self._ticks / self.rate_hz)
+            self._ticks += 1
+        return self.planes[plane].step(rate, self._truth[plane])
+
+
+class ClassicalControl(VibrationControl):
+    """``classical``: a fixed bending filter on q_T and theta_T, the rigid gains re-solved
+    around it (:mod:`.designs.classical`, synthesised over the dispersion box, cached)."""
+
+    name = "classical"
+
+    def __init__(self, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float):
+        super().__init__(vehicle, scenario, rate_hz=rate_hz)
+        self.design = classical_design(vehicle, rate_hz=rate_hz)
+        abcd = self.design.discrete(1.0 / rate_hz)
+        self.filters = [(StreamingFilter(*abcd), StreamingFilter(*abcd)) for _ in PLANES]
+        self._dk = [(0.0, 0.0), (0.0, 0.0)]
+
+    def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
+        v = self.vehicle
+        for p, name in enumerate(PLANES):
+            g = resolved_gains(state.plane(name), state.servo, self.design,
+                               crossover_rad_s=v.crossover_rad_s,
+                               phase_margin_deg=v.phase_margin_deg)
+            self._dk[p] = (g.k_theta - gains[p].k_theta, g.k_q - gains[p].k_q)
+
+    def feedback(self, plane: int, rate: float, angle: float) -> tuple[float, float]:
+        f_rate, f_angle = self.filters[plane]
+        return f_rate.step(rate), f_angle.step(angle)
+
+    def gain_correction(self, plane: int) -> tuple[float, float]:
+        return self._dk[plane]
+
+
+class RobustControl(ClassicalControl):
+    """``robust``: H-infinity loop-shaping K_inf per flight point, blended over flight time
+    (:mod:`.designs.robust`); filters K_inf F the rate and the attitude error."""
+
+    name = "robust"
+
+    def __init__(self, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float):
+        super().__init__(vehicle, scenario, rate_hz=rate_hz)
+        self.filters = [tuple(BlendedController(robust_table(vehicle, name, rate_hz=rate_hz),
+                                                vehicle.times) for _ in range(2))
+                        for name in PLANES]
+        self._ticks = 0  # ticks with a command (plane 0 calls), the scenario time
+
+    def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
+        super().update_model(state, gains)
+        for pair in self.filters:
+            for f in pair:
+                f.schedule(state.t)
+
+    def observe(self, plane: int, estimate: Any | None) -> None:
+        if plane == 0:
+            self._theta_c = self.scenario.attitude_command(self._ticks / self.rate_hz)
+            self._ticks += 1
+
+    def feedback(self, plane: int, rate: float, angle: float) -> tuple[float, float]:
+        f_rate, f_err = self.filters[plane]
+        theta_c = float(self._theta_c[plane])
+        return f_rate.step(rate), theta_c - f_err.step(theta_c - angle)
+
+
 VIBRATION_MODES: dict[str, Callable[..., VibrationControl]] = {
     "none": VibrationControl,
     "notch": NotchControl,
     "adaptive-notch": AdaptiveNotchControl,
     "proposed": ProposedControl,
+    "oracle": OracleControl,
+    "classical": ClassicalControl,
+    "robust": RobustControl,
 }
 
 

@@ -39,7 +39,8 @@ from flv_ros.core.vibration import (
     plane_gains_v,
 )
 
-LINEAR_MODES = ("none", "notch", "adaptive-notch", "proposed")
+LINEAR_MODES = ("none", "notch", "adaptive-notch", "proposed", "oracle", "classical",
+                "robust")
 
 
 @dataclass(frozen=True)
@@ -199,8 +200,11 @@ def controller_ss(
     mode: str, model: PlaneModel, servo: Servo, gains: AutopilotGains, dt: float, *,
     omega_hat: Sequence[float] | None = None, design: ProposedDesign = DEFAULT_DESIGN,
     omega_c: float = 2.5, omega_gains: Sequence[float] | None = None,
+    fixed: StateSpace | None = None,
 ) -> StateSpace:
-    """(q_T, theta_T) -> u of a vibration-control mode; ``omega_hat`` default: the model's;
+    """(q_T, theta_T) -> u of a vibration-control mode (``fixed``: the controller of the
+    ``classical`` or ``robust`` design at this point, :func:`frozen_loop` builds it);
+    ``omega_hat`` default: the model's;
     ``omega_c``: the design crossover of the proposed mode's gain correction;
     ``omega_gains`` (proposed only): where the joint gains, the low-pass coefficients and
     the crossover leak were solved (default ``omega_hat``, see
@@ -209,6 +213,10 @@ def controller_ss(
     rigid_law = gain([[-gains.k_q, -gains.k_theta]], dt, 2)
     if mode == "none":
         return rigid_law
+    if mode in ("classical", "robust"):
+        if fixed is None:
+            raise ValueError(f"mode {mode!r} needs its synthesised controller (fixed=)")
+        return fixed
     if mode in ("notch", "adaptive-notch"):
         nd = FIXED_NOTCH if mode == "notch" else ADAPTIVE_NOTCH
         centres = model.omega if mode == "notch" else w
@@ -217,7 +225,7 @@ def controller_ss(
         th = series(series(select(1, 2, dt), notch_cascade_ss(centres, nd, dt)),
                     gain(-gains.k_theta, dt))
         return parallel(q, th)
-    if mode == "proposed":
+    if mode in ("proposed", "oracle"):  # oracle: proposed at the true frequencies
         comp_q = proposed_component_ss(model, servo, gains, w, dt, design, omega_c=omega_c,
                                        omega_gains=omega_gains)
         if omega_gains is None:
@@ -288,6 +296,22 @@ class FrozenLoop:
         return closed_loop(self.plant, self.ctrl)
 
 
+def fixed_design_ss(mode: str, vehicle: Vehicle, t: float, plane: str, rate_hz: float
+                    ) -> StateSpace | None:
+    """The synthesised controller of ``classical`` / ``robust`` at flight time ``t``."""
+    if mode == "classical":
+        from flv_ros.core.designs.classical import classical_controller_ss, classical_design
+        st = vehicle.at(t)
+        return classical_controller_ss(
+            st.plane(plane), st.servo, classical_design(vehicle, rate_hz=rate_hz),
+            1.0 / rate_hz, crossover_rad_s=vehicle.crossover_rad_s,
+            phase_margin_deg=vehicle.phase_margin_deg)
+    if mode == "robust":
+        from flv_ros.core.designs.robust import robust_controller_ss
+        return robust_controller_ss(vehicle, t, plane=plane, rate_hz=rate_hz)
+    return None
+
+
 def frozen_loop(
     vehicle: Vehicle, t: float, mode: str, *, plane: str = "pitch", rate_hz: float = 500.0,
     omega_hat: Sequence[float] | None = None, design: ProposedDesign = DEFAULT_DESIGN,
@@ -303,6 +327,7 @@ def frozen_loop(
         plant=plant_ss(model, state.servo, dt),
         rigid_plant=plant_ss(model, state.servo, dt, rigid=True),
         ctrl=controller_ss(mode, model, state.servo, gains, dt, omega_hat=omega_hat,
-                           design=design, omega_c=vehicle.crossover_rad_s),
+                           design=design, omega_c=vehicle.crossover_rad_s,
+                           fixed=fixed_design_ss(mode, vehicle, t, plane, rate_hz)),
         omega_c=float(vehicle.crossover_rad_s),
     )

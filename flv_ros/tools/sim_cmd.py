@@ -26,7 +26,8 @@ from flv_ros.tools.summary import summarize
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicle", help="vehicle YAML (default: the packaged vehicle)")
     parser.add_argument("--scenario", help="scenario YAML (default: the packaged scenario)")
-    parser.add_argument("--mode", default="none", help="vibration control: none, notch, "
+    parser.add_argument("--mode", "--vibration-control", dest="mode", default="none",
+                        help="vibration control: none, notch, oracle, classical, robust, "
                         "adaptive-notch, proposed (those that exist)")
     parser.add_argument("--duration", type=float, help="run length in s (default: scenario's)")
     parser.add_argument("--out", required=True, help="output folder")
