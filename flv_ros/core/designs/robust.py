@@ -83,29 +83,41 @@ def shaped_plant(model: PlaneModel, servo: Servo, design: ClassicalDesign, *,
     return ct.ss(Ab, Ti @ gs.B, gs.C @ T, gs.D)
 
 
+def generalized_plant(gs: ct.StateSpace) -> ct.StateSpace:
+    """P: (w_1, w_2, u) -> (z_1 = y, z_2 = u, y) with y = G_s (u + w_1) + w_2."""
+    n = gs.nstates
+    Bp, Cp = np.asarray(gs.B), np.asarray(gs.C)
+    return ct.ss(gs.A, np.hstack([Bp, np.zeros((n, 1)), Bp]),
+                 np.vstack([Cp, np.zeros((1, n)), Cp]),
+                 np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]))
+
+
+def hinf_controller(gs: ct.StateSpace) -> tuple[ct.StateSpace, float, float]:
+    """(K_inf, gamma, gamma_opt) of the shaped plant (module docstring), continuous."""
+    P = generalized_plant(gs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, _, gamma_opt, _ = ct.hinfsyn(P, 1, 1)
+    gamma = GAMMA_FACTOR * float(gamma_opt)
+    ak, bk, ck, dk, _ = slycot.sb10fd(gs.nstates, 3, 3, 1, 1, gamma, np.asarray(P.A),
+                                      np.asarray(P.B), np.asarray(P.C), np.asarray(P.D))
+    return ct.ss(ak, bk, ck, dk), gamma, float(gamma_opt)
+
+
 def synthesize_point(model: PlaneModel, servo: Servo, design: ClassicalDesign, *,
                      crossover_rad_s: float, phase_margin_deg: float, dt: float) -> dict:
     """K_inf F of one flight point, discrete (Tustin): {"A", "B", "C", "D", "gamma",
     "gamma_opt"} (module docstring)."""
     gs = shaped_plant(model, servo, design, crossover_rad_s=crossover_rad_s,
                       phase_margin_deg=phase_margin_deg, dt=dt)
-    n = gs.nstates
-    Bp, Cp = np.asarray(gs.B), np.asarray(gs.C)
-    P = ct.ss(gs.A, np.hstack([Bp, np.zeros((n, 1)), Bp]),
-              np.vstack([Cp, np.zeros((1, n)), Cp]),
-              np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]))
+    k, gamma, gamma_opt = hinf_controller(gs)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        _, _, gamma_opt, _ = ct.hinfsyn(P, 1, 1)
-        gamma = GAMMA_FACTOR * float(gamma_opt)
-        ak, bk, ck, dk, _ = slycot.sb10fd(n, 3, 3, 1, 1, gamma, np.asarray(P.A),
-                                          np.asarray(P.B), np.asarray(P.C), np.asarray(P.D))
-        k = ct.sample_system(ct.ss(ak, bk, ck, dk), dt, "tustin")
-        f = ct.sample_system(ct.ss(ct.tf(*design.tf())), dt, "tustin")
-        kf = ct.ss(k * f)
+        kf = ct.ss(ct.sample_system(k, dt, "tustin")
+                   * ct.sample_system(ct.ss(ct.tf(*design.tf())), dt, "tustin"))
     return {"A": np.asarray(kf.A).tolist(), "B": np.asarray(kf.B).tolist(),
             "C": np.asarray(kf.C).tolist(), "D": np.asarray(kf.D).tolist(),
-            "gamma": gamma, "gamma_opt": float(gamma_opt)}
+            "gamma": gamma, "gamma_opt": gamma_opt}
 
 
 def robust_table(vehicle: Vehicle, plane: str = "pitch", *, rate_hz: float = 500.0
