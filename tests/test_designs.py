@@ -97,7 +97,10 @@ def test_classical_design_score_is_the_worst_box_damping(inputs, tmp_path, monke
         for corner in BOX:
             mc = corner_model(st.pitch, corner)
             cl = closed_loop(plant_ss(mc, st.servo, 1 / 500), K)
-            wn, zeta, _ = control.damp(control.ss(cl.A, cl.B, cl.C, cl.D, cl.dt), doprint=False)
+            with warnings.catch_warnings():  # the delay line's poles at z = 0
+                warnings.simplefilter("ignore")
+                wn, zeta, _ = control.damp(control.ss(cl.A, cl.B, cl.C, cl.D, cl.dt),
+                                           doprint=False)
             for w, z in zip(mc.omega, mc.zeta, strict=True):
                 worst = min(worst, zeta[np.argmin(np.abs(wn - w))] / z)
     assert d.score > 0.5

@@ -42,13 +42,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"points per axis of the error box, odd >= 3 (default {L1_GRID})")
 
 
-def _clean(x):
+def json_clean(x):
     if isinstance(x, float) and not math.isfinite(x):
         return None if math.isnan(x) else ("inf" if x > 0 else "-inf")
     if isinstance(x, list):
-        return [_clean(v) for v in x]
+        return [json_clean(v) for v in x]
     if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
+        return {k: json_clean(v) for k, v in x.items()}
     return x
 
 
@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         records = analyze(vehicle, modes=modes, plane=args.plane, rate_hz=args.rate,
                           bound=bound, n_grid=args.grid, requirements=req,
                           with_l1=not args.no_l1)
-    records = [{k: _clean(v) for k, v in r.items()} for r in records]
+    records = [{k: json_clean(v) for k, v in r.items()} for r in records]
     if args.json:
         json.dump(records, sys.stdout, indent=1)
         print()

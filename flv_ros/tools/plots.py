@@ -63,3 +63,58 @@ def plot_run(result: SimResult, out_dir: Path, *, plane: int = 0) -> list[Path]:
     ax.grid(alpha=0.3)
     paths.append(_save(fig, out_dir / "delta.png"))
     return paths
+
+
+def plot_nichols_flex(loops: dict, omega: np.ndarray, t_flight: float, path: Path) -> Path:
+    """Nichols plot of the flexible loop (broken at the actuator input) of each design at
+    one flight time, the bending-mode peaks marked; ``loops``: design -> StateSpace."""
+    n = len(loops)
+    cols = min(4, n)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.2 * rows), squeeze=False)
+    w = np.logspace(-1, np.log10(0.99 * np.pi / next(iter(loops.values())).dt), 4000)
+    for ax, (name, loop) in zip(axes.ravel(), loops.items(), strict=False):
+        h = loop.freqresp(w)[:, 0, 0]
+        ph = np.degrees(np.unwrap(np.angle(h)))
+        ph -= 360.0 * np.round((ph[np.argmin(abs(w - 2.5))] + 140.0) / 360.0)
+        mag = 20 * np.log10(np.abs(h))
+        ax.plot(ph, mag, lw=0.8)
+        for j, wj in enumerate(omega):
+            k = int(np.argmin(abs(w - wj)))
+            lo, hi = max(k - 60, 0), min(k + 60, w.size - 1)
+            i = lo + int(np.argmax(mag[lo:hi]))
+            ax.plot(ph[i], mag[i], "o", ms=4, label=f"mode {j + 1}")
+        ax.plot(-180, 0, "k+", ms=12)
+        for c in range(-900, 181, 360):
+            ax.axvline(c, color="k", lw=0.3)
+        ax.set(title=f"{name} (t = {t_flight:g} s)", xlabel="∠L [deg]", ylabel="|L| [dB]",
+               ylim=(-60, 30))
+        ax.grid(alpha=0.3)
+    axes.ravel()[0].legend(fontsize=7)
+    for ax in axes.ravel()[n:]:
+        ax.axis("off")
+    return _save(fig, path)
+
+
+def plot_margins_time(records: list[dict], designs: list[str], limits: dict[str, float],
+                      path: Path) -> Path:
+    """Rigid margins (GM low/high, PM, DM) and the worst modal damping over flight time,
+    one line per design; the requirement as a dashed line."""
+    keys = (("gain_margin_low_db", "GM low [dB]"), ("gain_margin_high_db", "GM high [dB]"),
+            ("phase_margin_deg", "PM [deg]"), ("delay_margin_s", "DM [s]"),
+            ("zeta_min", "min ζ (flex)"))
+    fig, axes = plt.subplots(len(keys), 1, figsize=(9, 2.0 * len(keys)), sharex=True)
+    for ax, (key, label) in zip(axes, keys, strict=True):
+        for d in designs:
+            rs = [r for r in records if r["mode"] == d]
+            t = [r["t"] for r in rs]
+            y = [min(r["modal_damping"]) if key == "zeta_min" else r[key] for r in rs]
+            y = [v if v is not None and np.isfinite(v) else np.nan for v in y]
+            ax.plot(t, y, "o-", ms=3, lw=1, label=d)
+        if key in limits:
+            ax.axhline(limits[key], color="k", ls="--", lw=0.8)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=4)
+    axes[-1].set_xlabel("flight time [s]")
+    return _save(fig, path)

@@ -1,10 +1,14 @@
-"""``flv-ros report``: run the four vibration-control modes and write ``report.md``.
+"""``flv-ros report``: run every vibration-control design and write ``report.md``.
 
-Figures (PNG, pitch plane): attitude and command, q_T and q_r, modal coordinates,
-deflection, omega_hat against the true omega, and the Bode/Nichols plot of the rigid
-loop broken at the actuator input with the margins marked.  One table: suppression of
-q_T and delta against ``none`` per mode (dB, DESIGN §7), phase-margin cost against the
-rigid-only design at the scenario's start flight time, L1 margin, estimation error.
+Tables (:mod:`flv_ros.tools.comparison`): designs x absolute requirements over the nine
+flight-time points (pass/fail per cell, worst value), and the suppression of the bending
+content of q_T against the open-loop reference (bending not fed back) and the competent
+baselines (classical, robust), with the H2 figures at max-q beside it.  The earlier table
+(suppression against the diverging ``none`` run, PM cost, L1 margin, estimation error) is
+kept, labelled for what it is.  Figures (PNG, pitch plane): attitude and command, q_T and
+q_r, modal coordinates, deflection, omega_hat against the true omega, the Bode/Nichols plot
+of the rigid loop at the start flight time, the Nichols plot of the flexible loop of each
+design at max-q, and the margins over flight time of each design.
 """
 
 from __future__ import annotations
@@ -20,19 +24,25 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from flv_ros.core.analysis import ACQUISITION_S, analyze, margins  # noqa: E402
+from flv_ros.core.analysis import ACQUISITION_S, analyze, dynamic_pressure, margins  # noqa: E402
 from flv_ros.core.closed_loop import simulate  # noqa: E402
 from flv_ros.core.linear_loop import frozen_loop  # noqa: E402
 from flv_ros.core.metrics import suppression_db  # noqa: E402
+from flv_ros.core.requirements import load_requirements  # noqa: E402
+from flv_ros.tools import comparison  # noqa: E402
+from flv_ros.tools.analyze_cmd import json_clean  # noqa: E402
+from flv_ros.tools.plots import plot_margins_time, plot_nichols_flex  # noqa: E402
 from flv_ros.tools.sim_cmd import check_out_dir, load_inputs, write_json  # noqa: E402
 from flv_ros.tools.summary import summarize  # noqa: E402
 
-MODES = ("none", "notch", "adaptive-notch", "proposed")
+MODES = ("none", "notch", "adaptive-notch", "proposed", "oracle", "classical", "robust")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicle", help="vehicle YAML (default: the packaged vehicle)")
     parser.add_argument("--scenario", help="scenario YAML (default: the packaged scenario)")
+    parser.add_argument("--requirements",
+                        help="requirements YAML (default: the packaged requirements_default.yaml)")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--quiet", action="store_true", help="no progress output")
 
@@ -123,6 +133,7 @@ def figures(runs: dict, vehicle, t_flight: float, out: Path) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     vehicle, scenario = load_inputs(args.vehicle, args.scenario)
+    req = load_requirements(args.requirements)
     out = check_out_dir(args.out)
     out.mkdir(parents=True, exist_ok=True)
     runs, summaries = {}, {}
@@ -132,10 +143,26 @@ def run(args: argparse.Namespace) -> int:
         runs[m] = simulate(vehicle, scenario, mode=m)
         summaries[m] = summarize(runs[m], scenario)
     t0 = scenario.flight_time_start_s
+    ref_q, ref_run = comparison.open_loop_reference(vehicle, args.vehicle, scenario)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        recs = {r["mode"]: r for r in analyze(vehicle, times=[t0])}
+        recs = {r["mode"]: r for r in analyze(vehicle, times=[t0], modes=MODES,
+                                              requirements=req)}
+        flight = analyze(vehicle, modes=MODES, requirements=req, with_l1=False)
     names = figures(runs, vehicle, t0, out)
+    t_maxq = float(max(vehicle.times, key=lambda t: dynamic_pressure(vehicle, float(t))))
+    loops = {m: frozen_loop(vehicle, t_maxq, m).loop(rigid=False) for m in MODES}
+    names.append(plot_nichols_flex(loops, vehicle.at(t_maxq).pitch.omega, t_maxq,
+                                   out / "nichols_flex.png").name)
+    limits = {"gain_margin_low_db": req.gain_margin_low_db,
+              "gain_margin_high_db": req.gain_margin_high_db,
+              "phase_margin_deg": req.phase_margin_deg, "delay_margin_s": req.delay_margin_s,
+              "zeta_min": req.modal_damping_min}
+    names.append(plot_margins_time(flight, list(MODES), limits, out / "margins_time.png").name)
+    rms = {m: comparison.bending_rms(runs[m].q_T, runs[m], scenario) for m in MODES}
+    ref_rms = comparison.bending_rms(ref_q, ref_run, scenario)
+    at_maxq = {r["mode"]: (r["h2_q_T"], r["ref_h2_q_T"]) for r in flight if r["t"] == t_maxq}
+    max_rate = vehicle.servo.max_rate_rad_s
     base = summaries["none"]
     rows = []
     for m in MODES:
@@ -159,6 +186,26 @@ def run(args: argparse.Namespace) -> int:
 
     lines = [
         f"# flv_ros comparison report — scenario `{scenario.name}`, vehicle `{vehicle.name}`",
+        "",
+        f"## Requirements (`{req.name}`), nine flight-time points, nominal plant, pitch",
+        "",
+        "Cell: `pass` when every point meets the requirement, else `FAIL n/9`; then the "
+        "worst value over the points (flex: attenuation in dB of a gain-stabilised mode "
+        "(g), phase distance to -180° of a phase-stabilised one (p); H2: RMS under the "
+        "dynamic-pressure-scaled buffet). An unstable closed loop meets nothing.",
+        "",
+        *comparison.requirements_table(flight, list(MODES), req, max_rate),
+        "",
+        f"## Suppression, time domain ({scenario.duration_s:g} s from flight time {t0:g} s,"
+        f" after {scenario.settle_s:g} s): bending RMS of q_T, modes 1/2/3",
+        "",
+        "dB = 20 log10(design / reference), negative = less bending. Open-loop reference: "
+        "the same buffet with the bending not fed back (rigid loop on q_r). H2 column: "
+        f"the same ratio from the buffet H2 at max-q ({t_maxq:g} s).",
+        "",
+        *comparison.suppression_table(rms, ref_rms, at_maxq, t_maxq),
+        "",
+        "## Earlier table: suppression against `none` (diverging: depends on run length)",
         "",
         f"Pitch plane, {scenario.duration_s:g} s from flight time {t0:g} s"
         f"{' (frozen)' if scenario.frozen_time else ''}; metrics after {scenario.settle_s:g} s.",
@@ -188,8 +235,13 @@ def run(args: argparse.Namespace) -> int:
             f"{l1} | {pct(r['freq_error_rel'])} | {pct(r['used_freq_error_rel'])} |")
     lines += ["", "## Figures", ""]
     lines += [f"![{n}]({n})" for n in names]
-    (out / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
-    write_json(out / "report.json", {"rows": rows, "analysis": list(recs.values())})
+    comparison.write_markdown(out / "report.md", lines)
+    write_json(out / "report.json", {
+        "rows": rows, "analysis": [{k: json_clean(v) for k, v in r.items()}
+                                   for r in recs.values()],
+        "requirements": {m: comparison.requirement_cells(flight, m) for m in MODES},
+        "bending_rms_q_T": rms, "open_loop_reference_rms_q_T": ref_rms,
+        "flight": [{k: json_clean(v) for k, v in r.items()} for r in flight]})
     if not args.quiet:
         print(f"report -> {out / 'report.md'}")
     return 0
