@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import replace
+from pathlib import Path
 
 import control
 import numpy as np
@@ -30,6 +31,7 @@ from flv_ros.core.analysis.h2 import buffet_loop, buffet_response, modal_rate_rm
 from flv_ros.core.analysis.l1 import _combination
 from flv_ros.core.freq_bound import load_bound
 from flv_ros.core.linear_loop import StateSpace, closed_loop, frozen_loop, plant_ss
+from flv_ros.core.requirements import evaluate, load_requirements
 from flv_ros.core.vehicle import load_vehicle
 
 FS = 500.0
@@ -121,9 +123,10 @@ def test_l1_norm_refuses_unstable():
 
 @pytest.fixture(scope="module")
 def records(vehicle):
+    # the L1-era designs (the issue-13 baselines: test_requirement_fields_of_every_design)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return analyze(vehicle)
+        return analyze(vehicle, modes=("none", "notch", "adaptive-notch", "proposed"))
 
 
 def test_pm_cost_of_proposed_below_half_degree_everywhere(records):
@@ -361,3 +364,46 @@ def test_buffet_h2_does_not_depend_on_the_sample_rate(vehicle):
                          open_loop_reference=True) for r in (500.0, 1000.0)]
     assert b[0].q_T == pytest.approx(b[1].q_T, rel=2e-3)
     assert a[0].q_T == pytest.approx(a[1].q_T, rel=0.02)
+
+
+ISSUE13_FIELDS = {"gain_margin_low_db", "gain_margin_high_db", "phase_margin_deg",
+                  "delay_margin_s", "crossover_rad_s", "modal_damping", "flex_margin",
+                  "h2_q_T", "h2_delta", "h2_delta_rate", "meets"}
+
+
+def _check_fields(recs, req):
+    for r in recs:
+        assert set(r) >= ISSUE13_FIELDS, r["mode"]
+        assert len(r["modal_damping"]) == 3 and len(r["flex_margin"]) == 3
+        assert all(m["type"] in ("gain", "phase") for m in r["flex_margin"])
+        assert r["meets"] == evaluate(req, r, 0.5236)
+
+
+@pytest.mark.parametrize("path", [None, "flv_ros/data/vehicle_benchmark.yaml"])
+def test_requirement_fields_of_every_design(path):
+    vehicle = load_vehicle(None if path is None else Path(__file__).parents[1] / path)
+    req = load_requirements()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        recs = analyze(vehicle, times=[72.0], with_l1=False, requirements=req,
+                       modes=("none", "notch", "adaptive-notch", "proposed", "oracle",
+                              "classical"))
+    _check_fields(recs, req)
+    by = {r["mode"]: r for r in recs}
+    # oracle and proposed are the same frozen loop (proposed at the correct estimates)
+    assert by["oracle"]["h2_q_T"] == by["proposed"]["h2_q_T"]
+    assert by["classical"]["flexible_spectral_radius"] < 1.0
+
+
+@pytest.mark.slow
+def test_requirement_fields_of_robust():
+    vehicle = load_vehicle()
+    req = load_requirements()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        recs = analyze(vehicle, with_l1=False, requirements=req, modes=("robust",))
+    _check_fields(recs, req)
+    # the robust design meets the rigid requirements at every point
+    for r in recs:
+        assert all(r["meets"][k] for k in ("stable", "gain_margin_low", "gain_margin_high",
+                                           "phase_margin", "delay_margin")), r["t"]

@@ -41,6 +41,23 @@ rigid:
   x_ac: [-13.0, -13.5, -14.0, -14.5, -15.0, -15.0, -14.5, -14.0, -13.5]   # m, + aft
   C_T: [1.0e6, 1.02e6, 1.05e6, 1.09e6, 1.1e6, 1.12e6, 1.14e6, 1.15e6, 1.15e6]  # N/rad
   d_x: [18.0, 18.2, 18.5, 18.8, 19.0, 19.3, 19.6, 20.0, 20.3]             # m, + aft
+# Sources of the modal numbers (issue 13):
+#   mode 1: omega 16.5 -> 31.8 rad/s (18.9 at 72 s), zeta 0.005, sigma 0.125 -> 0.203 rad/m:
+#     Greensite's NASA CR-832 benchmark vehicle (DESIGN.md §2).
+#   modes 2, 3: omega from the published three-mode vehicle (16.0 / 46.5 / 93.9 rad/s)
+#     shifted to this vehicle (44 / 88 rad/s at lift-off) and rising with the burn
+#     (assumed).  zeta 0.008 / 0.010: assumed (higher modes slightly better damped).
+#   sigma_2, sigma_3 (0.30 -> 0.38, 0.45 -> 0.53 rad/m): ASSUMED, no public source.  For
+#     comparison, a uniform free-free beam normalised to unit deflection at the gimbal has
+#     end-station slopes in the ratio beta_2 L / beta_1 L = 7.853 / 4.730 = 1.66 and
+#     10.996 / 4.730 = 2.32 to mode 1; the file's ratios (2.4, 3.6 at lift-off) are larger,
+#     i.e. an INS station nearer an antinode of the slope of modes 2-3 than of mode 1.
+#   K_j (6, 9, 16; f_j = 1): ASSUMED.  K_j f_j = (control force per rad) phi_j(gimbal) / M_j
+#     with M_j the generalized mass; a uniform free-free beam (M_j = m / 4) would give
+#     8 C_T / m = 27 -> 102 m/s^2 per rad over the flight, i.e. 2-17x more.  The values are
+#     chosen so that mode 1 of the rigid autopilot alone carries +12 to +17 dB of loop gain
+#     at resonance (unstable without vibration control: the case the bench studies) and
+#     modes 2-3 are marginal; the benchmark vehicle (vehicle_benchmark.yaml) keeps them.
 modes:
   pitch:
     - omega: [16.5, 17.2, 17.9, 18.5, 18.9, 20.5, 23.5, 27.5, 31.8]
