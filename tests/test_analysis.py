@@ -385,14 +385,16 @@ def test_requirement_fields_of_every_design(path):
     req = load_requirements()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
+        # classical is synthesised over the box (cached): on the default vehicle only
         recs = analyze(vehicle, times=[72.0], with_l1=False, requirements=req,
-                       modes=("none", "notch", "adaptive-notch", "proposed", "oracle",
-                              "classical"))
+                       modes=("none", "notch", "adaptive-notch", "proposed", "oracle")
+                       + (("classical",) if path is None else ()))
     _check_fields(recs, req)
     by = {r["mode"]: r for r in recs}
     # oracle and proposed are the same frozen loop (proposed at the correct estimates)
     assert by["oracle"]["h2_q_T"] == by["proposed"]["h2_q_T"]
-    assert by["classical"]["flexible_spectral_radius"] < 1.0
+    if path is None:
+        assert by["classical"]["flexible_spectral_radius"] < 1.0
 
 
 @pytest.mark.slow

@@ -15,9 +15,11 @@ Design procedure (what it optimises).  Over the Monte Carlo dispersion box (corn
 omega x {0.7, 1.3}, zeta x {0.5, 2}, sigma x {0.8, 1.2}, all three modes together) at
 every flight-time point of the vehicle table, maximise the worst closed-loop modal damping
 relative to the structure's own, J = min over points, corners and modes of
-zeta_cl,j / zeta_j (J = -1 if any corner loop is unstable), subject to the nominal rigid
-loop meeting the requirements' gain margins on both sides (and so its delay and phase
-margins, fixed by the re-solve).  The candidates are the grid :data:`GRID` (w_f, zeta_f,
+zeta_cl,j / zeta_j, subject to every nominal loop being stable with the requirements'
+rigid gain margins on both sides (its phase margin is fixed by the re-solve).  Where no
+candidate keeps every corner stable, J = -2 + the fraction of stable corner loops: the
+design then keeps as much of the box as the family can (the report shows it failing).
+The candidates are the grid :data:`GRID` (w_f, zeta_f,
 w_z, r); the best is kept.  J ~ 1 means gain stabilisation that leaves every mode its
 structural damping in every corner; J > 1 a phase-stabilised mode damped by the loop.
 The result is cached per vehicle content hash (:mod:`.cache`).
@@ -47,10 +49,10 @@ from flv_ros.core.linear_loop import (
 from flv_ros.core.requirements import Requirements, load_requirements
 from flv_ros.core.vehicle import PlaneModel, Servo, Vehicle
 
-VERSION = 1
+VERSION = 3
 BOX = tuple(itertools.product((0.7, 1.3), (0.5, 2.0), (0.8, 1.2)))  # omega, zeta, sigma
-GRID = tuple(itertools.product((11.0, 13.0, 15.0), (0.35, 0.5), (25.0, 40.0, 55.0),
-                               (0.3, 0.45)))
+GRID = tuple(itertools.product((11.0, 13.0, 15.0, 20.0, 25.0), (0.35, 0.5),
+                               (25.0, 40.0, 60.0), (0.3, 0.45, 1.0)))
 
 
 @dataclass(frozen=True)
@@ -126,27 +128,41 @@ def _controller(vehicle: Vehicle, t: float, design: ClassicalDesign, plane: str,
 
 def score(vehicle: Vehicle, design: ClassicalDesign, req: Requirements, *,
           plane: str = "pitch", rate_hz: float = 500.0, floor: float = -np.inf) -> float:
-    """J of the module docstring (-1: a corner loop unstable; -inf: the nominal rigid gain
-    margins fail).  Stops early, returning a value <= ``floor``, once J <= ``floor``."""
+    """J of the module docstring.  When some corner loop is unstable, J = -2 + the
+    fraction of stable corner loops (in [-2, -1)); -inf when a nominal loop is unstable or
+    its rigid gain margins fail.  Stops early, returning a value <= ``floor``, once J is
+    known to be <= ``floor``."""
     dt = 1.0 / rate_hz
     worst = np.inf
+    stable = total = 0
+    loops = []
     for t in vehicle.times:
         m, servo, K = _controller(vehicle, t, design, plane, dt)
+        loops.append((m, servo, K))
+        if spectral_radius(closed_loop(plant_ss(m, servo, dt), K).A) >= 1.0:
+            return -np.inf
+    for m, servo, K in loops:
         for corner in BOX:
             mc = corner_model(m, corner)
             A = closed_loop(plant_ss(mc, servo, dt), K).A
+            total += 1
             if spectral_radius(A) >= 1.0:
-                return -1.0
+                if floor >= -1.0:
+                    return -1.5
+                continue
+            stable += 1
             worst = min(worst, float(relative_damping(A, mc, dt).min()))
-            if worst <= floor:
+            if worst <= floor and stable == total:
                 return worst
-    for t in vehicle.times:
-        m, servo, K = _controller(vehicle, t, design, plane, dt)
+    j = float(worst) if stable == total else -2.0 + stable / total
+    if j <= floor:
+        return j
+    for m, servo, K in loops:
         mg = margins(loop_at_input(plant_ss(m, servo, dt, rigid=True), K), n_grid=1500)
         if (mg.gain_margin_low_db < req.gain_margin_low_db
                 or mg.gain_margin_high_db < req.gain_margin_high_db):
             return -np.inf
-    return float(worst)
+    return j
 
 
 def synthesize(vehicle: Vehicle, req: Requirements | None = None, *, rate_hz: float = 500.0

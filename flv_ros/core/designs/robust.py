@@ -134,7 +134,9 @@ def robust_table(vehicle: Vehicle, plane: str = "pitch", *, rate_hz: float = 500
                 phase_margin_deg=vehicle.phase_margin_deg, dt=1.0 / rate_hz))
         return out
 
-    return cached(f"robust-{plane}", VERSION, vehicle, rate_hz, compute)
+    shaping = "-".join(f"{x:.6g}" for x in (design.omega_f, design.zeta_f, design.omega_z,
+                                             design.ratio))
+    return cached(f"robust-{plane}-{shaping}", VERSION, vehicle, rate_hz, compute)
 
 
 def bracket(times: np.ndarray, t: float) -> tuple[int, float]:
