@@ -19,6 +19,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("flv_ros.tools.sim_cmd", "run the offline closed loop (no ROS)"),
     "estimate": ("flv_ros.tools.estimate_cmd", "estimate bending frequencies from a CSV of rates"),
     "analyze": ("flv_ros.tools.analyze_cmd", "stability margins and the L1 small-gain check"),
+    "robustness": ("flv_ros.tools.robustness_cmd",
+                   "worst case over the plant's uncertainty box and a mu bound"),
     "bound": ("flv_ros.tools.bound_cmd", "measure the controller's frequency error (L1 bound L)"),
     "report": ("flv_ros.tools.report_cmd", "run all vibration-control modes and write a report"),
     "montecarlo": ("flv_ros.tools.montecarlo_cmd", "Monte Carlo campaign over dispersed vehicles"),
