@@ -10,9 +10,12 @@ the design's loop, ``LoopEvaluator.active``):
 1. every corner of the box (2^9 = 512 for a design that uses frequency estimates, 256
    otherwise; the margins on the 2^k corners of the rigid coordinates only, the others
    do not enter the rigid loop);
-2. unless ``quick``: from the ``starts`` worst corners of each metric, a bounded local
-   minimisation (``scipy.optimize.minimize``, method Powell, ``maxfev`` evaluations)
-   of the metric; the result is the worst of the corners and the local optima.
+2. unless ``quick``: from the ``starts`` worst corners of each metric, a coordinate
+   sweep (each live coordinate in turn over a line grid of 9 points, two passes; 5 points,
+   one pass for the margins) that escapes the phase-like local minima of the delay and
+   frequency coordinates, then a bounded local minimisation (``scipy.optimize.minimize``,
+   method Powell, ``maxfev`` evaluations); the result is the worst of the corners and the
+   local optima.
 
 The worst case found is a lower bound on the true worst case (a search, not a proof);
 the μ bound of :mod:`flv_ros.core.robustness.mu` is the check from the other side.
@@ -81,33 +84,52 @@ def worst_case(ev: LoopEvaluator, *, quick: bool = False, starts: int = 2,
         idx = np.flatnonzero(active)
         ridx = np.flatnonzero(rigid_active)
 
-        def local(fun, x_starts: np.ndarray, dims: np.ndarray, tracker: _Tracker) -> int:
+        def local(batch, x_starts: np.ndarray, dims: np.ndarray, tracker: _Tracker,
+                  n_line: int, passes: int) -> int:
             count = 0
             for u0 in x_starts:
+                u0 = u0.copy()
+                line = np.linspace(-1.0, 1.0, n_line)
+                for _ in range(passes):  # coordinate sweep: escapes the phase-like local minima
+                    for i in dims:
+                        U = np.repeat(u0[None], n_line, axis=0)
+                        U[:, i] = line
+                        vals = np.asarray(batch(U), dtype=float)
+                        count += n_line
+                        k = int(np.argmin(np.where(np.isfinite(vals), vals, np.inf)))
+                        u0[i] = line[k]
+
                 def f(x, u0=u0):
                     u = u0.copy()
                     u[dims] = x
-                    return fun(u)
+                    return float(batch(u[None])[0])
                 res = minimize(f, u0[dims], method="Powell", bounds=[(-1.0, 1.0)] * dims.size,
                                options={"maxfev": maxfev, "xtol": 1e-3, "ftol": 1e-6})
                 u = u0.copy()
                 u[dims] = np.clip(res.x, -1.0, 1.0)
-                tracker.offer(float(res.fun), u)
-                count += int(res.nfev)
+                tracker.offer(f(u0[dims]), u0)  # Powell may end above its start
+                tracker.offer(f(u[dims]), u)
+                count += int(res.nfev) + 2
             return count
+
+        def damp(U: np.ndarray, j: int) -> np.ndarray:  # every evaluated loop counts
+            z, r = ev.damping(U)
+            for u, zz, rr in zip(U, z, r, strict=True):
+                trackers["neg_spectral_radius"].offer(-rr, u)
+                trackers["modal_damping_min"].offer(zz.min(), u)
+                for i in range(3):
+                    trackers[f"modal_damping_{i + 1}"].offer(zz[i], u)
+            return z[:, j]
 
         for j in range(3):
             order = np.argsort(zeta[:, j])[:starts]
-            n_eval += local(lambda u, j=j: float(ev.damping(u)[0][0, j]), C[order], idx,
-                            trackers[f"modal_damping_{j + 1}"])
+            n_eval += local(lambda U, j=j: damp(U, j), C[order], idx,
+                            trackers[f"modal_damping_{j + 1}"], 9, 2)
         for key in MARGIN_KEYS:
             vals = np.array([_margin_value(m, key) for m in margs])
             order = np.argsort(np.where(np.isfinite(vals), vals, np.inf))[:starts]
-            n_margin += local(lambda u, key=key: _margin_value(ev.margins(u), key), Cr[order],
-                              ridx, trackers[key])
-        for j in range(3):  # the overall minimum includes the per-mode local optima
-            t = trackers[f"modal_damping_{j + 1}"]
-            trackers["modal_damping_min"].offer(t.value, t.u)
+            n_margin += local(lambda U, key=key: [_margin_value(ev.margins(u), key) for u in U],
+                              Cr[order], ridx, trackers[key], 5, 1)
     box = ev.box
     out = {}
     for key, tr in trackers.items():
