@@ -12,7 +12,8 @@ omega_hat(u); the closed loop is :func:`flv_ros.core.linear_loop.closed_loop`.
   one state dimension come from one stacked ``numpy.linalg.eigvals`` call.
 * Rigid-loop margins: L(z) = -K(z) P_rigid(z) on a logarithmic grid up to 0.99 Nyquist,
   the plant and the controller responses from stacked solves of (zI - A) x = B (each
-  cached, the rigid plant depends on M_alpha, Z_alpha, servo and delay only); crossings
+  cached, the rigid plant depends on M_alpha, Z_alpha, servo and delay only; the plant's
+  delay register summed in closed form, :func:`plant_freqresp`); crossings
   bracketed on the grid and refined with ``scipy.optimize.brentq`` on the exact response,
   with the rules of :func:`flv_ros.core.analysis.margins` (PM of the smallest magnitude,
   GM closest to 0 dB, delay margin PM/w_gc).
@@ -33,6 +34,7 @@ from flv_ros.core.linear_loop import (
     frozen_loop,
     plant_ss,
 )
+from flv_ros.core.plant import NX
 from flv_ros.core.robustness.box import PARAMS, RIGID_PARAMS, UncertaintyBox
 from flv_ros.core.vehicle import Vehicle
 
@@ -49,6 +51,22 @@ def freqresp_batch(ss: StateSpace, w: np.ndarray) -> np.ndarray:
     M = z[:, None, None] * np.eye(n)[None] - ss.A[None]
     x = np.linalg.solve(M, np.broadcast_to(ss.B, (z.size, *ss.B.shape)).astype(complex))
     return ss.C[None] @ x + ss.D[None]
+
+
+def plant_freqresp(plant: StateSpace, w: np.ndarray) -> np.ndarray:
+    """Response of a :func:`~flv_ros.core.linear_loop.plant_ss` plant, (n_w, 2, 1).
+
+    The delay register is summed in closed form: state NX + i - 1 holds u[k - i] and
+    enters the plane's states through column A[:NX, NX + i - 1], so
+    P(z) = C_x (zI - Phi)^{-1} (B_x + sum_i A[:NX, NX + i - 1] z^{-i}) with Phi the
+    plane block: an 11-state solve per frequency instead of one of the full register."""
+    z = np.exp(1j * np.asarray(w, dtype=float) * plant.dt)
+    lags = plant.A[:NX, NX:]  # (NX, nd)
+    zi = z[:, None] ** -np.arange(1, lags.shape[1] + 1)[None, :]  # (n_w, nd)
+    rhs = plant.B[:NX, 0][None, :] + zi @ lags.T  # (n_w, NX)
+    M = z[:, None, None] * np.eye(NX)[None] - plant.A[None, :NX, :NX]
+    x = np.linalg.solve(M, rhs[:, :, None].astype(complex))
+    return plant.C[None, :, :NX] @ x
 
 
 def damping_from_eigs(lam: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
@@ -163,7 +181,7 @@ class LoopEvaluator:
                                 ("omega", "eps")]], 12))
         if rk not in self._plant_fr:
             p = plant_ss(pm, ps, self.dt, rigid=True)
-            self._plant_fr[rk] = (p, freqresp_batch(p, self.w))
+            self._plant_fr[rk] = (p, plant_freqresp(p, self.w))
         plant, p_fr = self._plant_fr[rk]
         k = self.controller(w_hat)
         ck = tuple(np.round(w_hat, 12))
@@ -173,6 +191,6 @@ class LoopEvaluator:
 
         def at(x: float) -> complex:
             ww = np.array([x])
-            return complex(-(freqresp_batch(k, ww) @ freqresp_batch(plant, ww))[0, 0, 0])
+            return complex(-(freqresp_batch(k, ww) @ plant_freqresp(plant, ww))[0, 0, 0])
 
         return margins_from_grid(self.w, h, at)

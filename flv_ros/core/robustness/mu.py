@@ -23,7 +23,8 @@ mu_Delta(M(theta)) < 1 for all theta (the small-mu theorem, discrete time).
 
 The upper bound.  For any D = diag(d_i I_{r_i}) > 0 commuting with Delta,
 mu(M) <= sigma_max(D M D^{-1}).  At each grid point D starts from the Perron scaling of
-the block-norm matrix N_ij = ||M_ij||_2 (d_i = sqrt(y_i / x_i), x and y its right and
+the block-norm matrix N_ij = ||M_ij|| (Frobenius over the whole grid in one stacked
+step, the spectral norm at refined points; d_i = sqrt(y_i / x_i), x and y its right and
 left Perron vectors), and at the grid points that set the peak it is refined by a BFGS
 minimisation of log sigma_max(D M D^{-1}) over log d (d_1 = 1), until the peak sits at a
 refined point.  Every D gives a valid bound, so the peak over the grid is an upper bound
@@ -83,6 +84,25 @@ def mu_upper(M: np.ndarray, sizes: Sequence[int], *, refine: bool = True) -> flo
     return best
 
 
+def perron_bound_batch(M: np.ndarray, sizes: Sequence[int]) -> np.ndarray:
+    """sigma_max(D M D^-1) at the Perron scaling of the Frobenius block norms, per
+    matrix of the stack M (n, m, m); every D gives an upper bound of mu."""
+    sl = block_slices(sizes)
+    N = np.stack([np.stack([np.sqrt(np.sum(np.abs(M[:, a, b]) ** 2, axis=(1, 2)))
+                            for b in sl], axis=-1) for a in sl], axis=1) + 1e-14
+    lam, x = np.linalg.eig(N)
+    lt, y = np.linalg.eig(np.swapaxes(N, 1, 2))
+    pick = np.argmax(lam.real, axis=1)
+    pick_t = np.argmax(lt.real, axis=1)
+    r = np.arange(M.shape[0])
+    x = np.abs(x[r, :, pick].real) + 1e-300
+    y = np.abs(y[r, :, pick_t].real) + 1e-300
+    d = np.sqrt(y / x)
+    dv = np.repeat(d, np.asarray(sizes), axis=1)  # (n, m)
+    scaled = dv[:, :, None] * M / dv[:, None, :]
+    return np.minimum(np.linalg.norm(scaled, 2, axis=(1, 2)), np.linalg.norm(M, 2, axis=(1, 2)))
+
+
 def mu_peak(A0: np.ndarray, U: np.ndarray, V: np.ndarray, sizes: Sequence[int],
             theta: np.ndarray, weight=None) -> tuple[float, float]:
     """(peak of the D-scaled bound over ``theta``, its theta) of M = V (zI - A0)^-1 U.
@@ -95,7 +115,7 @@ def mu_peak(A0: np.ndarray, U: np.ndarray, V: np.ndarray, sizes: Sequence[int],
     M = V[None] @ X
     if weight is not None:
         M = weight[:, :, None] * M
-    coarse = np.array([mu_upper(m, sizes, refine=False) for m in M])
+    coarse = perron_bound_batch(M, sizes)
     done = np.zeros(z.size, dtype=bool)
     while True:
         k = int(np.argmax(coarse))
