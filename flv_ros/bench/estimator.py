@@ -1,6 +1,9 @@
-"""Benchmark: sub-band estimator vs full-band RLS vs windowed IpDFT (``scripts/bench estimator``).
+"""Benchmark: the sub-band estimator against the reference estimators (``scripts/bench estimator``):
+full-band RLS (high-order AR), windowed IpDFT, ANF cascade, ESPRIT, FFT peak tracker.
 
-Same signals, same bands, same high-pass for all three.  The true modal frequencies
+Same signals, same bands, same high-pass for all.  After the tone table, the narrowband
+(buffet) family and the recorded ``proposed`` closed loop
+(:mod:`flv_ros.bench.estimator_family`).  The true modal frequencies
 (18, 46, 94 rad/s) differ from the bands' nominal values (geometric centres of 12:30,
 35:60, 75:120 rad/s), so an estimator that never locks is not rewarded.
 
@@ -44,7 +47,13 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from flv_ros.core.estimator import Band, SubbandEstimator
-from flv_ros.core.reference_estimators import FullbandRLSEstimator, IpDFTEstimator
+from flv_ros.core.reference_estimators import (
+    ANFCascadeEstimator,
+    ESPRITEstimator,
+    FFTPeakTracker,
+    FullbandRLSEstimator,
+    IpDFTEstimator,
+)
 from flv_ros.core.signals import DEFAULT_BANDS, TestSignal, modal_signal
 
 SETTLE_TOL = 0.02
@@ -59,6 +68,9 @@ ESTIMATORS: dict[str, Callable[[Sequence[Band], float], object]] = {
     "sub-band": lambda b, fs: SubbandEstimator(b, fs),
     "full-band RLS": lambda b, fs: FullbandRLSEstimator(b, fs),
     "IpDFT (Hann)": lambda b, fs: IpDFTEstimator(b, fs),
+    "ANF cascade": lambda b, fs: ANFCascadeEstimator(b, fs),
+    "ESPRIT": lambda b, fs: ESPRITEstimator(b, fs),
+    "FFT tracker": lambda b, fs: FFTPeakTracker(b, fs),
 }
 
 
@@ -224,8 +236,9 @@ def run_reference(bands, q: np.ndarray, delta: np.ndarray, fs: float,
     return out["omega_hat"], out["lock"], dt / max(q.size, 1) * 1e6
 
 
-def closed_loop_poles(flight_time: Sequence[float] | np.ndarray) -> np.ndarray:
-    """Bending pole frequencies |s| of the frozen linear closed loop (mode none, pitch) at
+def closed_loop_poles(flight_time: Sequence[float] | np.ndarray, *,
+                      mode: str = "none") -> np.ndarray:
+    """Bending pole frequencies |s| of the frozen linear closed loop (``mode``, pitch) at
     each flight time, rad/s, shape (n, 3): the pole nearest to each open-loop omega_j."""
     from flv_ros.core.linear_loop import frozen_loop
     from flv_ros.core.vehicle import load_vehicle
@@ -233,7 +246,7 @@ def closed_loop_poles(flight_time: Sequence[float] | np.ndarray) -> np.ndarray:
     vehicle = load_vehicle()
     out = []
     for ft in np.atleast_1d(np.asarray(flight_time, dtype=float)):
-        fl = frozen_loop(vehicle, float(ft), "none")
+        fl = frozen_loop(vehicle, float(ft), mode)
         z = np.linalg.eigvals(fl.closed().A).astype(complex)
         z = z[np.abs(z) > 1e-12]
         s = np.log(z) * (1.0 / fl.dt)
@@ -314,6 +327,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bench estimator", description=__doc__.split("\n")[0])
     parser.add_argument("--no-hour", action="store_true", help="skip the one-hour drift run")
     parser.add_argument("--no-sim", action="store_true", help="skip the closed-loop case")
+    parser.add_argument("--family-seeds", type=int, default=2,
+                        help="seeds of the narrowband family (0: skip it)")
     parser.add_argument("--seeds", type=int, default=24,
                         help="noise seeds of the per-mode onset settle summary (0: skip)")
     args = parser.parse_args(argv)
@@ -396,6 +411,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"  {name:<14} {cells}   (all modes <= 1.0 s: "
                   f"{int(np.sum(np.all(a <= 1.0, axis=1)))}/{a.shape[0]} seeds; "
                   f"worst {_fmt(worst)} s)")
+    if args.family_seeds > 0:
+        from flv_ros.bench.estimator_family import print_family, run_family
+
+        print_family(run_family(ESTIMATORS, bands, run_estimator, args.family_seeds),
+                     args.family_seeds)
+    if not args.no_sim:
+        from flv_ros.bench.estimator_family import proposed_closed_loop
+
+        proposed_closed_loop(ESTIMATORS, run_estimator, closed_loop_poles)
     if not args.no_hour:
         h = hour_run(fs)
         print(f"\nOne-hour run (sub-band, 20 dB, {h['samples']} samples, "

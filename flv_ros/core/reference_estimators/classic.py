@@ -4,21 +4,21 @@ Both take the same bands as :class:`flv_ros.core.estimator.SubbandEstimator`, th
 high-pass for rigid-body removal, stream sample by sample and clip their estimates to
 the bands, so the comparison is on the estimation principle alone.
 
-1. :class:`FullbandRLSEstimator` -- one full-band linear-prediction model of the sum of
-   ``p`` real sinusoids, fitted by exponentially weighted RLS.  A sum of ``p`` real
-   sinusoids obeys ``A(z) x = 0`` with the palindromic polynomial
-   ``A(z) = prod_k (1 - 2 cos(w_k) z^-1 + z^-2) = 1 + a_1 z^-1 + ... + a_p z^-p + ...
-   + a_1 z^-(2p-1) + z^-2p``, so, after band-limiting (high-pass, low-pass at 1.3 max
-   hi) and decimation by ``D`` (for conditioning)::
+1. :class:`FullbandRLSEstimator` -- one full-band, high-order forward linear predictor
+   fitted by exponentially weighted RLS (Kumaresan-Tufts: an AR order P well above 2p
+   moves the noise roots away from the unit circle and removes most of the white-noise
+   bias of a minimal model).  After band-limiting (high-pass, low-pass at 1.3 max hi)
+   and decimation by ``D``::
 
-       x[m] + x[m-2p] = -sum_{k<p} a_k (x[m-k] + x[m-2p+k]) - a_p x[m-p] + e[m]
+       x[m] = -sum_{k=1..P} a_k x[m-k] + e[m]
 
-   is a linear regression in the ``p`` unknowns ``a``, solved by RLS with forgetting
-   factor ``lambda`` (time constant ``memory`` s).  The frequencies are the angles of
-   the roots of ``A(z)`` (``w = arccos(-r/2)`` from the roots of the degree-p
-   polynomial in ``z + 1/z``), sorted and clipped to the bands.  This is the classical
-   full-band approach; with white noise the LS fit is biased toward the spectral
-   centre of mass at low SNR and couples the modes.
+   The frequencies are the angles of the roots of A(z) = 1 + sum_k a_k z^-k: per band
+   the upper-half-plane root whose angle lies in the band and which is nearest the unit
+   circle (the sharpest spectral peak there).  Lock: the AR spectrum at that root's
+   angle over the median of the AR spectrum on [0, pi] >= ``lock_db``; unlocked, the
+   estimate holds.  (The earlier minimal palindromic model, P = 2p with the roots on the
+   unit circle by construction, was biased to the band edges by white noise: the
+   errors-in-variables bias of LS, 30 % on mode 2 at every SNR.)
 
 2. :class:`IpDFTEstimator` -- windowed interpolated DFT (Jacobsen's three-bin form
    with the exact Hann-window correction, Candan's approach): every ``hop`` s, the last
@@ -89,21 +89,25 @@ def _freeze(omega, amp, lock, snr, rejected) -> EstimatorOutput:
 
 
 class FullbandRLSEstimator:
-    """Full-band RLS linear-prediction estimator of ``len(bands)`` frequencies.
+    """Full-band high-order AR (RLS) estimator of ``len(bands)`` frequencies.
 
     Parameters
     ----------
     bands : sequence of Band
-        Used for the band-limiting, the initial guess and clipping.
+        Used for the band-limiting, the initial guess, the root choice and clipping.
     fs : float
         Sample rate, Hz.
     memory : float
         RLS exponential-forgetting time constant, s.
+    order : int
+        AR order P of the predictor.
     decimation : int or None
         Decimation before the regression; ``None``: so that the decimated rate is
         about 4x the highest band edge.
     roots_every : int
         Recompute the roots every this many decimated samples.
+    lock_db : float
+        AR spectral peak over its median for lock, dB.
     """
 
     def __init__(
@@ -111,15 +115,20 @@ class FullbandRLSEstimator:
         bands: Sequence[Band],
         fs: float = 500.0,
         *,
-        memory: float = 0.5,
+        memory: float = 2.0,
+        order: int = 16,
         decimation: int | None = None,
-        roots_every: int = 2,
+        roots_every: int = 4,
         highpass: float | None = None,
-        delta0: float = 1e8,
+        delta0: float = 1e4,
+        lock_db: float = 10.0,
     ) -> None:
         self.bands = _check(bands, fs)
         self.fs = float(fs)
         self.p = len(self.bands)
+        self.order = int(order)
+        if self.order < 2 * self.p:
+            raise InputError(f"order must be >= {2 * self.p}, got {order}", source="order")
         top = max(b.hi for b in self.bands)
         if decimation is None:
             decimation = max(1, int(2.0 * math.pi * fs // (4.0 * top)))
@@ -128,85 +137,74 @@ class FullbandRLSEstimator:
         self.lam = math.exp(-1.0 / (memory * self.fs_d))
         self.roots_every = int(roots_every)
         self.delta0 = float(delta0)
+        self.lock_db = float(lock_db)
         sos_hp = _hp_sos(self.bands, fs, highpass)
         sos_lp = signal.butter(4, min(1.3 * top / (math.pi * fs), 0.95), output="sos")
         sos = sos_lp if sos_hp is None else np.vstack([sos_hp, sos_lp])
         self._filt = _Biquads(sos)
+        self._grid = np.exp(-1j * np.outer(np.linspace(0.0, math.pi, 256),
+                                           np.arange(self.order + 1)))
         self.reset()
 
     def reset(self) -> None:
         p = self.p
         self._filt.reset()
-        self._x = [0.0] * (2 * p + 1)  # x[m], x[m-1], ..., x[m-2p]
-        # initial parameters from the nominal frequencies
-        w = [b.nominal / self.fs_d for b in self.bands]
-        poly = np.array([1.0])
-        for wk in w:
-            poly = np.convolve(poly, [1.0, -2.0 * math.cos(wk), 1.0])
-        self._a = [float(v) for v in poly[1 : p + 1]]
-        self._P = [[self.delta0 if i == j else 0.0 for j in range(p)] for i in range(p)]
+        self._x = np.zeros(self.order)  # x[m-1], ..., x[m-P]
+        self._a = np.zeros(self.order)
+        self._P = self.delta0 * np.eye(self.order)
         self._omega = [b.nominal for b in self.bands]
+        self._lock = [False] * p
+        self._snr = [0.0] * p
         self._n = 0
         self._m = 0
         self._rejected = 0
-        self._out = _freeze(self._omega, [0.0] * p, [False] * p, [0.0] * p, 0)
+        self._out = _freeze(self._omega, [0.0] * p, self._lock, self._snr, 0)
 
     def update(self, q: float, delta: float | None = None) -> EstimatorOutput:
         """Process one sample (non-finite samples are rejected, as in the sub-band one)."""
         x = float(q)
         if not math.isfinite(x):
             self._rejected += 1
-            self._out = _freeze(self._omega, [0.0] * self.p, [True] * self.p,
-                                [0.0] * self.p, self._rejected)
+            self._out = _freeze(self._omega, [0.0] * self.p, self._lock, self._snr,
+                                self._rejected)
             return self._out
         y = self._filt(x)
         self._n += 1
         if self._n % self.decimation:
             return self._out
-        xs = self._x
-        xs.pop()
-        xs.insert(0, y)
-        p = self.p
-        # regression: target t = x[m] + x[m-2p], regressors phi_k
-        target = xs[0] + xs[2 * p]
-        phi = [-(xs[k] + xs[2 * p - k]) for k in range(1, p)] + [-xs[p]]
-        a, P, lam = self._a, self._P, self.lam
-        Pphi = [sum(P[i][j] * phi[j] for j in range(p)) for i in range(p)]
-        denom = lam + sum(phi[i] * Pphi[i] for i in range(p))
-        gain = [v / denom for v in Pphi]
-        err = target - sum(a[i] * phi[i] for i in range(p))
-        for i in range(p):
-            a[i] += gain[i] * err
-        for i in range(p):
-            for j in range(p):
-                P[i][j] = (P[i][j] - gain[i] * Pphi[j]) / lam
+        phi = -self._x
+        Pphi = self._P @ phi
+        gain = Pphi / (self.lam + phi @ Pphi)
+        self._a = self._a + gain * (y - self._a @ phi)
+        self._P = (self._P - np.outer(gain, Pphi)) / self.lam
+        self._x = np.concatenate(([y], self._x[:-1]))
         self._m += 1
-        if self._m % self.roots_every == 0:
-            self._omega = self._frequencies()
-            self._out = _freeze(self._omega, [0.0] * p, [True] * p, [0.0] * p, self._rejected)
+        if self._m % self.roots_every == 0 and self._m > self.order:
+            self._frequencies()
+            self._out = _freeze(self._omega, [0.0] * self.p, self._lock, self._snr,
+                                self._rejected)
         return self._out
 
-    def _frequencies(self) -> list[float]:
-        """Frequencies from the palindromic polynomial via the substitution u = z + 1/z."""
-        p = self.p
-        coef = [1.0, *self._a, *self._a[-2::-1], 1.0]  # degree 2p palindromic
+    def _frequencies(self) -> None:
+        """Per band the in-band root nearest the unit circle (module docstring)."""
+        coef = np.concatenate(([1.0], self._a))
         roots = np.roots(coef)
-        # keep upper-half-plane roots, nearest the unit circle first
         ang = np.angle(roots)
-        cand = sorted(float(a) for a, r in zip(ang, roots, strict=True) if a > 1e-6
-                      and abs(abs(r) - 1.0) < 0.5)
-        om = [c * self.fs_d for c in cand]
-        out = []
+        psd = 1.0 / np.maximum(np.abs(self._grid @ coef) ** 2, 1e-300)
+        floor = float(np.median(psd))
         for j, b in enumerate(self.bands):
-            inside = [w for w in om if b.lo <= w <= b.hi]
-            if inside:
-                w = min(inside, key=lambda v: abs(v - self._omega[j]))
-            elif j < len(om):
-                w = min(max(om[j], b.lo), b.hi)
-            else:
-                w = self._omega[j]
-            out.append(w)
-        return out[:p]
+            w = ang * self.fs_d
+            inside = np.flatnonzero((w >= b.lo) & (w <= b.hi))
+            if inside.size == 0:
+                self._lock[j], self._snr[j] = False, 0.0
+                continue
+            k = inside[int(np.argmax(np.abs(roots[inside])))]
+            e = np.exp(-1j * ang[k] * np.arange(coef.size))
+            peak = 1.0 / max(abs(e @ coef) ** 2, 1e-300)
+            self._snr[j] = 10.0 * math.log10(peak / floor + 1e-300)
+            self._lock[j] = self._snr[j] >= self.lock_db
+            if self._lock[j]:
+                self._omega[j] = float(w[k])
 
 
 def hann_three_bin_delta(xm1: complex, x0: complex, xp1: complex) -> float:
