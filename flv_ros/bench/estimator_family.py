@@ -3,7 +3,8 @@
 
 Narrowband family (:func:`flv_ros.core.signals.buffet_signal`): three lightly damped
 modes (zeta drawn in 0.005-0.02 per seed) driven by white noise, frequencies along the
-packaged vehicle's pitch table over 90-130 s of flight compressed into 20 s, the default
+packaged vehicle's pitch table over 90-110 s of flight at the real rate (mode 1 20.5 ->
+23.5 rad/s, 0.7 %/s; the table is linear between its points), the default
 fades (mode 2 absent over 8-12 s, mode 3 fading in at 3-4 s), SNR 0 / 10 / 20 dB, seeds
 0..``seeds``-1.  Scores per estimator and mode, pooled over the seeds:
 
@@ -32,11 +33,12 @@ from flv_ros.core.estimator import Band
 from flv_ros.core.signals import TestSignal, buffet_signal
 
 TARGET_P95 = 0.02
-FAMILY_WINDOW = (90.0, 130.0)  # flight-time window of the profile, s
+FAMILY_WINDOW = (90.0, 110.0)  # flight-time window of the profile, s (flown at real rate)
 
 
 def family_signal(snr_db: float, seed: int, duration: float = 20.0) -> TestSignal:
-    """One signal of the family (module docstring)."""
+    """One signal of the family (module docstring); ``duration`` = the window's length
+    flies the profile at the real flight rate."""
     from flv_ros.core.vehicle import load_vehicle
 
     v = load_vehicle()
@@ -88,7 +90,8 @@ def run_family(estimators: dict[str, Callable[[Sequence[Band], float], object]],
 
 def print_family(rows: list[dict], seeds: int) -> None:
     print(f"\nNarrowband family (buffet-driven, zeta 0.005-0.02, vehicle pitch table "
-          f"{FAMILY_WINDOW[0]:g}-{FAMILY_WINDOW[1]:g} s in 20 s, fades), seeds 0..{seeds - 1}: "
+          f"{FAMILY_WINDOW[0]:g}-{FAMILY_WINDOW[1]:g} s at the flight rate, fades), "
+          f"seeds 0..{seeds - 1}: "
           "p95 error after 3 s while present, %; false lock while absent, % of samples")
     print(f"| {'estimator':<16} | {'SNR':>4} | {'p95_1':>6} | {'p95_2':>6} | {'p95_3':>6} | "
           f"{'false_2':>7} | {'false_3':>7} | target met |")
