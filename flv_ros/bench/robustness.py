@@ -5,8 +5,8 @@ Printed: the wall time of the full search (corners, coordinate sweep and Powell,
 ``--design`` (default proposed), and the ratio of the batched corner evaluation
 (:meth:`LoopEvaluator.damping`, stacked eigenvalues) to the loop-by-loop evaluation with
 :func:`flv_ros.core.analysis.modal_damping` on the same 512 corners at t = 72 s,
-measured in this run.  On a shared machine the wall times vary with the load; the ratio
-less so.
+measured in this run.  On a shared machine the wall times vary with the load; the CPU
+time of the process and the ratio less so.
 """
 
 from __future__ import annotations
@@ -59,10 +59,11 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_full:
         runs.append(("full (corners + sweep + Powell)", False, 300.0))
     for name, quick, target in runs:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         recs = robustness(vehicle, designs=[args.design], quick=quick)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         loops = sum(r["worst"]["evaluations"]["loops"] for r in recs)
         print(f"flv-ros robustness --design {args.design} {name}: {len(recs)} points, "
-              f"{loops} loops, {wall:.1f} s wall (target <= {target:g} s, machine shared)")
+              f"{loops} loops, {wall:.1f} s wall, {cpu:.1f} s CPU (target <= {target:g} s; "
+              "on a shared machine the CPU time is the figure to compare)")
     return 0
