@@ -78,7 +78,7 @@ def robustness(vehicle: Vehicle, *, designs: Sequence[str] | None = None,
                 "worst": worst,
             }
             if with_mu:
-                mu = loop_mu(ev, n_theta=150 if quick else 500)
+                mu = loop_mu(ev, n_theta=150 if quick else 500, with_dg=not quick)
                 agree, reason = compare(worst, mu)
                 rec.update({"mu": mu, "agree": agree, "agreement": reason})
             out.append(rec)

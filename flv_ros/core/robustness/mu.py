@@ -30,8 +30,13 @@ minimisation of log sigma_max(D M D^{-1}) over log d (d_1 = 1), until the peak s
 refined point.  Every D gives a valid bound, so the peak over the grid is an upper bound
 of max_theta mu on the grid (not between grid points; the grid holds the pole angles of
 A_0).  It treats the real parameters as complex (no G-scaling), which only adds
-conservatism.  For at most three full complex blocks the D-scaled bound equals mu
-(Doyle 1982), which is what the test checks against an eigenvalue search.
+conservatism.  ``mu_dg_at_peak``: at the frequency of that peak only, the SLICOT AB13MD
+bound (slycot; D and G scaling, Fan, Tits and Doyle 1991), each repeated real block
+relaxed to independent real scalars (a larger set, so still an upper bound of mu
+there); G scaling uses that the parameters are real.  It costs ~3 s per call, too much
+for the whole grid, so it measures the complex relaxation at one frequency and is not a
+peak over frequency.  For at most three full complex blocks the D-scaled bound equals
+mu (Doyle 1982), which is what the test checks against an eigenvalue search.
 """
 
 from __future__ import annotations
@@ -84,6 +89,20 @@ def mu_upper(M: np.ndarray, sizes: Sequence[int], *, refine: bool = True) -> flo
     return best
 
 
+def slicot_bound(M: np.ndarray, sizes: Sequence[int], real: Sequence[bool]) -> float:
+    """The D-G upper bound of SLICOT AB13MD (Fan, Tits and Doyle 1991) via slycot, each
+    repeated real block relaxed to independent real 1 x 1 blocks (a larger set, so still
+    an upper bound of the repeated-real mu), each complex block full."""
+    from slycot import ab13md
+
+    nblock, itype = [], []
+    for r, is_real in zip(sizes, real, strict=True):
+        nblock += [1] * r if is_real else [r]
+        itype += [1] * r if is_real else [2]
+    bound, _, _, _ = ab13md(np.asarray(M, dtype=complex), np.array(nblock), np.array(itype))
+    return float(bound)
+
+
 def perron_bound_batch(M: np.ndarray, sizes: Sequence[int]) -> np.ndarray:
     """sigma_max(D M D^-1) at the Perron scaling of the Frobenius block norms, per
     matrix of the stack M (n, m, m); every D gives an upper bound of mu."""
@@ -103,20 +122,25 @@ def perron_bound_batch(M: np.ndarray, sizes: Sequence[int]) -> np.ndarray:
     return np.minimum(np.linalg.norm(scaled, 2, axis=(1, 2)), np.linalg.norm(M, 2, axis=(1, 2)))
 
 
+def lft_matrix(A0: np.ndarray, U: np.ndarray, V: np.ndarray, theta: np.ndarray,
+               weight=None) -> np.ndarray:
+    """M(theta) = W V (e^{j theta} I - A0)^-1 U, stacked (n_theta, m, m)."""
+    n = A0.shape[0]
+    z = np.exp(1j * np.atleast_1d(theta))
+    X = np.linalg.solve(z[:, None, None] * np.eye(n)[None] - A0[None],
+                        np.broadcast_to(U, (z.size, *U.shape)).astype(complex))
+    M = V[None] @ X
+    return M if weight is None else weight[:, :, None] * M
+
+
 def mu_peak(A0: np.ndarray, U: np.ndarray, V: np.ndarray, sizes: Sequence[int],
             theta: np.ndarray, weight=None) -> tuple[float, float]:
     """(peak of the D-scaled bound over ``theta``, its theta) of M = V (zI - A0)^-1 U.
 
     ``weight(theta)``: optional (n_theta, n_rows) row weights of M (the delay block)."""
-    n = A0.shape[0]
-    z = np.exp(1j * theta)
-    X = np.linalg.solve(z[:, None, None] * np.eye(n)[None] - A0[None],
-                        np.broadcast_to(U, (z.size, *U.shape)).astype(complex))
-    M = V[None] @ X
-    if weight is not None:
-        M = weight[:, :, None] * M
+    M = lft_matrix(A0, U, V, theta, weight)
     coarse = perron_bound_batch(M, sizes)
-    done = np.zeros(z.size, dtype=bool)
+    done = np.zeros(theta.size, dtype=bool)
     while True:
         k = int(np.argmax(coarse))
         if done[k]:
@@ -180,8 +204,11 @@ def theta_grid(A0: np.ndarray, n: int = 500) -> np.ndarray:
     return np.unique(np.concatenate([base, ang, ang * 0.998, ang * 1.002]))
 
 
-def loop_mu(ev: LoopEvaluator, *, n_theta: int = 500) -> dict:
-    """The μ bound record of ``ev``'s loop (nominal unstable: no bound)."""
+def loop_mu(ev: LoopEvaluator, *, n_theta: int = 500, with_dg: bool = False) -> dict:
+    """The μ bound record of ``ev``'s loop (nominal unstable: no bound).
+
+    ``with_dg``: also ``mu_dg_at_peak``, the AB13MD bound at the frequency of the
+    D-scaled peak (one frequency: a diagnostic of the complex relaxation, not a peak)."""
     lft = loop_lft(ev)
     rho0 = float(np.max(np.abs(np.linalg.eigvals(lft.A0))))
     rec = {"blocks": list(lft.names), "block_sizes": list(lft.sizes),
@@ -196,6 +223,11 @@ def loop_mu(ev: LoopEvaluator, *, n_theta: int = 500) -> dict:
         weight = np.ones((theta.size, lft.V.shape[0]))
         weight[:, -1] = w
     peak, th = mu_peak(lft.A0, lft.U, lft.V, lft.sizes, theta, weight)
+    if with_dg:
+        k = int(np.argmin(np.abs(theta - th)))
+        m = lft_matrix(lft.A0, lft.U, lft.V, theta[k:k + 1],
+                       None if weight is None else weight[k:k + 1])[0]
+        rec["mu_dg_at_peak"] = slicot_bound(m, lft.sizes, [n != "delay" for n in lft.names])
     return {**rec, "mu_peak": peak, "mu_peak_rad_s": th / ev.dt,
             "robust_fraction_of_box": 1.0 / peak if peak > 0 else float("inf"),
             "n_theta": int(theta.size)}
