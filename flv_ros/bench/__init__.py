@@ -3,4 +3,5 @@
 Each benchmark is a module ``flv_ros.bench.<name>`` with ``main(argv=None) -> int``.
 """
 
-BENCHMARKS = ("core", "estimator", "montecarlo", "graph", "recorder", "synthesis")
+BENCHMARKS = ("core", "estimator", "montecarlo", "graph", "recorder", "synthesis",
+              "robustness")
