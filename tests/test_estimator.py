@@ -333,3 +333,52 @@ def test_reference_rejects_non_finite_delta_and_is_off_by_default():
         SubbandEstimator(BANDS, FS, reference="oe")
     with pytest.raises(InputError):
         est.process(s.q, d[:10])
+
+
+def test_reference_accepts_only_arx():
+    """The instrumental-variable form was removed (on the open-loop I/O case of
+    test_reference_io_synthetic_matches_closed_form it missed the closed-form frequencies
+    by 1-7 % and its gate never passed): ``reference`` is None or "arx", anything else is an
+    input error naming the parameter."""
+    with pytest.raises(InputError) as err:
+        SubbandEstimator(BANDS, FS, reference="iv")
+    assert err.value.source == "reference"
+
+
+@pytest.mark.parametrize("field, value", [
+    ("window", 0.0), ("lock_off_db", 20.0), ("filter_order", 3), ("grid", -1.0),
+    ("long_lags", (0.5,)), ("change_sigma", 0.0), ("annihilate", 3), ("fast_tw", 0.0),
+    ("fast_comb", 0.0), ("reference", "iv"), ("reference_inputs", 0),
+    ("reference_delay", -1), ("reference_memory", 0.0), ("reference_max_sigma", 0.0),
+    ("decimation", 0),
+])
+def test_estimator_config_names_the_invalid_field(field, value):
+    from flv_ros.core.estimator import EstimatorConfig
+
+    with pytest.raises(InputError) as err:
+        EstimatorConfig(**{field: value})
+    assert err.value.source == field
+    with pytest.raises(InputError) as err:  # the keyword construction validates the same way
+        SubbandEstimator(BANDS, FS, **{field: value})
+    assert err.value.source == field
+    with pytest.raises(InputError) as err:
+        SubbandEstimator(BANDS, FS, no_such_option=1)
+    assert err.value.source == "no_such_option"
+
+
+def test_config_and_keyword_construction_agree_bit_for_bit():
+    """A frozen EstimatorConfig and the keyword form build the same estimator: the same
+    outputs on the same samples (the config is what the keywords fill in)."""
+    from dataclasses import FrozenInstanceError
+
+    from flv_ros.core.estimator import EstimatorConfig
+
+    s = modal_signal(duration=1.5, snr_db=15, seed=4)
+    cfg = EstimatorConfig(window=0.4, lock_on_db=8.0)
+    a = SubbandEstimator(BANDS, FS, cfg).process(s.q)
+    b = SubbandEstimator(BANDS, FS, window=0.4, lock_on_db=8.0).process(s.q)
+    for k in ("omega_hat", "lock", "snr_db", "amplitude"):
+        assert np.array_equal(a[k], b[k]), k
+    assert SubbandEstimator(BANDS, FS, cfg).config == cfg
+    with pytest.raises(FrozenInstanceError):
+        cfg.window = 1.0

@@ -8,6 +8,24 @@ from pathlib import Path
 CORE = Path(__file__).resolve().parents[1] / "flv_ros" / "core"
 
 
+def _core_modules() -> list[str]:
+    """Dotted names of every module of flv_ros.core, subpackages included."""
+    out = []
+    for path in sorted(CORE.rglob("*.py")):
+        parts = path.relative_to(CORE).with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out.append(".".join(("flv_ros", "core") + parts))
+    return out
+
+
+def test_the_walk_reaches_the_subpackages():
+    modules = _core_modules()
+    assert "flv_ros.core.subband.estimator" in modules
+    assert "flv_ros.core.vibration.runtime" in modules
+    assert "flv_ros.core.vibration" in modules
+
+
 def test_core_sources_do_not_import_rclpy_or_adapters():
     offenders = []
     for path in CORE.rglob("*.py"):
@@ -21,15 +39,15 @@ def test_core_sources_do_not_import_rclpy_or_adapters():
             for name in names:
                 layer_up = name.startswith(("flv_ros.ros", "flv_ros.tools"))
                 if name.split(".")[0] == "rclpy" or layer_up:
-                    offenders.append(f"{path.name}: {name}")
+                    offenders.append(f"{path.relative_to(CORE)}: {name}")
     assert offenders == []
 
 
 def test_importing_every_core_module_loads_no_rclpy():
-    modules = sorted(p.stem for p in CORE.glob("*.py") if p.stem != "__init__")
+    modules = _core_modules()
     code = (
         "import importlib, sys\n"
-        f"for m in {modules!r}: importlib.import_module('flv_ros.core.' + m)\n"
+        f"for m in {modules!r}: importlib.import_module(m)\n"
         "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosidl_runtime_py')]\n"
         "print(','.join(bad))\n"
     )

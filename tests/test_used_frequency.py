@@ -83,7 +83,7 @@ def test_first_lock_takes_the_line_of_the_record():
     assert abs(w_peak / w_line - 1.0) < 0.03  # the reference itself finds the line
     est = _Est(np.array([0.98 * w_line, nominal[1], nominal[2]]))
     _feed(plane, est, x, lock_at=len(x) - 1)
-    assert plane._ratio[0] * nominal[0] == pytest.approx(w_peak, rel=5e-3)
+    assert plane.state.ratio[0] * nominal[0] == pytest.approx(w_peak, rel=5e-3)
     assert np.isfinite(plane.omega_used[0])
 
 
@@ -93,8 +93,8 @@ def test_first_lock_far_from_the_record_peak_is_refused():
     plane, nominal = _plane_at(20.0)
     w_line, x, _ = _line_record(nominal, 4)
     _feed(plane, _Est(np.array([0.88 * w_line, nominal[1], nominal[2]])), x, lock_at=len(x) - 1)
-    assert np.isnan(plane._ratio[0])
-    assert plane._retry[0] == pytest.approx(DEFAULT_DESIGN.refine_retry_s)
+    assert np.isnan(plane.state.ratio[0])
+    assert plane.state.retry[0] == pytest.approx(DEFAULT_DESIGN.refine_retry_s)
 
 
 def test_first_lock_without_a_line_is_refused_and_retried():
@@ -105,9 +105,9 @@ def test_first_lock_without_a_line_is_refused_and_retried():
     n = int(8.0 * FS)
     x = 2e-5 * rng.standard_normal(n)
     _feed(plane, _Est(nominal.copy()), x, lock_at=n - 1)
-    assert np.isnan(plane._ratio[0])
-    assert plane._alpha[0] == 0.0
-    assert plane._retry[0] == pytest.approx(DEFAULT_DESIGN.refine_retry_s)
+    assert np.isnan(plane.state.ratio[0])
+    assert plane.state.alpha[0] == 0.0
+    assert plane.state.retry[0] == pytest.approx(DEFAULT_DESIGN.refine_retry_s)
 
 
 def test_offline_loop_records_the_frequency_in_use():

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -22,8 +24,8 @@ from flv_ros.core.vibration import (
     butter_highpass2,
     component_response,
     fixed_frame_realization,
+    servo_response,
     target_zeta_v,
-    zoh_servo_response,
 )
 
 FS = 500.0
@@ -94,7 +96,7 @@ def test_streaming_component_equals_lti_filter_at_frozen_estimate():
 
     from flv_ros.core.linear_loop import proposed_component_ss
 
-    plane._alpha = np.ones(3)  # full fade, as in the linear analysis
+    plane.state.alpha = np.ones(3)  # full fade, as in the linear analysis
     ss = proposed_component_ss(state.pitch, state.servo, gains, state.pitch.omega, DT)
     rng = np.random.default_rng(0)
     x = rng.standard_normal(3000) * 1e-3
@@ -127,7 +129,7 @@ def test_joint_gains_meet_first_order_damping_target(t):
             f = complex(comp.freqresp(np.array([w]))[0, 0, 0]) - (g.k_q + g.k_theta / (1j * w))
             s = 1j * w
             a1, a2, a3, a4 = m.tf_coefficients
-            h = zoh_servo_response(st.servo, w, DT)
+            h = complex(servo_response(st.servo, w, DT))
             f_eff = f / (1 - f * h * (a1 * s + a2) / (s * s + a3 * s + a4))
             zeta = m.zeta[j] + (m.sigma[j] * m.kf[j] * h * f_eff).real / (2 * w)
             assert zeta == pytest.approx(_scheduled_target(t, design)[j], rel=rel)
@@ -257,7 +259,10 @@ def test_proposed_beats_better_notch_on_q_T(default_runs):
     assert np.all(q["proposed"] <= best_notch)
 
 
+@functools.cache
 def _frozen_runs(t: float) -> tuple[np.ndarray, np.ndarray, dict]:
+    """(q_T dB, delta dB per mode of proposed against none, none's summary) frozen at t;
+    cached: the 20 s simulations of each frozen point run once per session (read only)."""
     from flv_ros.tools.summary import summarize
 
     v = load_vehicle()

@@ -47,18 +47,20 @@ from scipy.linalg import expm
 from flv_ros.core.autopilot import design_gains
 from flv_ros.core.closed_loop import DIVERGED_RATE
 from flv_ros.core.estimator import Band, SubbandEstimator
+from flv_ros.core.filters import notch_coefficients
 from flv_ros.core.metrics import plant_rate
 from flv_ros.core.notch import ADAPTIVE_NOTCH, FIXED_NOTCH
 from flv_ros.core.plant import NOISE_BLOCK, NW, NX
 from flv_ros.core.scenario import Scenario
+from flv_ros.core.subband.lock import SNR_CEIL_DB, SNR_FLOOR_DB
 from flv_ros.core.vehicle import PLANES, Vehicle, rigid_coefficients
 from flv_ros.core.vibration import (
     DEFAULT_DESIGN,
     ModelArrays,
     ProposedDesign,
+    ProposedState,
     butter_highpass2,
     proposed_tick,
-    refine_buffer_len,
 )
 
 BLOCK = NOISE_BLOCK
@@ -160,16 +162,10 @@ def short_window_estimator(bands: Sequence[Band], fs: float, duration_s: float
     """The scalar estimator the batch reproduces: the long-lag refinement (step 3b) kept
     out of a run of ``duration_s`` by one long level whose lag exceeds the run (its sums
     never fill, so the short-window estimate is output and no change test runs).
-    Later options of the estimator that change the per-sample algorithm (neighbour
-    cancellation, transient annihilator, fast path) are switched off when the constructor
-    has them."""
-    import inspect
-
-    params = inspect.signature(SubbandEstimator.__init__).parameters
-    extra = {k: v for k, v in (("cancel", False), ("annihilate", 0), ("fast", False))
-             if k in params}
+    The options that change the per-sample algorithm beyond steps 1-4 (neighbour
+    cancellation, transient annihilator, fast path) are off."""
     return SubbandEstimator(bands, fs=fs, long_lags=(float(duration_s) + 1.0,),
-                            long_windows=(1.0,), **extra)
+                            long_windows=(1.0,), cancel=False, annihilate=0, fast=False)
 
 
 class BatchEstimator:
@@ -202,8 +198,6 @@ class BatchEstimator:
         self.lock_on, self.lock_off = e0.lock_on_db, e0.lock_off_db
         self.pen = e0.fill_penalty_db
         self.lam, self.fs_dec = e0._coarse_lambda, e0._fs_dec
-        if any(e.on_lock_loss != "hold" for e in self.est):
-            raise ValueError("only on_lock_loss='hold' is batched")
         hp = [e._hp for e in self.est]
         if any(h is None for h in hp):
             raise ValueError("the batched estimator needs the high-pass")
@@ -233,7 +227,7 @@ class BatchEstimator:
         self.p_lock = np.zeros((Bn, C))
         self.omega = np.broadcast_to(self.nominal, (Bn, C)).copy()
         self.lock = np.zeros((Bn, C), dtype=bool)
-        self.snr = np.full((Bn, C), -30.0)  # EstimatorOutput.snr_db (lock-window band SNR)
+        self.snr = np.full((Bn, C), SNR_FLOOR_DB)  # EstimatorOutput.snr_db (lock-window band SNR)
         self._ar = np.arange(C)
 
     def _snr_db(self, r_abs: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -241,9 +235,9 @@ class BatchEstimator:
             c = r_abs / p
             snr = (c - self.rho) / (1.0 - c)
             db = 10.0 * np.log10(np.where(snr > 1e-3, snr, 1.0))
-        db = np.where(snr <= 1e-3, -30.0, np.minimum(db, 60.0))
-        db = np.where(c >= 1.0, 60.0, db)
-        return np.where(p <= 0.0, -30.0, db)
+        db = np.where(snr <= 1e-3, SNR_FLOOR_DB, np.minimum(db, SNR_CEIL_DB))
+        db = np.where(c >= 1.0, SNR_CEIL_DB, db)
+        return np.where(p <= 0.0, SNR_FLOOR_DB, db)
 
     def update(self, q: np.ndarray) -> bool:
         """One sample of the INS rates q (B, P); returns True at a decimated update."""
@@ -325,23 +319,6 @@ class BatchEstimator:
     def snr_db(self) -> np.ndarray:
         """Band SNR (dB) as EstimatorOutput.snr_db, (B, P, n_modes)."""
         return self.snr.reshape(self.snr.shape[0], self.P, self.nb)
-
-
-# ---------------------------------------------------------------------- controller pieces
-def notch_coefficients_v(w: np.ndarray, zeta_z: float, zeta_p: float, dt: float):
-    """Vectorized :func:`flv_ros.core.notch.notch_coefficients` (tuple of 5 arrays)."""
-    k = w / np.tan(0.5 * w * dt)
-    w2, k2 = w * w, k * k
-    a0 = k2 + 2.0 * zeta_p * w * k + w2
-    return ((k2 + 2.0 * zeta_z * w * k + w2) / a0, 2.0 * (w2 - k2) / a0,
-            (k2 - 2.0 * zeta_z * w * k + w2) / a0, 2.0 * (w2 - k2) / a0,
-            (k2 - 2.0 * zeta_p * w * k + w2) / a0)
-
-
-def _biquad_resp(coef, z):
-    b0, b1, b2, a1, a2 = coef
-    zi = 1.0 / z
-    return (b0 + b1 * zi + b2 * zi * zi) / (1.0 + a1 * zi + a2 * zi * zi)
 
 
 # ---------------------------------------------------------------------- the loop
@@ -460,23 +437,7 @@ def simulate_batch(
     hpp = butter_highpass2(design.highpass_rad_s, dt)
     pst = {"h": np.zeros((2, R, 2))}
 
-    class _PState:  # the state proposed_tick works on, arrays over (run, plane, mode)
-        pass
-
-    pp = _PState()
-    pp.design, pp.dt, pp.omega_c, pp.servo = design, dt, model.crossover_rad_s, servo
-    pp._y = np.zeros((design.lp_order, R, 2, 3), dtype=complex)
-    pp._phi = np.zeros((R, 2, 3))
-    pp._alpha = np.zeros((R, 2, 3))
-    pp._hold = np.zeros((R, 2, 3))
-    pp._ratio = np.full((R, 2, 3), np.nan)
-    pp._fw = np.zeros((3, R, 2, 3), dtype=complex)
-    pp._fr = np.zeros((R, 2, 3), dtype=complex)
-    pp._buf = np.zeros((R, 2, refine_buffer_len(design, dt)))
-    pp._bi = 0
-    pp._retry = np.zeros((R, 2, 3))
-    pp._fll_wait = np.zeros((R, 2, 3))
-    pp._cache = None
+    pp = ProposedState(design, dt, model.crossover_rad_s, lead=(R, 2))
 
     step_mat = None
     sigma = None
@@ -511,11 +472,9 @@ def simulate_batch(
         kth[:] = [g.k_theta for g in gains]
         kq[:] = [g.k_q for g in gains]
         nom = np.array([m.omega for m in models])  # (2, 3)
-        fixed_coef = notch_coefficients_v(nom, FIXED_NOTCH.zeta_z, FIXED_NOTCH.zeta_p, dt)
+        fixed_coef = notch_coefficients(nom, FIXED_NOTCH.zeta_z, FIXED_NOTCH.zeta_p, dt)
         pst["nominal"] = nom
-        pp._nominal = nom
-        pp._ma = ModelArrays.of(models, gains)
-        pp._cache = None
+        pp.set_model(servo, ModelArrays.of(models, gains), nom)
 
     def notch_step(m: str, coef, rate_in, angle_in):
         stt = notch_st[m]  # (R, plane, signal, mode, 2)
@@ -594,7 +553,7 @@ def simulate_batch(
                 nom = pst["nominal"]
                 held_an = np.where(lock, w_hat / nom, held_an)
                 cen = np.where(lock, w_hat, np.where(np.isnan(held_an), nom, held_an * nom))
-                coef = notch_coefficients_v(cen, ADAPTIVE_NOTCH.zeta_z, ADAPTIVE_NOTCH.zeta_p,
+                coef = notch_coefficients(cen, ADAPTIVE_NOTCH.zeta_z, ADAPTIVE_NOTCH.zeta_p,
                                             dt)
                 rf, af = notch_step(m, coef, rate_i, ang_i)
                 u[:, i] = (kth + 0.0) * (theta_c - af) - (kq + 0.0) * rf + 0.0

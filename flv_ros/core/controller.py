@@ -143,7 +143,7 @@ class ProposedControl(VibrationControl):
         """omega_used of each mode whose component is on (alpha > 0), NaN otherwise: the
         frequency whose error the L1 check bounds (:mod:`flv_ros.core.analysis`)."""
         pl = self.planes[plane]
-        return np.where(pl._alpha > 0.0, pl.omega_used, np.nan)
+        return np.where(pl.state.alpha > 0.0, pl.omega_used, np.nan)
 
     def gain_correction(self, plane: int) -> tuple[float, float]:
         return self.planes[plane].gain_correction

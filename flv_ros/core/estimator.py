@@ -26,17 +26,20 @@ Algorithm (the equations are in the docstring of the module that implements each
    (:mod:`flv_ros.core.subband.estimator`).
 6. Fast onset path: finite-memory channels separated by ``G^-1``, noise-floor reference
    (:mod:`flv_ros.core.subband.onset`).
-7. Input-output (actuator-referenced) estimate, per-band ARX/IV fit
+7. Input-output (actuator-referenced) estimate, per-band ARX fit
    (:mod:`flv_ros.core.subband.reference`).
 
-Bands and their table rule: :mod:`flv_ros.core.subband.bands`; the output record:
+Bands and their table rule: :mod:`flv_ros.core.subband.bands`; the options, one frozen
+validated :class:`EstimatorConfig`: :mod:`flv_ros.core.subband.config`; the
+construction-time tables: :mod:`flv_ros.core.subband.design`; the output record:
 :mod:`flv_ros.core.subband.output`.
 """
 
 from __future__ import annotations
 
 from flv_ros.core.subband.bands import Band, bands_from_table
+from flv_ros.core.subband.config import EstimatorConfig
 from flv_ros.core.subband.estimator import SubbandEstimator
 from flv_ros.core.subband.output import EstimatorOutput
 
-__all__ = ["Band", "EstimatorOutput", "SubbandEstimator", "bands_from_table"]
+__all__ = ["Band", "EstimatorConfig", "EstimatorOutput", "SubbandEstimator", "bands_from_table"]

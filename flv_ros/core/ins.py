@@ -78,11 +78,6 @@ def bending_rate(truth: PlantTruth) -> np.ndarray:
     return (truth.sigma * truth.g_dot).sum(axis=1)
 
 
-def bending_angle(truth: PlantTruth) -> np.ndarray:
-    """theta_b = sum_j sigma_j g_j per plane (rad)."""
-    return (truth.sigma * truth.g).sum(axis=1)
-
-
 def _quantize(v: float, q: float) -> float:
     """Round to the nearest multiple of q, ties to even (as numpy.round); NaN, Inf kept."""
     return float(round(v / q)) * q if math.isfinite(v / q) else v / q * q
@@ -107,15 +102,6 @@ class Ins:
         self._noise = BlockNormals(np.random.default_rng([seed, 2]), 4)
         # the sample published at tick k is the one taken at k - L (the oldest kept)
         self._queue: deque[InsSample] = deque(maxlen=sensor.latency_samples + 1)
-
-    def ideal(self, truth: PlantTruth) -> InsSample:
-        """Noise-free Eq. (3) mixing."""
-        return InsSample(
-            k=truth.k,
-            t=truth.t,
-            rate=truth.q_r - bending_rate(truth),
-            angle=truth.theta_r - bending_angle(truth),
-        )
 
     def measure(self, truth: PlantTruth) -> InsSample | None:
         """The sample published at this tick (noise, bias, quantization, latency).

@@ -29,18 +29,21 @@ s = K (1 - z^-1)/(1 + z^-1), K = omega_0 / tan(omega_0 dt / 2)::
     a = [1, 2 (omega_0^2 - K^2) / a0, (K^2 - 2 zeta_p omega_0 K + omega_0^2) / a0]
     a0 = K^2 + 2 zeta_p omega_0 K + omega_0^2
 
-identical to ``scipy.signal.bilinear(..., fs)`` of the prewarped analog prototype (tested).
+identical to ``scipy.signal.bilinear(..., fs)`` of the prewarped analog prototype (tested);
+:func:`flv_ros.core.filters.notch_coefficients` computes it (scalar and batch).
 The filters are direct form II transposed; coefficient changes keep the state.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
+from flv_ros.core.filters import notch_coefficients
+
+__all__ = ["ADAPTIVE_NOTCH", "FIXED_NOTCH", "AdaptiveCentres", "NotchCascade", "NotchDesign",
+           "NotchPlane", "notch_analog", "notch_coefficients"]
 
 N_MODES = 3
 
@@ -61,34 +64,9 @@ FIXED_NOTCH = NotchDesign(zeta_p=0.30)
 ADAPTIVE_NOTCH = NotchDesign(zeta_p=0.09)
 
 
-def notch_coefficients(
-    omega0: float, zeta_z: float, zeta_p: float, dt: float
-) -> tuple[float, float, float, float, float]:
-    """Tustin-with-prewarp biquad (b0, b1, b2, a1, a2) of N(s) (module docstring)."""
-    k = omega0 / math.tan(0.5 * omega0 * dt)
-    w2, k2 = omega0 * omega0, k * k
-    a0 = k2 + 2.0 * zeta_p * omega0 * k + w2
-    return (
-        (k2 + 2.0 * zeta_z * omega0 * k + w2) / a0,
-        2.0 * (w2 - k2) / a0,
-        (k2 - 2.0 * zeta_z * omega0 * k + w2) / a0,
-        2.0 * (w2 - k2) / a0,
-        (k2 - 2.0 * zeta_p * omega0 * k + w2) / a0,
-    )
-
-
 def notch_analog(omega0: float, zeta_z: float, zeta_p: float) -> tuple[list[float], list[float]]:
     """(num, den) of the analog notch N(s), highest power first."""
     return [1.0, 2.0 * zeta_z * omega0, omega0**2], [1.0, 2.0 * zeta_p * omega0, omega0**2]
-
-
-def cascade_response(coefs: Sequence[Sequence[float]], z: complex | np.ndarray):
-    """Response of a cascade of biquads at ``z``."""
-    out = 1.0
-    for b0, b1, b2, a1, a2 in coefs:
-        zi = 1.0 / z
-        out = out * (b0 + b1 * zi + b2 * zi * zi) / (1.0 + a1 * zi + a2 * zi * zi)
-    return out
 
 
 class NotchCascade:

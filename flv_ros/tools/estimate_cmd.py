@@ -1,7 +1,7 @@
 """``flv-ros estimate``: bending-frequency estimates from a CSV of INS rates.
 
     flv-ros estimate INPUT.csv --fs HZ [--vehicle FILE | --bands LO:HI,LO:HI,LO:HI]
-                     --out OUT.csv [--plane pitch] [--margin 0.15] [--reference arx|iv]
+                     --out OUT.csv [--plane pitch] [--margin 0.15] [--reference arx]
 
 INPUT has a header row with columns ``t,q`` (and optionally ``delta``).  OUT has the
 header ``t,omega_1..n,amp_1..n,lock_1..n``, one row per input sample.  Band limits are in
@@ -12,7 +12,7 @@ an empty file are input errors (exit 2); isolated non-finite ``q`` samples are r
 by the estimator (the row is written with the held estimates) and counted on stderr.
 The output is written to a temporary file and renamed, so an error leaves no file.
 
-``--reference arx`` (or ``iv``) uses the ``delta`` column (the actuator command, rad) as a
+``--reference arx`` uses the ``delta`` column (the actuator command, rad) as a
 model reference: the per-band input-output fit of the estimator (module docstring of
 :mod:`flv_ros.core.estimator`, step 7) gives the plant's own modal frequencies instead
 of the closed-loop pole frequencies.  It is opt-in: on a closed-loop record whose
@@ -47,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plane", default="pitch", choices=("pitch", "yaw"))
     parser.add_argument("--margin", type=float, default=0.15, help="band dispersion margin")
     parser.add_argument("--out", required=True, metavar="OUT.csv", help="output CSV")
-    parser.add_argument("--reference", default="none", choices=("none", "arx", "iv"),
+    parser.add_argument("--reference", default="none", choices=("none", "arx"),
                         help="use the delta column as a model reference (input-output fit)")
 
 

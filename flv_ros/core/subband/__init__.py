@@ -3,6 +3,8 @@
 The public entry point is :mod:`flv_ros.core.estimator`; the modules here are:
 
 - :mod:`.bands` -- band definition and the rule deriving bands from a modal table;
+- :mod:`.config` -- :class:`~.config.EstimatorConfig`, the options, frozen and validated;
+- :mod:`.design` -- construction-time tables: bands checked, channels designed;
 - :mod:`.bank` -- DFT filter bank: high-pass, heterodyne channels, twiddle table,
   decimation, neighbour cancellation (steps 1, 2, 2b);
 - :mod:`.predictor` -- per-band one-pole predictor and its variable window levels with the

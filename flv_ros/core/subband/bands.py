@@ -56,9 +56,6 @@ class Band:
         object.__setattr__(self, "hi", float(self.hi))
         object.__setattr__(self, "nominal", float(self.nominal))
 
-    def contains(self, omega: float) -> bool:
-        """Whether ``lo <= omega <= hi``."""
-        return self.lo <= omega <= self.hi
 
 
 def bands_from_table(

@@ -52,8 +52,9 @@ neighbour cancellation (steps 1, 2 and 2b of :mod:`flv_ros.core.estimator`).
    locked estimate, else its coarse lag-1 estimate (step 4).  This puts a zero of channel
    ``b`` at ``w_c`` without a sharper (longer-transient) filter; the own tone's gain
    becomes ``|H_b(w_b - omega_c,b) - sum_c rho_bc H_c(w_b - omega_c,c)|``, used by the
-   amplitude (step 5).  Measured: band SNR at 20 dB from 37/23/21 dB to 41/39/37 dB; a
-   mode anywhere in its band keeps its neighbours locked (property test, full bands).
+   amplitude (step 5).  It raises the band SNR of the bands next to a strong neighbour
+   (docs/estimator.md), and a mode anywhere in its band keeps its neighbours locked
+   (property test, full bands).
 """
 
 from __future__ import annotations
@@ -64,7 +65,6 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import signal
 
-from flv_ros.core.errors import InputError
 from flv_ros.core.subband.bands import Band
 
 __all__ = [
@@ -118,13 +118,10 @@ def cascade(sections: list[Biquad], st: list, u: complex) -> complex:
     return u
 
 
-def channel_prototype(prototype: str, order: int, cut: float, nyq: float) -> np.ndarray:
-    """Channel low-pass ``h_b`` (``sos``) of cut-off ``cut`` rad/s, Nyquist ``nyq`` rad/s."""
-    if prototype == "butter":
-        return signal.butter(order, min(cut / nyq, 0.99), output="sos")
-    if prototype == "bessel":
-        return signal.bessel(order, min(cut / nyq, 0.99), output="sos", norm="mag")
-    raise InputError("prototype must be 'bessel' or 'butter'", source="prototype")
+def channel_prototype(order: int, cut: float, nyq: float) -> np.ndarray:
+    """Channel low-pass ``h_b`` (``sos``): Butterworth of order ``order`` and cut-off ``cut``
+    rad/s, Nyquist ``nyq`` rad/s."""
+    return signal.butter(order, min(cut / nyq, 0.99), output="sos")
 
 
 def impulse_response(sos: np.ndarray, fs: float, cut: float) -> np.ndarray:

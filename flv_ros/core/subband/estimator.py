@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -35,27 +36,24 @@ from flv_ros.core.errors import InputError
 from flv_ros.core.subband.bands import Band
 from flv_ros.core.subband.bank import (
     FilterBankMixin,
-    band_gain,
-    channel_prototype,
-    highpass_sos,
-    impulse_response,
     neighbour_tables,
-    settle_count,
-    twiddle_table,
 )
-from flv_ros.core.subband.lock import ACQ_TOL, FILL_PENALTY_DB, KEEP_TOL, LockMixin, snr_db_of
+from flv_ros.core.subband.config import DEFAULT_CONFIG, EstimatorConfig
+from flv_ros.core.subband.design import check_bands, design_channels
+from flv_ros.core.subband.lock import (
+    KEEP_TOL,
+    SNR_FLOOR_DB,
+    LockMixin,
+    snr_db_of,
+)
 from flv_ros.core.subband.onset import FastOnsetMixin
 from flv_ros.core.subband.output import EstimatorOutput
 from flv_ros.core.subband.predictor import (
     EST_MARGIN_DB,
     PredictorMixin,
-    annihilated_autocorrelation,
-    annihilator,
-    best_lag,
     lag_variance,
     level_specs,
     level_variance,
-    noise_autocorrelation,
 )
 from flv_ros.core.subband.reference import InputOutputMixin
 
@@ -72,254 +70,62 @@ class SubbandEstimator(FilterBankMixin, PredictorMixin, LockMixin, FastOnsetMixi
         One band per mode, in increasing frequency, not overlapping.
     fs : float
         Sample rate, Hz.
-    window : float
-        Estimation window of the predictor sums, s.
-    lock_tw : float
-        Time-bandwidth product ``T W_b`` of the lock window (``T`` >= ``window``).
-    lock_on_db, lock_off_db : float
-        Band-SNR thresholds (dB) to acquire and to keep lock.
-    highpass : float or None
-        High-pass corner, rad/s; ``None``: ``0.5 * min(lo)``; ``0``: no high-pass.
-    passband_margin : float
-        Channel low-pass cut-off relative to the band half-width, minus one.
-    filter_order : int
-        Order of the channel low-pass (even).
-    decimation : int or None
-        Decimation factor ``D``; ``None``: from the widest channel (step 2).
-    grid : float
-        DFT grid spacing of the channel centres, rad/s.
-    on_lock_loss : {"hold", "nominal"}
-        What ``omega_hat`` does after lock is lost.
-    max_phase : float
-        Largest predictor phase ``W tau`` allowed when choosing the lag, rad.
-    fill_penalty_db : float
-        Lock-threshold raise per decade of missing lock-window fill after a reset, dB.
-    prototype : {"butter", "bessel"}
-        Channel low-pass family.
-    long_lags, long_windows : sequence of float
-        Lags and maximum windows of the long-lag levels (step 3b), s.
-    change_sigma : float
-        Change-detector threshold (step 3b), standard deviations.
-    annihilate : int
-        FIR zeros on this many slowest decimated pole pairs ahead of the predictor
-        (step 2b; 0: off).
-    cancel : bool
-        Neighbour cancellation (step 2b).
-    fast : bool
-        Fast onset path (step 6); needs ``cancel``.
-    fast_tw : float
-        Boxcar length of the fast channel times the band half-width (time-bandwidth).
-    fast_window : float
-        Sliding window of the fast sums, s.
-    fast_jump_db, fast_on_db, fast_use_db : float
-        Rise over the noise floor and fast band SNR (lag coherence) to acquire; band SNR
-        over the noise floor to output the fast estimate, dB.
-    fast_delay, fast_floor : float
-        Delay and time constant of the noise-floor reference, s.
-    fast_comb : float
-        Largest comb lag of the fast path's rigid-body removal, s.
-    fast_agree, fast_agree_tol : float
-        Hand-over test to the main path: agreement time (s) and relative tolerance.
-    reference : {None, "arx", "iv"}
-        Input-output (actuator-referenced) estimate, step 7: ``None`` (default) ignores
-        ``delta``; ``"arx"`` fits ``z[m] = a z[m-1] + sum_k b_k u[m-d-k]`` per band by
-        exponentially weighted least squares; ``"iv"`` the instrumental-variable form
-        (instruments: the delayed inputs).
-    reference_inputs : int
-        Number of input taps ``n_b`` of the per-band model (step 7).
-    reference_delay : int
-        First input lag ``d`` (decimated samples; 1: the plant's transport delay and
-        servo put the response of ``u`` at least one decimated sample later).
-    reference_memory : float
-        Time constant of the forgetting factor of the input-output fit, s.
-    reference_max_sigma : float
-        Gate of the input-output estimate: its predicted standard deviation relative to
-        the band centre (step 7).
+    config : EstimatorConfig, optional
+        The options (:class:`~flv_ros.core.subband.config.EstimatorConfig`; default: its
+        defaults).
+    **options
+        Fields of the config to replace (keyword construction, e.g. ``reference="arx"``).
     """
 
     def __init__(
         self,
         bands: Sequence[Band],
         fs: float = 500.0,
-        *,
-        window: float = 0.5,
-        lock_tw: float = 25.0,
-        lock_on_db: float = 9.0,
-        lock_off_db: float = 4.0,
-        highpass: float | None = None,
-        passband_margin: float = 0.25,
-        filter_order: int = 4,
-        decimation: int | None = None,
-        grid: float = 0.5,
-        on_lock_loss: str = "hold",
-        max_phase: float = 2.2,
-        fill_penalty_db: float = FILL_PENALTY_DB,
-        prototype: str = "butter",
-        long_lags: Sequence[float] = (0.5, 1.5),
-        long_windows: Sequence[float] = (1.5, 4.0),
-        change_sigma: float = 4.5,
-        annihilate: int = 0,
-        cancel: bool = True,
-        fast: bool = True,
-        fast_tw: float = 1.4,
-        fast_window: float = 0.11,
-        fast_jump_db: float = 15.0,
-        fast_on_db: float = 8.0,
-        fast_use_db: float = 30.0,
-        fast_delay: float = 0.6,
-        fast_floor: float = 2.0,
-        fast_comb: float = 0.088,
-        fast_agree: float = 0.22,
-        fast_agree_tol: float = 0.01,
-        reference: str | None = None,
-        reference_inputs: int = 3,
-        reference_delay: int = 1,
-        reference_memory: float = 2.0,
-        reference_max_sigma: float = 0.01,
+        config: EstimatorConfig | None = None,
+        **options: Any,
     ) -> None:
-        bands = tuple(bands)
-        if not bands or not all(isinstance(b, Band) for b in bands):
-            raise InputError("need a non-empty sequence of Band", source="bands")
-        if not (isinstance(fs, (int, float)) and math.isfinite(fs) and fs > 0):
-            raise InputError(f"fs must be a positive number, got {fs!r}", source="fs")
-        fs = float(fs)
-        nyq = math.pi * fs
-        for j, b in enumerate(bands):
-            if b.hi >= 0.8 * nyq:
-                raise InputError(
-                    f"band {j + 1} upper limit {b.hi:g} rad/s is too close to Nyquist "
-                    f"({nyq:g} rad/s)",
-                    source="bands",
-                )
-            if j and b.lo < bands[j - 1].hi:
-                raise InputError(
-                    f"bands {j} and {j + 1} overlap or are not in increasing order",
-                    source="bands",
-                )
-        if not window > 0.0:
-            raise InputError("need window > 0", source="window")
-        if not lock_tw > 0.0:
-            raise InputError("need lock_tw > 0", source="lock_tw")
-        if lock_off_db > lock_on_db:
-            raise InputError("need lock_off_db <= lock_on_db", source="lock_off_db")
-        if filter_order < 2 or filter_order % 2:
-            raise InputError("filter_order must be even and >= 2", source="filter_order")
-        if on_lock_loss not in ("hold", "nominal"):
-            raise InputError("on_lock_loss must be 'hold' or 'nominal'", source="on_lock_loss")
-        if grid <= 0:
-            raise InputError("grid must be positive", source="grid")
-        long_lags = tuple(float(v) for v in long_lags)
-        long_windows = tuple(float(v) for v in long_windows)
-        if len(long_lags) != len(long_windows) or not all(
-            v > 0 for v in long_lags + long_windows
-        ):
-            raise InputError(
-                "long_lags and long_windows need equal lengths and positive values",
-                source="long_lags",
-            )
-        if not change_sigma > 0:
-            raise InputError("need change_sigma > 0", source="change_sigma")
-        self.change_sigma = float(change_sigma)
-        if not (fast_tw > 0 and fast_window > 0 and fast_delay > 0 and fast_floor > 0):
-            raise InputError("fast_tw, fast_window, fast_delay and fast_floor must be positive",
-                             source="fast_tw")
-
+        cfg = DEFAULT_CONFIG if config is None else config
+        if options:
+            cfg = cfg.with_options(**options)
+        self.config = cfg
+        bands, fs = check_bands(bands, fs)
+        self.change_sigma = float(cfg.change_sigma)
         self.bands = bands
         self.fs = fs
         self.n_modes = len(bands)
-        self.window = float(window)
-        self.lock_tw = float(lock_tw)
-        self.lock_on_db = float(lock_on_db)
-        self.lock_off_db = float(lock_off_db)
-        self.on_lock_loss = on_lock_loss
-        self.fill_penalty_db = float(fill_penalty_db)
-
-        # --- DFT grid and twiddle table (step 2)
-        n_dft = max(8, int(round(2.0 * math.pi * fs / grid)))
-        self.n_dft = n_dft
-        self._twiddle = twiddle_table(n_dft)
-        bin_w = 2.0 * math.pi * fs / n_dft
-        self.bins = tuple(int(round(0.5 * (b.lo + b.hi) / bin_w)) for b in bands)
-        self.centres = tuple(k * bin_w for k in self.bins)
-
-        # --- high-pass (step 1)
-        hp = 0.5 * min(b.lo for b in bands) if highpass is None else float(highpass)
-        if hp < 0 or hp >= min(b.lo for b in bands):
-            raise InputError("highpass corner must be in [0, min(lo))", source="highpass")
-        self.highpass = hp
-        sos_hp, self._hp = highpass_sos(hp, nyq)
-
-        # --- channel prototypes
-        self.half_width = tuple(
-            max(b.hi - c, c - b.lo) for b, c in zip(bands, self.centres, strict=True)
-        )
-        cut = [w * (1.0 + passband_margin) for w in self.half_width]
-        if decimation is None:
-            decimation = max(1, int(2.0 * math.pi * fs // (10.0 * max(cut))))
-        if int(decimation) < 1:
-            raise InputError("decimation must be >= 1", source="decimation")
-        self.decimation = d = int(decimation)
-        self._sos: list[list[tuple[float, float, float, float, float]]] = []
-        lags, rho_n, gain_tables, r_decs, settles = [], [], [], [], []
-        r_ws, ann, kappa_tabs = [], [], []
-        if annihilate not in (0, 1, 2):
-            raise InputError("annihilate must be 0, 1 or 2", source="annihilate")
-        self.n_window = max(2, int(round(window * fs / d)))
-        self.n_lock = tuple(
-            max(self.n_window, int(round(lock_tw / w * fs / d))) for w in self.half_width
-        )
-        self.lock_window = tuple(n * d / fs for n in self.n_lock)
-        for j, b in enumerate(bands):
-            sos = channel_prototype(prototype, filter_order, cut[j], nyq)
-            self._sos.append([
-                (float(s[0]), float(s[1]), float(s[2]), float(s[4]), float(s[5])) for s in sos
-            ])
-            # noise autocorrelation of the channel from its impulse response
-            h = impulse_response(sos, fs, cut[j])
-            energy = float(np.dot(h, h))
-            max_lag = max(1, int(max_phase / (self.half_width[j] * d / fs)))
-            kmax = min((h.size - 1) // d, 400)
-            r_dec = noise_autocorrelation(h, energy, d, kmax)
-            r_decs.append(r_dec)
-            # transient annihilator: FIR zeros on the slowest decimated pole pair(s)
-            a_w = annihilator(sos, d, annihilate)
-            ann.append(tuple(float(v) for v in a_w[1:]))
-            # autocorrelation of the annihilated channel noise at decimated lags
-            r_w, noise_gain = annihilated_autocorrelation(r_dec, a_w, kmax)
-            r_ws.append(r_w)
-            lag, rho = best_lag(r_w, max_lag)
-            lags.append(lag)
-            rho_n.append(rho)
-            settles.append(settle_count(h, energy, d))
-            # gain of high-pass x channel low-pass across the band, for the amplitude
-            step_g, g, g_ann = band_gain(sos, sos_hp, b, self.centres[j], fs, d, a_w)
-            # band SNR of the plain channel = band SNR of the annihilated one * kappa
-            kappa_tabs.append([float(v) for v in 10.0 * np.log10(noise_gain / g_ann**2)])
-            gain_tables.append((float(b.lo), step_g, [float(v) for v in g]))
-        # acquisition edge tolerance of the coarse in-band test (step 4); with the
-        # neighbour cancellation a mode at a band edge next to a neighbour reads up to
-        # ~3.7 % of the width outside (75 rad/s next to 60: 73.35), so 5 %
-        self._edge_tol = tuple((ACQ_TOL if cancel else 0.02) * (b.hi - b.lo) for b in bands)
-        self._fs_dec = fs / d
-        self._coarse_lambda = math.exp(-d / (fs * window))
-        self.lags = tuple(lags)
-        self.rho_n = tuple(rho_n)
+        self.window = float(cfg.window)
+        self.lock_tw = float(cfg.lock_tw)
+        self.lock_on_db = float(cfg.lock_on_db)
+        self.lock_off_db = float(cfg.lock_off_db)
+        self.fill_penalty_db = float(cfg.fill_penalty_db)
+        # --- grid, high-pass, channels and their noise tables (steps 1-3, 5)
+        ch = design_channels(bands, fs, cfg)
+        self.n_dft, self._twiddle, self.bins, self.centres = (ch.n_dft, ch.twiddle, ch.bins,
+                                                              ch.centres)
+        self.highpass, self._hp, self.half_width = ch.highpass, ch.hp, ch.half_width
+        self.decimation = d = ch.decimation
+        self._sos, self.n_window, self.n_lock = ch.sos, ch.n_window, ch.n_lock
+        lags, r_decs, r_ws, settles = ch.lags, ch.r_dec, ch.r_w, ch.settles
+        self._edge_tol, self._fs_dec, self._coarse_lambda = (ch.edge_tol, ch.fs_dec,
+                                                             ch.coarse_lambda)
+        self.lags = lags
+        self.rho_n = ch.rho_n
         self.tau = tuple(lag * d / fs for lag in lags)
-        self._gain = gain_tables
-        self._kappa_db = kappa_tabs
+        self._gain = ch.gain
+        self._kappa_db = ch.kappa_db
         # --- neighbour cancellation: channel b subtracts channel c's output times
         # H_b(w - c_b) / H_c(w - c_c) at c's estimated frequency w (step 2b)
-        self.cancel = bool(cancel) and self.n_modes > 1
+        self.cancel = bool(cfg.cancel) and self.n_modes > 1
         self._ratio, self._hown = neighbour_tables(bands, self.centres, self._sos, fs,
                                                    self.cancel)
-        self.annihilator = tuple(ann)
+        self.annihilator = ch.annihilator
         # --- long-lag levels (variable window), their variance tables (step 3b)
         fs_d = fs / d
         self.levels: list[tuple[tuple[int, int], ...]] = []
         self._lvl_var: list[list[tuple[list[float], list[float], float]]] = []
         self._var0: list[tuple[float, float, float]] = []
         for j in range(self.n_modes):
-            specs = level_specs(lags[j], long_lags, long_windows, fs_d)
+            specs = level_specs(lags[j], cfg.long_lags, cfg.long_windows, fs_d)
             self.levels.append(specs)
             self._lvl_var.append(level_variance(r_decs[j], specs, d, fs))
             lin0, nn0 = lag_variance(r_ws[j], lags[j], self.n_window)
@@ -329,17 +135,15 @@ class SubbandEstimator(FilterBankMixin, PredictorMixin, LockMixin, FastOnsetMixi
         self._n_hold = tuple(lags[j] + self.n_window + settles[j] for j in range(self.n_modes))
         # start-up exclusion and lock hysteresis (step 4) belong to the cancelling
         # estimator: with cancel=False steps 1-4 stay as flv_ros.core.batch reproduces them
-        self._settle_n = tuple(settles) if cancel else (0,) * self.n_modes
-        self._keep_tol = KEEP_TOL if cancel else None
+        self._settle_n = tuple(settles) if cfg.cancel else (0,) * self.n_modes
+        self._keep_tol = KEEP_TOL if cfg.cancel else None
         self._hist_len = tuple(max(k for k, _ in sp) + 1 for sp in self.levels)
         # --- fast path (step 6); it relies on the separation of the
         # neighbours, so it is part of the cancelling estimator (cancel=False: off)
-        self.fast = bool(fast) and bool(cancel)
-        self._init_fast(fast_tw, fast_window, fast_jump_db, fast_on_db, fast_use_db,
-                        fast_delay, fast_floor, max_phase, fast_comb, fast_agree, fast_agree_tol)
+        self.fast = bool(cfg.fast) and bool(cfg.cancel)
+        self._init_fast(cfg)
         # --- input-output reference (step 7)
-        self._init_reference(reference, reference_inputs, reference_delay, reference_memory,
-                             reference_max_sigma, settles)
+        self._init_reference(cfg, settles)
 
         self.reset()
 
@@ -375,7 +179,7 @@ class SubbandEstimator(FilterBankMixin, PredictorMixin, LockMixin, FastOnsetMixi
         self._amp = [0.0] * nb
         self._lock = [False] * nb
         self._ever_locked = [False] * nb
-        self._snr_db = [-30.0] * nb
+        self._snr_db = [SNR_FLOOR_DB] * nb
         self._rejected = 0
         self._out: EstimatorOutput | None = None
         self._hist = [[0j] * self._hist_len[j] for j in range(nb)]
@@ -541,26 +345,19 @@ class SubbandEstimator(FilterBankMixin, PredictorMixin, LockMixin, FastOnsetMixi
             if fast:
                 fl = self._fast_period_start(j)
         om_best, level = self._long_levels(j, z, om, max(snr_lock, snr_est - EST_MARGIN_DB))
-        if locked and fl > 0:
+        in_fast = locked and fl > 0
+        if in_fast:
             # fast period after an acquisition: the transient-free fast estimate
             om, fl = self._fast_period(j, om, fl)
-            if om < band.lo:
-                om = band.lo
-            elif om > band.hi:
-                om = band.hi
-            self._omega[j] = om
-            self._ever_locked[j] = True
             level = -1
-        elif locked and snr_est >= self.lock_off_db:
-            om = om_best
+        if in_fast or (locked and snr_est >= self.lock_off_db):
+            om = om if in_fast else om_best
             if om < band.lo:
                 om = band.lo
             elif om > band.hi:
                 om = band.hi
             self._omega[j] = om
             self._ever_locked[j] = True
-        elif was and self.on_lock_loss == "nominal":
-            self._omega[j] = band.nominal
         if fast:
             if not locked:
                 fl = 0

@@ -32,9 +32,8 @@ fill penalty and the coarse in-band test (step 4 of :mod:`flv_ros.core.estimator
    a tone (it held a mode at a band edge next to a neighbour unlocked until 2.6 s).
    Adaptation of
    ``omega_hat`` is frozen while unlocked: before the first lock the band's nominal
-   value is output; after a loss of lock the last locked estimate is held
-   (``on_lock_loss="hold"``, the default: when the vibration control suppresses a mode,
-   its frequency must not jump back) or the nominal value (``"nominal"``).
+   value is output; after a loss of lock the last locked estimate is held (when the
+   vibration control suppresses a mode, its frequency must not jump back).
 """
 
 from __future__ import annotations
@@ -59,19 +58,25 @@ a mode at 75 rad/s next to one at 60 reads 73.3-74.1 rad/s (3.7 % of the width b
 the band; phases (2, 3, 0) never locked band 3 with 2 %)."""
 
 
+SNR_FLOOR_DB = -30.0
+"""Lowest band SNR reported (dB): no signal, or an empty window (also the start value)."""
+SNR_CEIL_DB = 60.0
+"""Highest band SNR reported (dB): the estimate of |R|/Pbar saturates near 1."""
+
+
 def snr_db_of(r_abs: float, p: float, rho_n: float) -> float:
     """Band SNR (dB) from ``|R|``, ``Pbar`` and the noise's ``|rho_n|``: ``c = |R|/Pbar``,
-    ``10 log10((c - rho_n)/(1 - c))``, clipped to [-30, 60] dB."""
+    ``10 log10((c - rho_n)/(1 - c))``, clipped to [SNR_FLOOR_DB, SNR_CEIL_DB]."""
     if p <= 0.0:
-        return -30.0
+        return SNR_FLOOR_DB
     c = r_abs / p
     if c >= 1.0:
-        return 60.0
+        return SNR_CEIL_DB
     snr = (c - rho_n) / (1.0 - c)
     if snr <= 1e-3:
-        return -30.0
+        return SNR_FLOOR_DB
     db = 10.0 * math.log10(snr)
-    return 60.0 if db > 60.0 else db
+    return SNR_CEIL_DB if db > SNR_CEIL_DB else db
 
 
 class LockMixin:

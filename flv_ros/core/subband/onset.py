@@ -75,10 +75,9 @@ short window is clear.
    (modes present from the start, low SNR, a slow growth) there is no fast period and
    steps 1-5 act alone.  While every band is locked outside a fast period the fast path
    idles (not computed); on resuming, its filters restart and it is unusable for its
-   fill time ``2 K_b - 1 + 2 C_b + L_b + M_f`` samples.
-   Measured (20 dB, onset at 1 s, seeds 0-99): mode 1 settles in 0.52-0.74 s (median
-   0.67), mode 2 within 0.65 s, mode 3 within 0.43 s (steps 1-5 alone: mode 1 0.74-1.73 s
-   with the start-up rule of step 4, 0.67-1.24 s without); see docs/estimator.md.
+   fill time ``2 K_b - 1 + 2 C_b + L_b + M_f`` samples.  Why: after an onset the main
+   path's window must clear before it locks; the fast path shortens the settling of
+   every mode (the settling times are in docs/estimator.md).
 """
 
 from __future__ import annotations
@@ -87,9 +86,9 @@ import math
 
 import numpy as np
 
-from flv_ros.core.errors import InputError
+from flv_ros.core.subband.config import EstimatorConfig
 from flv_ros.core.subband.linalg import inverse, qform
-from flv_ros.core.subband.lock import snr_db_of
+from flv_ros.core.subband.lock import SNR_FLOOR_DB, snr_db_of
 
 __all__ = ["FAST_AGREE_COARSE", "FastOnsetMixin"]
 
@@ -101,13 +100,12 @@ a clean fast window (a mixture of leaking neighbours gives inconsistent phase ra
 class FastOnsetMixin:
     """Fast onset path of :class:`~flv_ros.core.subband.estimator.SubbandEstimator` (step 6)."""
 
-    def _init_fast(self, tw: float, window: float, jump_db: float, on_db: float,
-                   use_db: float, delay: float, floor: float, max_phase: float, comb: float,
-                   agree: float, agree_tol: float) -> None:
-        """Constants of the fast path (module docstring)."""
-        if not (comb > 0 and agree > 0 and agree_tol > 0):
-            raise InputError("need fast_comb, fast_agree and fast_agree_tol > 0",
-                             source="fast_comb")
+    def _init_fast(self, cfg: EstimatorConfig) -> None:
+        """Constants of the fast path (module docstring; validated by the config)."""
+        tw, window, jump_db, on_db = cfg.fast_tw, cfg.fast_window, cfg.fast_jump_db, cfg.fast_on_db
+        use_db, delay, floor = cfg.fast_use_db, cfg.fast_delay, cfg.fast_floor
+        max_phase = cfg.max_phase
+        comb, agree, agree_tol = cfg.fast_comb, cfg.fast_agree, cfg.fast_agree_tol
         self.fast_agree_n = max(1, int(round(agree * self.fs / self.decimation)))
         self.fast_agree_tol = float(agree_tol)
         fs, d, nb = self.fs, self.decimation, self.n_modes
@@ -217,14 +215,13 @@ class FastOnsetMixin:
         self._fcoarse = [b.nominal for b in self.bands]
         self._fcol = [b.nominal for b in self.bands]
         self._fom = [b.nominal for b in self.bands]
-        self._fsnr = [-30.0] * nb
-        self._fsnrf = [-30.0] * nb
+        self._fsnr = [SNR_FLOOR_DB] * nb
+        self._fsnrf = [SNR_FLOOR_DB] * nb
         self._fdirty = [0] * nb
         self._facq = [False] * nb
         self._fjump = [-1] * nb
         self._fagree = [0] * nb
         self._fok = [False] * nb
-        self._fgi: list[list[complex]] = [[0j] * nb for _ in range(nb)]
 
     def _fast_step(self, gap: bool) -> None:
         """Fast path at a decimation instant (module docstring, step 6)."""
@@ -318,7 +315,6 @@ class FastOnsetMixin:
         gi = inverse(g)
         if gi is None:  # (numerically) singular: no separation
             gi = [[1.0 + 0j if c == b else 0j for c in range(nb)] for b in range(nb)]
-        self._fgi = gi
         for b in range(nb):
             if gap:
                 self._fdirty[b] = self._fast_dirty_n[b]
@@ -366,7 +362,7 @@ class FastOnsetMixin:
             jump = floor_ok and p0 >= mf * self.fast_jump * self._ffloor[b]
             # band SNR against the noise floor (the lag coherence saturates, ~25 dB)
             rise = p0 / (mf * self._ffloor[b]) - 1.0 if floor_ok else 0.0
-            self._fsnrf[b] = 10.0 * math.log10(rise) if rise > 1e-3 else -30.0
+            self._fsnrf[b] = 10.0 * math.log10(rise) if rise > 1e-3 else SNR_FLOOR_DB
             if not jump:
                 self._fjump[b] = -1
             elif self._fjump[b] < 0:

@@ -1,9 +1,9 @@
 r"""Actuator-referenced input-output estimate of the sub-band estimator (step 7 of
 :mod:`flv_ros.core.estimator`): the command through the same channels, a per-band ARX
-(or instrumental-variable) fit by exponentially weighted least squares, gated by its
+fit by exponentially weighted least squares, gated by its
 predicted standard deviation.
 
-7. **Input-output (actuator-referenced) estimate** (``reference="arx"`` or ``"iv"``;
+7. **Input-output (actuator-referenced) estimate** (``reference="arx"``;
    off by default, and then ``delta`` is ignored and steps 1-6 are unchanged bit for
    bit).  Why: in closed loop the oscillation in ``q`` is at the *closed-loop* pole, moved
    by the autopilot's feedback (default scenario, mode none: -1.6 / +2.0 / -1.1 % from the
@@ -24,8 +24,7 @@ predicted standard deviation.
        R[m] = lambda R[m-1] + conj(zeta[m]) phi[m]^T,   r[m] = lambda r[m-1] + conj(zeta[m]) z[m]
        theta = R^{-1} r,        omega_ref = clip(omega_c + arg(a) / T, lo, hi)
 
-   with ``zeta = phi`` (``"arx"``, equation error) or ``zeta = [u_b[m-d], ...,
-   u_b[m-d-n_b]]`` (``"iv"``, the delayed inputs as instruments); defaults ``n_b = 3``,
+   with ``zeta = phi`` (equation error); defaults ``n_b = 3``,
    ``d = 1``, memory 2 s.  The fit starts after the channel's start-up products, restarts
    on a gap, and is considered once it holds one memory time constant of data.  Its
    predicted standard deviation (LS covariance ``sigma_e^2 R^-1``, the equation error
@@ -37,22 +36,18 @@ predicted standard deviation.
    gates it: ``omega_ref`` is the output while the band is locked (lock detector of step
    4, unchanged) and ``sigma_omega <= reference_max_sigma * omega_c`` (1 %); otherwise
    the output-only estimate of steps 1-6 is output (the last used ``omega_ref`` is held
-   after a loss of lock).  Measured, the prediction follows the actual error within a
-   factor ~2-4 (0.48 / 0.31 / 0.23 % predicted, 0.52 / 0.19 / 0.21 % actual on the
-   open-loop record below; 4-9 % predicted, 14-25 % actual in the closed loop).
+   after a loss of lock).  The prediction follows the actual error within a small factor
+   (the equation error is not white: the channel colours it).
 
-   Identifiability (measured, docs/estimator.md): the fit separates ``a`` from the loop
-   only through the part of ``u_b`` that is *not* a filtered copy of ``z``.  With the
+   Identifiability (docs/estimator.md): the fit separates ``a`` from the loop only
+   through the part of ``u_b`` that is *not* a filtered copy of ``z``.  With the
    autopilot a static gain on the measured rate and angle and no in-band external input,
-   that part is -19 / -35 / -36 dB of ``u_b``'s power in the three bands of the default
-   closed-loop run (only the INS angle noise through ``k_theta``): the fit is then
-   ill-conditioned, ``omega_ref`` is wrong by 14-25 %, the gate rejects it in every
-   band and the output is the output-only one.  With an in-band excitation of the
-   command (2 mrad RMS white dither) modes 2 and 3 pass the gate at 0.59 / 0.22 %
-   (output-only IpDFT 1.8 / 1.2 %), mode 1 does not (predicted 2.5 %).  On open-loop
-   input-output data (white input, 20 ms delay, 20 dB per mode) the error is 0.57 /
-   0.17 / 0.17 % where steps 1-6 are at 3-7 % (a mode driven by a broadband input has
-   broadband response in its band, which biases an output-only one-tone predictor).
+   that part is tens of dB below ``u_b``'s power (only the INS angle noise through
+   ``k_theta``): the fit is then ill-conditioned, the gate rejects it and the output is
+   the output-only one.  With an in-band excitation of the command (a dither), or on
+   open-loop input-output data, the fit beats the output-only estimate (a mode driven by
+   a broadband input has broadband response in its band, which biases an output-only
+   one-tone predictor).
 """
 
 from __future__ import annotations
@@ -62,8 +57,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from flv_ros.core.errors import InputError
 from flv_ros.core.subband.bank import cascade, highpass_step
+from flv_ros.core.subband.config import EstimatorConfig
 from flv_ros.core.subband.linalg import solve
 
 __all__ = ["InputOutputMixin"]
@@ -72,18 +67,10 @@ __all__ = ["InputOutputMixin"]
 class InputOutputMixin:
     """Input-output fit of :class:`~flv_ros.core.subband.estimator.SubbandEstimator` (step 7)."""
 
-    def _init_reference(self, reference: str | None, reference_inputs: int,
-                        reference_delay: int, reference_memory: float,
-                        reference_max_sigma: float, settles: Sequence[int]) -> None:
-        """Validate and store the constants of the input-output fit."""
-        if reference not in (None, "arx", "iv"):
-            raise InputError("reference must be None, 'arx' or 'iv'", source="reference")
-        if not (isinstance(reference_inputs, int) and reference_inputs >= 1):
-            raise InputError("need reference_inputs >= 1", source="reference_inputs")
-        if not (isinstance(reference_delay, int) and reference_delay >= 0):
-            raise InputError("need reference_delay >= 0", source="reference_delay")
-        if not reference_memory > 0:
-            raise InputError("need reference_memory > 0", source="reference_memory")
+    def _init_reference(self, cfg: EstimatorConfig, settles: Sequence[int]) -> None:
+        """Store the constants of the input-output fit (validated by the config)."""
+        reference, reference_memory = cfg.reference, cfg.reference_memory
+        reference_inputs, reference_delay = cfg.reference_inputs, cfg.reference_delay
         self.reference = reference
         self.reference_inputs = int(reference_inputs)
         self.reference_delay = int(reference_delay)
@@ -93,9 +80,7 @@ class InputOutputMixin:
         self._ref_min_n = max(4 * (self.reference_inputs + 1),
                               int(round(self.reference_memory * self.fs / self.decimation)))
         self._ref_skip0 = tuple(settles)  # channel start-up products left out
-        if not reference_max_sigma > 0:
-            raise InputError("need reference_max_sigma > 0", source="reference_max_sigma")
-        self.reference_max_sigma = float(reference_max_sigma)
+        self.reference_max_sigma = float(cfg.reference_max_sigma)
         self._ref_max_sigma = tuple(self.reference_max_sigma * c for c in self.centres)
 
     def _reset_reference(self) -> None:
@@ -152,7 +137,6 @@ class InputOutputMixin:
         nbi = self.reference_inputs
         npar = nbi + 1
         d = self.reference_delay
-        iv = self.reference == "iv"
         t_dec = self.decimation / self.fs
         for j in range(nb):
             hist = self._ru_hist[j]
@@ -169,11 +153,10 @@ class InputOutputMixin:
                 self._ref_skip[j] -= 1
                 continue
             phi = [zp] + hist[d:d + nbi]
-            ins = hist[d:d + npar] if iv else phi
             rm = self._ref_r[j]
             rv = self._ref_v[j]
             for r in range(npar):
-                ic = ins[r].conjugate()
+                ic = phi[r].conjugate()
                 row = r * npar
                 for c in range(npar):
                     rm[row + c] = lam * rm[row + c] + ic * phi[c]
@@ -218,12 +201,12 @@ class InputOutputMixin:
 
     def _with_reference(self, omega: list[float]) -> list[float]:
         """The output estimates with ``omega_ref`` where it passes the gate while locked (the
-        last used one held after a loss of lock with ``on_lock_loss="hold"``)."""
+        last used one held after a loss of lock)."""
         omega = list(omega)
         for j in range(self.n_modes):
             if self._lock[j] and self._ref_ok[j]:
                 omega[j] = self._ref_last[j] = self._ref_omega[j]
                 self._ref_used[j] = True
-            elif self._ref_used[j] and not self._lock[j] and self.on_lock_loss == "hold":
+            elif self._ref_used[j] and not self._lock[j]:
                 omega[j] = self._ref_last[j]
         return omega
