@@ -104,3 +104,28 @@ def test_dispersed_run_equals_scalar_loop(setup, monkeypatch, run):
         assert _rel(r.q_T, br.rate_truth[0, i]) < TOL, m
         assert _rel(r.delta, br.delta[0, i]) < TOL, m
         np.testing.assert_allclose(r.truth_omega[0], br.omega_true[0, 0], rtol=1e-12)
+
+
+EQ_TOL = 1e-12  # relative to the signal's peak
+
+
+@pytest.mark.parametrize("seed", [3, 12])
+def test_batch_run_equals_scalar_run_to_1e12(setup, monkeypatch, seed):
+    """One closed loop: the batch (the scalar components over a batch axis) reproduces
+    ``simulate`` for every mode to 1e-12 of each signal's peak, on other seeds than the
+    default (INS rate and angle noise, buffet and turbulence all drawn per seed)."""
+    v, sc, raw, bands = setup
+    dur = 1.5
+    _patch_stage(monkeypatch, bands, dur)
+    scs = sc.with_overrides(seed=seed)
+    br = simulate_batch(BatchVehicle(v, 1, raw=raw), v, [scs], bands=bands, duration=dur,
+                        record_full=True)
+    assert br.modes == ("none", "notch", "adaptive-notch", "proposed")
+    for i, m in enumerate(br.modes):
+        r = closed_loop.simulate(v, scs, mode=m, duration=dur)
+        for a, b in ((r.ins_rate, br.ins_rate[0, i]), (r.q_T, br.rate_truth[0, i]),
+                     (r.delta, br.delta[0, i]), (r.rigid, br.rigid[0, i])):
+            assert _rel(a, b) < EQ_TOL, m
+        if r.lock is not None:
+            assert np.array_equal(r.lock, br.lock[0, i]), m
+            np.testing.assert_allclose(br.omega_hat[0, i], r.omega_hat, rtol=EQ_TOL)

@@ -3,4 +3,4 @@
 Each benchmark is a module ``flv_ros.bench.<name>`` with ``main(argv=None) -> int``.
 """
 
-BENCHMARKS = ("core", "estimator", "montecarlo", "graph", "recorder")
+BENCHMARKS = ("core", "estimator", "montecarlo", "batch", "graph", "recorder")
