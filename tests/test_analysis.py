@@ -129,6 +129,7 @@ def records(vehicle):
         return analyze(vehicle, modes=("none", "notch", "adaptive-notch", "proposed"))
 
 
+@pytest.mark.slow  # the shared analyze records: ~45 s to build
 def test_pm_cost_of_proposed_below_half_degree_everywhere(records):
     for r in records:
         if r["mode"] == "proposed":
@@ -136,11 +137,13 @@ def test_pm_cost_of_proposed_below_half_degree_everywhere(records):
             assert r["flexible_spectral_radius"] < 1.0
 
 
+@pytest.mark.slow  # the shared analyze records: ~45 s to build
 def test_notch_costs_several_degrees(records):
     costs = [r["pm_cost_deg"] for r in records if r["mode"] == "notch"]
     assert min(costs) > 4.0
 
 
+@pytest.mark.slow  # the shared analyze records: ~45 s to build
 def test_records_have_the_json_fields(records):
     keys = {"t", "mode", "gain_margin_db", "phase_margin_deg", "delay_margin_s",
             "crossover_rad_s"}
@@ -157,6 +160,7 @@ def test_records_have_the_json_fields(records):
             assert r["eps_check_spectral_radius"] < 1.0
 
 
+@pytest.mark.slow  # the shared analyze records: ~45 s to build
 def test_l1_margin_positive_across_envelope(records):
     """T: L1 margin > 0 at every flight-time point with the stated bound L_j(t_k): the
     packaged table (``data/freq_error_bound.yaml``), the max |eps_used| measured on the
@@ -183,6 +187,7 @@ def test_l1_certified_mode1_error_at_liftoff(vehicle):
     assert exact_l1(fl, (0.11, 0.075, 0.05)).margin < 0
 
 
+@pytest.mark.slow  # the shared analyze records: ~45 s to build
 def test_exact_frozen_loops_stable_at_the_bound(records):
     """The exact frozen loops on the whole eps grid of L (corners included) are stable at
     every flight-time point, whether or not the small-gain bound certifies it."""
@@ -191,6 +196,7 @@ def test_exact_frozen_loops_stable_at_the_bound(records):
             assert r["l1_grid_spectral_radius"] < 1.0, r["t"]
 
 
+@pytest.mark.slow  # the shared analyze records: ~45 s to build
 def test_l1_margin_implies_exact_frozen_loops_stable(records):
     """Consistency of the small-gain result: where the margin is positive every exact
     frozen loop on the eps grid (corners included) has spectral radius < 1."""
@@ -239,6 +245,7 @@ def test_factored_loop_norm_matches_series_norm(vehicle):
         assert norm >= ref - tail  # an upper bound
 
 
+@pytest.mark.slow  # the shared analyze records: ~45 s to build
 def test_first_order_unscaled_margin_positive(records):
     """First order, unscaled (max row sum, D = I) with L = 3 %: met with beta = (0.5, 0.5,
     1.0) and the damping schedule, margins +0.20 (40 s) ... +0.27 (130 s), +0.23 at 150 s
@@ -261,6 +268,7 @@ def test_structured_l1_is_the_perron_root_and_scaling_equalizes_rows():
     np.testing.assert_allclose((d2[:, None] * M / d2[None, :]).sum(axis=1), rho2, rtol=1e-12)
 
 
+@pytest.mark.slow  # the shared analyze records: ~45 s to build
 def test_structured_l1_records(records):
     for r in records:
         if r["mode"] != "proposed":
@@ -276,6 +284,7 @@ def test_structured_l1_records(records):
                    "(1.04-1.30 at t = 0..150 s; the three channels' norms add; the exact "
                    "loop gain is 0.71-0.90)",
                    strict=True)
+@pytest.mark.slow  # the shared analyze records: ~45 s to build
 def test_first_order_structured_margin_positive_at_closed_loop_bound(records):
     assert all(r["l1_structured_margin_cl"] > 0 for r in records if r["mode"] == "proposed")
 

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from flv_ros.tools.cli import main
 from tests.helpers_core import scenario_dict, write_yaml
 
 
+@pytest.mark.slow  # every design, the figures: ~55 s
 def test_report_writes_table_and_figures(tmp_path):
     sc = scenario_dict()
     sc.update(duration_s=8.0, settle_s=3.0)
