@@ -94,7 +94,11 @@ def test_worker_killed_mid_campaign_completes_identically(tmp_path, ref, cluster
     name, keys = killer.killed
     assert workers[name].poll() is not None and keys  # killed while executing a task
     assert out["computed_runs"] == 20 and out["failed"] == []
-    assert len(out["tasks_per_worker"]) == 2  # the killed one finished one task first
+    # every task stored exactly once; the killed worker may or may not have finished a
+    # task before the kill (which worker stores the first task is a race), so only the
+    # survivor's count is known to include the re-run of the killed one's task
+    per_worker = out["tasks_per_worker"]
+    assert sum(per_worker.values()) == 5 and len(per_worker) in (1, 2)
     assert_identical(store.read(), ref)
 
 
