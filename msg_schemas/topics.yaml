@@ -8,7 +8,14 @@
 #   * Vector3 pairs: y = pitch plane, z = yaw plane, x = unused (0).
 #   * Float64MultiArray bundles: data[0:layout.data_offset] is the sample header, then a
 #     row-major (plane, field) array; plane 0 = pitch, 1 = yaw.
-version: 1
+#   * Physical topics carry physical quantities only.  The integrity data (digests that
+#     bind a message to its producer's tick and values) travel on the tick-marker topics
+#     (std_msgs/Int64MultiArray, one dimension labelled with the entries' names):
+#     /flv/ins/tick, /flv/estimator/tick, /flv/controller/tick.
+#   * Version 2 (this file): markers as labelled Int64MultiArray, estimate labelled and
+#     physical only.  Bags of version 1 (digests inside the physical fields) are read by
+#     flv_ros.wire.legacy (scoring, replay).
+version: 2
 rate_hz: 500.0            # parameter rate_hz of every node
 frame_id: flv_body
 qos:
@@ -93,27 +100,30 @@ topics:
       vector.z: {units: rad, meaning: "measured yaw attitude psi_T"}
 
   - name: /flv/ins/tick
-    type: geometry_msgs/msg/Vector3Stamped
+    type: std_msgs/msg/Int64MultiArray
     publisher: ins
     subscribers: [estimator, controller]
     rate: graph
     qos: loop
-    stamp: header.stamp      # t_k of the truth tick the INS handled
+    stamp: data[0]           # the tick k (no header: t_k = k / rate_hz)
     meaning: >-
       Per-tick marker of the INS, published after that tick's /flv/ins/rate and
       /flv/ins/angle (or alone when the INS delivered no sample: a dropout).  It clocks
       the estimator and the controller: tick k is produced once marker k and the sample
       it announces are held (no wall-clock timeout in lockstep), so a dropout still yields
-      an estimate and a command for tick k.  vector.z binds the marker to the exact
+      an estimate and a command for tick k.  data[2] binds the marker to the exact
       messages it announces: a consumer takes, for tick k, the first marker that verifies
       (a dropout marker carrying its tick's digest, or a delivered one together with the
-      first queued rate/angle message stamped vector.y whose values match the digest's
+      first queued rate/angle message stamped data[1] whose values match the digest's
       half for that topic), so a foreign message stamped with a pending tick is never
       paired in place of the INS's; anything else is foreign input.
-    fields:
-      vector.x: {units: "1", meaning: "1.0: a sample went out on /flv/ins/rate and /flv/ins/angle for this tick; 0.0: none (dropout)"}
-      vector.y: {units: "1", meaning: "tick of that sample's stamp (k - latency; the previous sample's tick when the sensor is stuck); -1 when none"}
-      vector.z: {units: "1", meaning: "digest of the tick (integer < 2**52, exact in float64; flv_ros.wire.digest.marker_digest): delivered: crc(rate) * 2**26 + crc(angle), each the low 26 bits of the CRC-32 of (topic tag, k, vector.y, that message's vector.y and vector.z as float64 bits); dropout: the CRC-32 of (tag, k)"}
+    layout:
+      data_offset: 0
+      dims: [{label: "[k, sample_k (-1: dropout), digest of rate and angle]", size: 3, stride: 3}]
+      fields:
+        - {index: 0, name: k, units: "1", meaning: "tick k the INS handled"}
+        - {index: 1, name: sample_k, units: "1", meaning: "tick of the sample sent on /flv/ins/rate and /flv/ins/angle for tick k (k - latency; the previous sample's tick when the sensor is stuck); -1: none (dropout)"}
+        - {index: 2, name: digest, units: "1", meaning: "flv_ros.wire.digest.marker_digest (< 2**52): delivered: crc(rate) * 2**26 + crc(angle), each the low 26 bits of the CRC-32 of (topic tag, k, sample_k, that message's vector.y and vector.z as float64 bits); dropout: the CRC-32 of (tag, k)"}
 
   - name: /flv/estimator/modes
     type: std_msgs/msg/Float64MultiArray
@@ -123,19 +133,22 @@ topics:
     qos: loop
     stamp: data[0]
     meaning: >-
-      Both planes' estimator outputs for tick k.  data[2] binds the message to its tick
-      and to its values: the controller takes, for tick k, the first estimate stamped k
-      whose digest verifies, so a foreign estimate stamped with a pending tick is never
-      used in place of the estimator's (foreign_unverified); a later one of the same
-      tick is stale.  Bags recorded before the digest have data_offset 2 (header t, k
-      only, 28 values); the bag scoring and the replay accept both layouts.
+      Both planes' estimator outputs for tick k = round(data[0] rate_hz), physical values
+      only; the layout's dimension labels name the entries.  The controller takes, for
+      tick k, the first estimate whose digest the estimator's marker /flv/estimator/tick
+      of tick k carries, so a foreign estimate stamped with a pending tick is never used
+      in place of the estimator's (foreign_unverified).  The count of rejected samples is
+      on /diagnostics (estimator rejected_*).  Bags of layout version 1 have 29 values
+      (header t, k, digest; a 13th field "rejected" per plane), version 0 28 (no digest);
+      the bag scoring and the replay read both.
     layout:
-      data_offset: 3
+      data_offset: 1
       header:
-        - {index: 0, name: t, units: s, meaning: "t_k of the tick the estimate is for (= the INS sample's time unless the sample was missing or stale)"}
-        - {index: 1, name: k, units: "1", meaning: "tick k"}
-        - {index: 2, name: digest, units: "1", meaning: "digest (integer < 2**32, exact in float64; flv_ros.wire.digest.estimate_digest): the CRC-32 of (tag, k, the float64 bits of data[0] and of data[3:29] in order)"}
-      dims: [{label: plane, size: 2, stride: 26}, {label: field, size: 13, stride: 13}]
+        - {index: 0, name: t, units: s, meaning: "t_k of the tick the estimate is for"}
+      dims:
+        - {label: "plane [pitch, yaw] (data[0] = t_k, s)", size: 2, stride: 24}
+        - {label: "quantity [omega_hat rad/s, amplitude rad/s, snr_db dB, lock 1/0]", size: 4, stride: 12}
+        - {label: "mode [1, 2, 3]", size: 3, stride: 3}
       fields:
         - {index: 0, name: omega_hat1, units: rad/s, meaning: "frequency estimate, mode 1"}
         - {index: 1, name: omega_hat2, units: rad/s, meaning: "frequency estimate, mode 2"}
@@ -149,7 +162,23 @@ topics:
         - {index: 9, name: lock1, units: "1", meaning: "1.0 locked, 0.0 not, mode 1"}
         - {index: 10, name: lock2, units: "1", meaning: "1.0 locked, 0.0 not, mode 2"}
         - {index: 11, name: lock3, units: "1", meaning: "1.0 locked, 0.0 not, mode 3"}
-        - {index: 12, name: rejected, units: "1", meaning: "non-finite samples rejected so far"}
+
+  - name: /flv/estimator/tick
+    type: std_msgs/msg/Int64MultiArray
+    publisher: estimator
+    subscribers: [controller]      # when the vibration-control mode needs the estimator
+    rate: graph
+    qos: loop
+    stamp: data[0]
+    meaning: >-
+      The estimator's marker of tick k, published right after /flv/estimator/modes of
+      tick k: binds that estimate to its tick and values.
+    layout:
+      data_offset: 0
+      dims: [{label: "[k, digest of /flv/estimator/modes k]", size: 2, stride: 2}]
+      fields:
+        - {index: 0, name: k, units: "1", meaning: "tick k"}
+        - {index: 1, name: digest, units: "1", meaning: "flv_ros.wire.layouts.estimate_digest_of (< 2**32): the CRC-32 of (tag, k, the float64 bits of the estimate's data in order)"}
 
   - name: /flv/controller/command
     type: geometry_msgs/msg/Vector3Stamped
@@ -157,15 +186,34 @@ topics:
     subscribers: [plant]
     rate: graph
     qos: loop
-    stamp: header.stamp      # t_k of the tick it answers (the INS marker's stamp)
+    stamp: header.stamp      # t_k of the tick it answers (the INS marker's tick)
     meaning: >-
       The controller's command for tick k.  The plant uses a command only if it is
-      finite, stamped with the tick due and carries that tick's digest in vector.x, so a
-      foreign command stamped with the tick due is rejected (rejected_unverified).
+      finite, stamped with the tick due and the controller's marker /flv/controller/tick
+      of that tick carries its digest, so a foreign command stamped with the tick due is
+      rejected (rejected_unverified).
     fields:
-      vector.x: {units: "1", meaning: "digest (flv_ros.wire.digest.command_digest): the low 26 bits of the CRC-32 of (tag, k, vector.y and vector.z as float64 bits)"}
+      vector.x: {units: "1", meaning: "unused (roll), 0"}
       vector.y: {units: rad, meaning: "pitch deflection command delta"}
       vector.z: {units: rad, meaning: "yaw deflection command"}
+
+  - name: /flv/controller/tick
+    type: std_msgs/msg/Int64MultiArray
+    publisher: controller
+    subscribers: [plant]
+    rate: graph
+    qos: loop
+    stamp: data[0]
+    meaning: >-
+      The controller's marker of tick k, published right after /flv/controller/command of
+      tick k: binds that command to its tick and values.  The plant holds commands and
+      markers of a pending tick until a pair verifies (either arrival order).
+    layout:
+      data_offset: 0
+      dims: [{label: "[k, digest of /flv/controller/command k]", size: 2, stride: 2}]
+      fields:
+        - {index: 0, name: k, units: "1", meaning: "tick k"}
+        - {index: 1, name: digest, units: "1", meaning: "flv_ros.wire.digest.command_digest (< 2**26): the low 26 bits of the CRC-32 of (tag, k, the command's vector.y and vector.z as float64 bits)"}
 
   - name: /flv/controller/frequency_in_use
     type: std_msgs/msg/Float64MultiArray
@@ -206,8 +254,9 @@ topics:
       foreign_*: messages on the graph's topics that are not part of the stream and
       were dropped before the core (foreign publishers, forged stamps); unverified: an
       INS tick marker whose digest does not verify, an INS sample with the stamp of the
-      one used but other values, (controller) an estimate without the digest of its tick
-      and values, or (plant) a command without its digest.
+      one used but other values, (controller) an estimate or estimator marker left
+      unmatched, or (plant) a command no controller marker vouches for; (plant)
+      foreign_markers: controller markers malformed, not for a pending tick, or unmatched.
     fields:
       status[].name: {meaning: "'flv_ros: <node>'"}
       status[].hardware_id: {meaning: "'flv_ros'"}
@@ -215,7 +264,7 @@ topics:
       status[].values: {meaning: "key/value pairs, listed per node under values"}
     values:
       all: [ready, inputs_matched, outputs_matched, timing, rate_hz, instance (pid-start ns; a restarted node has a new one)]
-      plant: [tick, n_ticks, state (waiting|running|holding|done), commands (used), 'late_commands (real time: tick advanced without its command)', 'overruns (real time: timer calls later than one period)', command_clamps, servo_clamps (actuator limits), rejected_nonfinite, rejected_stale, rejected_future (commands not for the tick due), rejected_unverified (a command without its digest), restarts (restart holds completed)]
+      plant: [tick, n_ticks, state (waiting|running|holding|done), commands (used), 'late_commands (real time: tick advanced without its command)', 'overruns (real time: timer calls later than one period)', command_clamps, servo_clamps (actuator limits), rejected_nonfinite, rejected_stale, rejected_future (commands not for the tick due), rejected_unverified (a command without its marker), foreign_markers, restarts (restart holds completed)]
       ins: [ticks, samples, dropouts, rejected_shape, rejected_nonfinite, rejected_stale, rejected_future (truth messages refused), overruns (handler longer than one period)]
       estimator: [ticks, rejected_missing, rejected_nonfinite, rejected_stale, rejected_future, rejected_shape (input guard), foreign_shape, foreign_nonfinite, foreign_stale, foreign_future, foreign_unverified, locked_pitch, locked_yaw (modes locked now), lock_acquired, lock_lost (transitions), overruns, max_tick_ms, last_tick]
       controller: [commands, 'watchdog_ticks (real time: ticks produced with no INS marker)', rejected_missing, rejected_nonfinite, rejected_stale, rejected_future, rejected_shape (input guard), foreign_shape, foreign_nonfinite, foreign_stale, foreign_future, 'foreign_unverified (also estimates without their digest)', degraded (true while in the fallback), degraded_ticks, fade (weight of the vibration components 0..1), overruns, max_tick_ms, last_tick, vibration_control, needs_estimator]

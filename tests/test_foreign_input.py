@@ -2,7 +2,8 @@
 messages (wrong array length, NaN, stamps from the past and the future, a burst at 10x
 the rate) on truth, INS rate, INS tick, estimate and command during a lockstep run, and
 well-formed ones stamped with ticks still pending (INS samples, markers, estimates,
-commands) that lack the digest binding them to the real stream.  Each is rejected
+commands, the estimator's and the controller's markers) that lack the digest binding
+them to the real stream.  Each is rejected
 before it reaches the core and counted on /diagnostics by reason; the run goes on and
 still equals ``simulate()``; the recorded bag still scores.
 """
@@ -25,8 +26,8 @@ N_EACH = 10  # messages per kind of garbage
 BURST = 500  # past-stamped truth and future-stamped rate messages at 10x the rate
 FAR = 10**6  # a tick far in the future
 START_TICK = 300  # the plant's tick when the intruder starts publishing
-N_PENDING = 40  # rate, angle, two markers, an estimate and a command stamped with a
-# pending tick, each
+N_PENDING = 40  # rate, angle, two INS markers, an estimate, an estimator marker, a command
+# and a controller marker stamped with a pending tick, each
 
 
 def _garbage(node, newest_tick) -> int:
@@ -34,7 +35,7 @@ def _garbage(node, newest_tick) -> int:
     once the plant is at ``START_TICK``; ``newest_tick()`` is the plant's tick as last
     seen (stamps of the pending-tick ones).  Returns the tick the garbage started at."""
     from geometry_msgs.msg import Vector3Stamped
-    from std_msgs.msg import Float64MultiArray
+    from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
     from flv_ros import wire as m
     from flv_ros.ros import messages as msgs
@@ -43,8 +44,9 @@ def _garbage(node, newest_tick) -> int:
     q = loop_qos(1000)
     pubs = {t: node.create_publisher(kind, t, q) for t, kind in (
         (m.TOPIC_TRUTH, Float64MultiArray), (m.TOPIC_INS_RATE, Vector3Stamped),
-        (m.TOPIC_INS_ANGLE, Vector3Stamped), (m.TOPIC_INS_TICK, Vector3Stamped),
-        (m.TOPIC_ESTIMATE, Float64MultiArray), (m.TOPIC_COMMAND, Vector3Stamped))}
+        (m.TOPIC_INS_ANGLE, Vector3Stamped), (m.TOPIC_INS_TICK, Int64MultiArray),
+        (m.TOPIC_ESTIMATE, Float64MultiArray), (m.TOPIC_ESTIMATE_TICK, Int64MultiArray),
+        (m.TOPIC_COMMAND, Vector3Stamped), (m.TOPIC_COMMAND_TICK, Int64MultiArray))}
     # every reader must be matched first (volatile QoS: a reader matched later would miss
     # the garbage): the contract's subscribers, the test's capture and the recorder
     import yaml
@@ -71,8 +73,11 @@ def _garbage(node, newest_tick) -> int:
     def arr(size, k, fill=0.0):
         d = [fill] * size
         if size > 1:
-            d[0], d[1] = k / RATE, float(k)
+            d[0], d[1] = m.tick_time(k, RATE), float(k)
         return Float64MultiArray(data=d)
+
+    def mark(*values):
+        return Int64MultiArray(data=[int(v) for v in values])
 
     nt, ne = m.TRUTH_OFFSET + 2 * m.NF_TRUTH, m.ESTIMATE_OFFSET + 2 * m.NF_ESTIMATE
     nan = float("nan")
@@ -86,9 +91,9 @@ def _garbage(node, newest_tick) -> int:
         pubs[m.TOPIC_INS_RATE].publish(v3(3, y=nan, z=nan))           # nonfinite
         pubs[m.TOPIC_INS_RATE].publish(v3(1, y=1.0))                  # stale
         pubs[m.TOPIC_INS_RATE].publish(v3(FAR, y=1.0))                # future
-        pubs[m.TOPIC_INS_TICK].publish(v3(FAR, x=0.5))                # shape
-        pubs[m.TOPIC_INS_TICK].publish(v3(1, x=1.0, y=1.0))           # stale
-        pubs[m.TOPIC_INS_TICK].publish(v3(FAR, x=0.0, y=-1.0))        # future
+        pubs[m.TOPIC_INS_TICK].publish(mark(FAR, 5))                  # shape
+        pubs[m.TOPIC_INS_TICK].publish(mark(1, 1, 0))                 # stale
+        pubs[m.TOPIC_INS_TICK].publish(mark(FAR, -1, 0))              # future
         pubs[m.TOPIC_ESTIMATE].publish(arr(7, 1))                     # shape
         bad = arr(ne, 2)
         bad.data[5] = nan
@@ -102,12 +107,13 @@ def _garbage(node, newest_tick) -> int:
         k = newest_tick() + 1 + i % 4  # INS's samples and markers, never used
         pubs[m.TOPIC_INS_RATE].publish(v3(k, y=1.0, z=1.0))
         pubs[m.TOPIC_INS_ANGLE].publish(v3(k, y=1.0, z=1.0))
-        pubs[m.TOPIC_INS_TICK].publish(v3(k, x=1.0, y=k, z=k))       # not the digest
-        pubs[m.TOPIC_INS_TICK].publish(v3(k, x=0.0, y=-1.0, z=0.0))  # not the digest
-        pubs[m.TOPIC_COMMAND].publish(v3(k - 1, y=0.1, z=0.1))       # no digest
-        est = arr(ne, k - 1, fill=1.0)  # the controller's pending tick or a later one:
-        est.data[m.ESTIMATE_DIGEST] = float(k)  # locked, plausible; not the digest
-        pubs[m.TOPIC_ESTIMATE].publish(est)
+        pubs[m.TOPIC_INS_TICK].publish(mark(k, k, k))                # not the digest
+        pubs[m.TOPIC_INS_TICK].publish(mark(k, -1, 0))               # not the digest
+        pubs[m.TOPIC_COMMAND].publish(v3(k - 1, y=0.1, z=0.1))       # no marker of it
+        pubs[m.TOPIC_COMMAND_TICK].publish(mark(k - 1, 12345))       # vouches for none
+        # the controller's pending tick or a later one: locked, plausible; no marker
+        pubs[m.TOPIC_ESTIMATE].publish(arr(ne, k - 1, fill=1.0))
+        pubs[m.TOPIC_ESTIMATE_TICK].publish(mark(k - 1, 7))          # vouches for none
         time.sleep(0.002)
     period = 1.0 / (10 * RATE)  # the burst at 10x the graph rate
     t0 = time.perf_counter()
@@ -202,9 +208,10 @@ def test_foreign_input_rejected_counted_run_goes_on(ros_domain, tmp_path):
         assert [get(ctl, f"foreign_{r}") for r in ("shape", "nonfinite")] \
             == [2 * N_EACH, 2 * N_EACH]
         assert sum(get(ctl, f"foreign_{r}") for r in late) \
-            == 6 * N_EACH + BURST + 5 * N_PENDING
+            == 6 * N_EACH + BURST + 6 * N_PENDING
         assert get(plant, "rejected_nonfinite") == N_EACH
         assert sum(get(plant, f"rejected_{r}") for r in late) == 2 * N_EACH + N_PENDING
+        assert get(plant, "foreign_markers") == N_PENDING
         # none of it reached the core: the run is still the offline one
         v = load_vehicle()
         sc = load_scenario(vehicle=v)

@@ -1,5 +1,5 @@
-"""Replay: the recorded INS stream of a golden bag into fresh estimator and controller
-nodes; their outputs must equal the recorded outputs.
+"""Replay: the recorded INS stream of a golden bag (and of a bag of layout version 1) into
+fresh estimator and controller nodes; their outputs must equal the recorded outputs.
 
 * lockstep replay (tick k+1 only after tick k's command): identical, bit for bit;
 * original timing (500 Hz wall clock, real-time nodes): every tick answered; stated
@@ -32,12 +32,14 @@ OUTPUTS = ["/flv/controller/command", "/flv/estimator/modes"]
 # later: measured 6.4 % of the peak command (one-tick lag offline: 2.1 %, a single tick);
 # before the first-lock refinement it was < 2 %.
 TOL = {"/flv/estimator/modes": 1e-12, "/flv/controller/command": 0.10}
+LEGACY = golden_path("none").parent / "legacy_v1" / "golden_none"  # layout version 1
 
 
 def _by_tick(td, rate=500.0) -> dict[int, np.ndarray]:
-    """Values per tick; estimates without their digest (data[2], checked), so a bag of
-    the current layout compares with one recorded before the digest."""
+    """Values per tick; estimates in today's layout (tick from t_k; a bag of layout
+    version 1 or 0 converted), so a bag of today's layout compares with an older one."""
     from flv_ros import wire as m
+    from flv_ros.wire import legacy
 
     if td.stamp_ns is not None:
         ticks = np.rint(td.stamp_ns * rate / 1e9).astype(int)
@@ -45,41 +47,52 @@ def _by_tick(td, rate=500.0) -> dict[int, np.ndarray]:
     else:
         cols = sorted(td.fields, key=lambda c: int(c[5:-1]))
         vals = np.column_stack([td.fields[c] for c in cols])
-        ticks = vals[:, 1].astype(int)
-        if td.name == m.TOPIC_ESTIMATE and vals.shape[1] == m.ESTIMATE_SIZE:
-            assert all(m.estimate_verifies(v) for v in vals), "estimate without its digest"
-            vals = np.delete(vals, m.ESTIMATE_DIGEST, axis=1)
+        if vals.shape[1] == m.ESTIMATE_SIZE:
+            ticks = np.array([m.estimate_tick(v, rate) for v in vals])
+        else:
+            ticks = vals[:, 1].astype(int)
+            vals = np.array([legacy.v1_estimate_to_current(v) for v in vals])
     return {int(k): v for k, v in zip(ticks, vals, strict=True)}
 
 
-def test_legacy_estimates_republished_with_their_digest():
-    """No graph: a bag recorded before the estimate digest (the golden bags) is
-    republished in the current layout, each estimate with its digest and the recorded
-    values, so today's controller takes it."""
+def test_legacy_estimates_republished_with_their_markers():
+    """No graph: a bag of layout version 1 (tests/data/legacy_v1) is republished in
+    today's layout: each estimate with the recorded values (bit for bit) and followed by
+    the estimator marker that vouches for it, the INS markers as Int64MultiArray with
+    the recorded digests, the commands without their digest and with the controller's
+    marker, so today's controller and plant take them."""
     from flv_ros import wire as m
     from flv_ros.ros.replay_node import load_recorded
 
-    mode = "proposed" if golden_path("proposed").exists() else "none"
-    golden = golden_path(mode)
-    old = read_bag(golden).topics[m.TOPIC_ESTIMATE]
-    width = len([c for c in old.fields if c.startswith("data[")])
-    rec = load_recorded(golden, [m.TOPIC_ESTIMATE])
-    got = np.array([m.f64_from_cdr(raw) for raw in rec.data])
-    assert got.shape == (len(old), m.ESTIMATE_SIZE)
-    assert all(m.estimate_verifies(d) for d in got)
-    assert np.array_equal(rec.tick, got[:, 1].astype(int))
-    want = np.column_stack([old.fields[f"data[{i}]"] for i in range(width)])
-    if width == m.LEGACY_ESTIMATE_SIZE:
-        got = np.delete(got, m.ESTIMATE_DIGEST, axis=1)
-    assert got.tobytes() == want.tobytes()
+    old = read_bag(LEGACY).topics
+    rec = load_recorded(LEGACY, [m.TOPIC_ESTIMATE, m.TOPIC_INS_TICK, m.TOPIC_COMMAND])
+    assert rec.topics[m.TOPIC_INS_TICK][0] == "std_msgs/msg/Int64MultiArray"
+    msgs = {t: [rec.data[i] for i in np.flatnonzero(rec.topic_index == rec.names.index(t))]
+            for t in rec.names}
+    est = np.array([m.f64_from_cdr(raw) for raw in msgs[m.TOPIC_ESTIMATE]])
+    marks = np.array([m.i64_from_cdr(raw) for raw in msgs[m.TOPIC_ESTIMATE_TICK]])
+    want = _by_tick(old[m.TOPIC_ESTIMATE])
+    assert est.shape == (len(want), m.ESTIMATE_SIZE)
+    assert est.tobytes() == np.array([want[k] for k in sorted(want)]).tobytes()
+    assert [m.estimate_digest_of(int(k), e) for (k, _d), e in zip(marks, est, strict=True)] \
+        == marks[:, 1].tolist()
+    ins = [m.ins_marker_of(m.i64_from_cdr(raw)) for raw in msgs[m.TOPIC_INS_TICK]]
+    assert [z for _k, _s, z in ins] == old[m.TOPIC_INS_TICK].fields["vector.z"].tolist()
+    cmds = [m.v3_from_cdr(raw) for raw in msgs[m.TOPIC_COMMAND]]
+    cmarks = [m.tick_marker_of(m.i64_from_cdr(raw)) for raw in msgs[m.TOPIC_COMMAND_TICK]]
+    assert all(c.x == 0.0 for c in cmds)
+    assert [d for _k, d in cmarks] == [m.command_digest(k, (c.y, c.z)) for (k, _d), c in
+                                       zip(cmarks, cmds, strict=True)]
+    assert [c.y for c in cmds] == old[m.TOPIC_COMMAND].fields["vector.y"].tolist()
 
 
-@pytest.mark.parametrize("lockstep", [True, False], ids=["lockstep", "original-timing"])
-def test_replayed_ins_stream_reproduces_outputs(tmp_path, lockstep):
+@pytest.mark.parametrize("lockstep,legacy", [(True, False), (False, False), (True, True)],
+                         ids=["lockstep", "original-timing", "legacy-v1-lockstep"])
+def test_replayed_ins_stream_reproduces_outputs(tmp_path, lockstep, legacy):
     from flv_ros.ros.bringup import Graph
 
-    mode = "proposed" if golden_path("proposed").exists() else "none"
-    golden = golden_path(mode)
+    mode = "proposed" if golden_path("proposed").exists() and not legacy else "none"
+    golden = LEGACY if legacy else golden_path(mode)
     env = T.ros_env(T.new_domain_id())
     timing = "lockstep" if lockstep else "real-time"
     graph = Graph(timing=timing, vibration_control=mode, log_dir=tmp_path / "logs", env=env,

@@ -1,7 +1,8 @@
 """The per-tick input join (:class:`flv_ros.wire.tick_inputs.TickInputs`) without a graph.
 
 Pure logic, no rclpy: the INS's stream of one run is fed as the serialized messages the
-nodes' raw subscriptions deliver (:func:`flv_ros.wire.cdr.v3_cdr`), with intruders
+nodes' raw subscriptions deliver (:func:`flv_ros.wire.cdr.v3_cdr`, the markers
+``Int64MultiArray``), with intruders
 (foreign samples, forged markers, foreign estimates) between them; every tick must be
 the INS's (and the estimator's), every intruder counted by reason.
 """
@@ -11,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flv_ros.wire.cdr import v3_cdr
-from flv_ros.wire.digest import marker_vector
+from flv_ros.wire.cdr import INS_MARKER_CODEC, v3_cdr
+from flv_ros.wire.markers import ins_marker_values
 from flv_ros.wire.topics import tick_to_stamp_ns
 
 RATE = 500.0
@@ -23,9 +24,9 @@ def sample(s: int, pair) -> tuple[int, float, float, float]:
     return tick_to_stamp_ns(s, RATE), 0.0, float(pair[0]), float(pair[1])
 
 
-def marker(k: int, s: int | None, rate=None, angle=None) -> tuple[int, float, float, float]:
-    """(stamp ns, x, y, z) of the INS's marker ``k`` announcing samples stamped ``s``."""
-    return (tick_to_stamp_ns(k, RATE), *marker_vector(k, s, rate, angle))
+def marker(k: int, s: int | None, rate=None, angle=None) -> tuple[int, int, int]:
+    """(k, sample_k, digest) of the INS's marker ``k`` announcing samples stamped ``s``."""
+    return tuple(int(v) for v in ins_marker_values(k, s, rate, angle))
 
 
 def _ins_stream(n: int, dropouts=(), latency: int = 0):
@@ -44,8 +45,10 @@ def _ins_stream(n: int, dropouts=(), latency: int = 0):
 
 def _feed(inputs, stream):
     for topic, msg in stream:  # serialized, as the nodes' subscriptions deliver them
-        {"rate": inputs.on_rate, "angle": inputs.on_angle,
-         "tick": inputs.on_marker}[topic](v3_cdr(*msg))
+        if topic == "tick":
+            inputs.on_marker(INS_MARKER_CODEC.encode(np.array(msg)))
+        else:
+            {"rate": inputs.on_rate, "angle": inputs.on_angle}[topic](v3_cdr(*msg))
 
 
 @pytest.mark.parametrize("angle", [True, False], ids=["controller", "estimator"])
@@ -65,9 +68,9 @@ def test_intruder_with_pending_tick_never_paired(angle):
     for k in range(10, 16):  # intruders first, for ticks 10..15 (pending)
         fake = sample(k - 1, (1.0, 1.0))
         forged = marker(k, k - 1, (1.0, 1.0), (1.0, 1.0))
-        forged = (*forged[:3], float(k))  # a foreign publisher's own count, not the digest
+        forged = (*forged[:2], k)  # a foreign publisher's own count, not the digest
         fake_drop = marker(k, None)
-        fake_drop = (*fake_drop[:3], fake_drop[3] + 1.0)
+        fake_drop = (*fake_drop[:2], fake_drop[2] + 1)
         intr = [("rate", fake), ("angle", fake), ("tick", forged)]
         if k <= 12:  # within FUTURE_TICKS of the newest marker held: held as candidates
             intr.append(("tick", fake_drop))
@@ -86,7 +89,8 @@ def test_intruder_with_pending_tick_never_paired(angle):
 def test_foreign_estimate_with_pending_tick_never_used():
     """No graph: the controller's lockstep join (``estimate="join"``); before the
     estimator's estimate of each pending tick arrive foreign estimates stamped with it
-    (no digest, a digest of other values, the legacy layout); every tick takes the
+    (values no marker vouches for, a foreign marker, the layout of version 1), and the
+    estimator's marker arrives before or after its estimate; every tick takes the
     estimator's, every intruder is counted, and a second verified estimate of a tick
     already produced is stale."""
     from flv_ros import wire as m
@@ -96,59 +100,65 @@ def test_foreign_estimate_with_pending_tick_never_used():
 
     got = {}
     inputs = TickInputs(RATE, lambda k, _r, _a, e: got.__setitem__(k, e), angle=True,
-                        estimate="join", estimate_size=m.ESTIMATE_SIZE)
+                        estimate="join")
 
     def estimate(k: int, x: float) -> np.ndarray:
         d = np.full(m.ESTIMATE_SIZE, x)
-        d[0], d[1] = m.tick_time(k, RATE), float(k)
-        d[m.ESTIMATE_DIGEST] = m.estimate_digest(k, d[0], d[m.ESTIMATE_OFFSET:])
+        d[0] = m.tick_time(k, RATE)
         return d
 
-    def feed_est(d: np.ndarray) -> None:  # serialized, as the subscription delivers it
+    def feed_est(d: np.ndarray, *, marker: bool = True, first: bool = False) -> None:
+        k = m.estimate_tick(d, RATE)
+        mk = m.estimate_marker_cdr(k, m.estimate_digest_of(k, d))
+        if marker and first:
+            inputs.on_estimate_marker(mk)
         if d.size == m.ESTIMATE_SIZE:
             inputs.on_estimate(m.estimate_cdr_of(d))
         else:
             inputs.on_estimate(ArrayCodec(ArrayLayout((), 0), d.size).encode(d))
+        if marker and not first:
+            inputs.on_estimate_marker(mk)
 
     stream = _ins_stream(30)
     n_intruders = 0
     for k in range(30):
         _feed(inputs, stream[3 * k:3 * k + 3])  # the INS's tick k: waits for the estimate
         if k % 2:
-            nodigest = estimate(k, 2.0)
-            nodigest[m.ESTIMATE_DIGEST] = float(k)
-            other = estimate(k, 3.0)
-            other[m.ESTIMATE_OFFSET] = 4.0  # a value the digest was not computed from
-            for d in (nodigest, other, np.delete(estimate(k, 5.0), m.ESTIMATE_DIGEST)):
-                feed_est(d)
-                n_intruders += 1
+            feed_est(estimate(k, 2.0), marker=False)  # no marker vouches for it
+            inputs.on_estimate_marker(m.estimate_marker_cdr(k, k))  # a foreign marker
+            v1 = np.full(29, 1.0)
+            v1[0], v1[1] = m.tick_time(k, RATE), k
+            v1[2] = m.estimate_digest(k, v1[0], v1[3:])  # version 1: digest inside
+            feed_est(v1, marker=False)
+            n_intruders += 3
             assert k not in got
-        feed_est(estimate(k, 0.5 + k))
+        feed_est(estimate(k, 0.5 + k), first=k % 3 == 0)
         assert k in got
         if k % 5 == 4:  # a verified duplicate of the tick just produced
             feed_est(estimate(k, 9.0))
-            n_intruders += 1
+            n_intruders += 2  # the estimate and its marker
     assert sorted(got) == list(range(30))
     for k, e in got.items():
         assert e.tobytes() == estimate(k, 0.5 + k).tobytes(), k
     assert inputs.lost == 0
     assert sum(inputs.foreign.values()) == n_intruders, inputs.foreign
     assert (inputs.foreign["unverified"], inputs.foreign["shape"], inputs.foreign["stale"]) \
-        == (2 * 15, 15, 6)
+        == (2 * 15, 15, 2 * 6)
 
     # real time (estimate="latest"): the newest estimate that verifies is the one used
     got.clear()
     inputs = TickInputs(RATE, lambda k, _r, _a, e: got.__setitem__(k, e), angle=True,
-                        estimate="latest", estimate_size=m.ESTIMATE_SIZE)
+                        estimate="latest")
     for k in range(10):
         feed_est(estimate(k, 0.5 + k))
-        fake = estimate(k + 1, 2.0)
-        fake[m.ESTIMATE_DIGEST] += 1.0
-        feed_est(fake)
+        feed_est(estimate(k + 1, 2.0), marker=False)
+        inputs.on_estimate_marker(m.estimate_marker_cdr(k + 1, 1))
         _feed(inputs, stream[3 * k:3 * k + 3])
     assert [got[k].tobytes() for k in range(10)] == \
         [estimate(k, 0.5 + k).tobytes() for k in range(10)]
-    assert inputs.foreign["unverified"] == 10
+    # each foreign pair is dropped once the estimator's estimate of its tick verifies
+    # (the last one, of tick 10, is still held)
+    assert inputs.foreign["unverified"] == 2 * 9
 
 
 def test_forged_markers_cannot_stall_or_drop_a_tick():
@@ -162,7 +172,7 @@ def test_forged_markers_cannot_stall_or_drop_a_tick():
     _feed(inputs, stream[:15])  # ticks 0..4
     k = 5  # its rate arrives late; forged markers keep arriving meanwhile
     for i in range(2 * MAX_PENDING):  # each within FUTURE_TICKS of the newest held
-        forged = (*marker(k + 2 + 2 * i, k, (1.0, 1.0), (1.0, 1.0))[:3], 7.0)
+        forged = (*marker(k + 2 + 2 * i, k, (1.0, 1.0), (1.0, 1.0))[:2], 7)
         _feed(inputs, [("tick", forged)])
     rate5, angle5, tick5 = stream[15:18]
     _feed(inputs, [angle5, tick5])
@@ -219,3 +229,37 @@ def test_watchdog_ticks_without_sample_then_late_input_ignored():
     assert got == [(k, 0.01 * k) for k in range(5)] + [(5, None), (6, None), (7, None)] \
         + [(k, 0.01 * k) for k in range(8, 12)]
     assert inputs.last_tick == 11 and inputs.lost == 0
+
+
+@pytest.mark.parametrize("marker_first", [False, True], ids=["command-first", "marker-first"])
+def test_pair_join_takes_the_vouched_payload_in_either_order(marker_first):
+    """The plant's join of commands with the controller's markers
+    (:class:`flv_ros.wire.pair_join.PairJoin`): for each tick the command a marker of the
+    tick vouches for is taken, in either arrival order; foreign commands of the tick
+    (before it) and foreign markers, repeated ones too, are dropped and counted once
+    each; a marker of a tick already taken is foreign."""
+    from flv_ros.wire.digest import command_digest
+    from flv_ros.wire.pair_join import MAX_CANDIDATES, PairJoin
+
+    dropped = {"payload": 0, "marker": 0}
+    join = PairJoin(command_digest, lambda what, n: dropped.__setitem__(what, dropped[what] + n))
+    used = {}
+    for k in range(20):
+        u = (0.001 * k, -0.002 * k)
+        got = []
+        if k % 2:
+            got += [join.on_payload(k, (1.0, 1.0)), join.on_marker(k, 99), join.on_marker(k, 99)]
+        pair = [lambda: join.on_payload(k, u), lambda: join.on_marker(k, command_digest(k, u))]
+        for f in (pair[::-1] if marker_first else pair):
+            got.append(f())
+        taken = [g for g in got if g is not None]
+        assert len(taken) == 1
+        used[k] = taken[0]
+    assert used == {k: (0.001 * k, -0.002 * k) for k in range(20)}
+    assert dropped == {"payload": 10, "marker": 20}
+    assert join.on_marker(5, 1) is None and dropped["marker"] == 21  # tick already taken
+    for i in range(MAX_CANDIDATES + 2):  # a flood of one tick is bounded
+        join.on_payload(30, (float(i), 0.0))
+    assert dropped["payload"] == 12
+    join.drop_through(30)
+    assert dropped["payload"] == 12 + MAX_CANDIDATES

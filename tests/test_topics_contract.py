@@ -29,8 +29,10 @@ def test_contract_names_types_and_code_agree():
     names = {t["name"]: t for t in CONTRACT["topics"]}
     code = {m.TOPIC_CLOCK, m.TOPIC_DIAGNOSTICS, m.TOPIC_TRUTH, m.TOPIC_DEFLECTION,
             m.TOPIC_INS_RATE, m.TOPIC_INS_ANGLE, m.TOPIC_ESTIMATE, m.TOPIC_COMMAND,
-            m.TOPIC_INS_TICK, m.TOPIC_FREQUENCY_IN_USE}
+            m.TOPIC_INS_TICK, m.TOPIC_ESTIMATE_TICK, m.TOPIC_COMMAND_TICK,
+            m.TOPIC_FREQUENCY_IN_USE}
     assert set(names) == code
+    assert CONTRACT["version"] == m.LAYOUT_VERSION == 2
     assert names["/flv/ins/rate"]["type"] == "geometry_msgs/msg/Vector3Stamped"
     assert names["/flv/controller/command"]["type"] == "geometry_msgs/msg/Vector3Stamped"
     allowed = ("std_msgs", "geometry_msgs", "rosgraph_msgs", "diagnostic_msgs",
@@ -47,10 +49,29 @@ def test_contract_names_types_and_code_agree():
     assert [f["name"] for f in est["fields"]] == list(m.ESTIMATE_FIELDS)
     assert [h["name"] for h in est["header"]] == list(m.ESTIMATE_HEADER)
     assert [h["index"] for h in est["header"]] == list(range(m.ESTIMATE_OFFSET))
-    assert est["header"][m.ESTIMATE_DIGEST]["name"] == "digest"
     assert est["data_offset"] == m.ESTIMATE_OFFSET
     assert est["data_offset"] + est["dims"][0]["stride"] == m.ESTIMATE_SIZE
-    assert m.LEGACY_ESTIMATE_SIZE == m.ESTIMATE_SIZE - 1  # bags before the digest
+    # the labelled dimensions on the wire are the contract's, and name every entry
+    assert [tuple(d.values()) for d in est["dims"]] == list(m.ESTIMATE_LAYOUT.dims)
+    labels = " ".join(d[0] for d in m.ESTIMATE_LAYOUT.dims)
+    for word in ("pitch", "yaw", *m.ESTIMATE_QUANTITIES, "rad/s", "dB", "t_k"):
+        assert word in labels, word
+    for topic, layout, fields in [
+            (m.TOPIC_INS_TICK, m.INS_MARKER_LAYOUT, m.INS_MARKER_FIELDS),
+            (m.TOPIC_ESTIMATE_TICK, m.ESTIMATE_MARKER_LAYOUT, m.ESTIMATE_MARKER_FIELDS),
+            (m.TOPIC_COMMAND_TICK, m.COMMAND_MARKER_LAYOUT, m.COMMAND_MARKER_FIELDS)]:
+        spec = names[topic]
+        assert spec["type"] == "std_msgs/msg/Int64MultiArray", topic
+        lay = spec["layout"]
+        assert [tuple(d.values()) for d in lay["dims"]] == list(layout.dims), topic
+        assert lay["data_offset"] == layout.data_offset == 0
+        assert [f["name"] for f in lay["fields"]] == list(m.MARKER_COLUMNS[topic])
+        assert len(fields) == len(m.MARKER_COLUMNS[topic])
+    # the physical topics carry no integrity data: x of every Vector3 pair is unused
+    for t in CONTRACT["topics"]:
+        if t["type"] == "geometry_msgs/msg/Vector3Stamped":
+            assert "vector.x" not in t["fields"] or "unused" in t["fields"]["vector.x"][
+                "meaning"], t["name"]
     used = names[m.TOPIC_FREQUENCY_IN_USE]["layout"]
     assert [f["name"] for f in used["fields"]] == list(m.FREQUENCY_IN_USE_FIELDS)
     assert [h["name"] for h in used["header"]] == list(m.FREQUENCY_IN_USE_HEADER)
@@ -143,11 +164,10 @@ def test_truth_and_estimate_round_trip_bit_for_bit():
             assert np.array_equal(getattr(back, f), getattr(truth, f)), f
         assert (back.k, back.t, back.flight_time) == (truth.k, truth.t, truth.flight_time)
         outs = [e.update(float(truth.rigid[i, 1])) for i, e in enumerate(ests)]
-        again = m.estimator_outputs_from(msgs.estimate_message(truth.t, truth.k, outs))
+        again = m.estimator_outputs_from(msgs.estimate_message(truth.t, outs))
         for a, b in zip(again, outs, strict=True):
             for f in ("omega_hat", "amplitude", "lock", "snr_db"):
                 assert np.array_equal(getattr(a, f), getattr(b, f)), f
-            assert a.rejected == b.rejected
     k = 123457
     ns = m.tick_to_stamp_ns(k, 500.0)
     assert m.stamp_ns_to_tick(ns, 500.0) == k and m.tick_time(k, 500.0) == k * (1.0 / 500.0)
@@ -195,83 +215,111 @@ def _estimates(n: int = 200) -> list[np.ndarray]:
         truth = plant.step(rng.normal(0, 1e-3, 2))
         outs = [e.update(float(truth.rigid[i, 1]) + rng.normal(0, 1e-4))
                 for i, e in enumerate(ests)]
-        out.append(m.estimate_values(m.tick_time(k, s.rate_hz), k, outs))
+        out.append(m.estimate_values(m.tick_time(k, s.rate_hz), outs))
     return out
 
 
 def test_estimate_digest_binds_tick_time_and_every_value():
-    """data[2] verifies for the estimator's own message and for no change of one bit of
-    the tick, the time or any value; a legacy estimate (no digest) never verifies and is
-    upgraded to one that does, with the same outputs."""
+    """The estimator's marker digest verifies its own estimate and no change of one bit
+    of the tick, the time or any value; an estimate of layout version 1 (digest at
+    data[2]) or 0 converts to today's layout with the same outputs, bit for bit."""
     from flv_ros import wire as m
+    from flv_ros.wire import legacy
 
     rows = _estimates()
-    for d in rows:
-        assert m.estimate_verifies(d)
-        assert 0 <= d[m.ESTIMATE_DIGEST] < 2**32 and d[m.ESTIMATE_DIGEST] % 1 == 0
-        assert m.estimate_verifies(m.f64_from_cdr(m.estimate_cdr_of(d)))
-    d = rows[-1]
+    for k, d in enumerate(rows):
+        assert m.estimate_tick(d, 500.0) == k and not m.estimate_problem(d, 500.0)
+        digest = m.estimate_digest_of(k, d)
+        assert 0 <= digest < 2**32
+        back = m.f64_from_cdr(m.estimate_cdr_of(d))
+        assert m.estimate_digest_of(k, back) == digest
+        assert m.tick_marker_of(m.i64_from_cdr(m.estimate_marker_cdr(k, digest))) == (k, digest)
+    k, d = len(rows) - 1, rows[-1]
+    digest = m.estimate_digest_of(k, d)
+    assert m.estimate_digest_of(k - 1, d) != digest
     bits = d.view(np.uint64)
-    for i in [0, 1, *range(m.ESTIMATE_OFFSET, m.ESTIMATE_SIZE)]:
+    for i in range(m.ESTIMATE_SIZE):
         for b in (0, 1, 31, 52, 63):
             x = bits.copy()
             x[i] ^= np.uint64(1 << b)
-            assert not m.estimate_verifies(x.view(np.float64)), (i, b)
-    other = d.copy()
-    other[m.ESTIMATE_OFFSET:] = rows[-2][m.ESTIMATE_OFFSET:]  # another tick's values
-    assert not m.estimate_verifies(other)
-    zero = d.copy()
-    zero[m.ESTIMATE_DIGEST] = 0.0  # a foreign publisher's zeros
-    assert not m.estimate_verifies(zero)
-    assert not m.estimate_verifies(d[:-1]) and not m.estimate_verifies(np.append(d, 0.0))
-    legacy = np.delete(d, m.ESTIMATE_DIGEST)
-    assert legacy.size == m.LEGACY_ESTIMATE_SIZE and not m.estimate_verifies(legacy)
-    up = m.upgraded_estimate(legacy)
-    assert up.tobytes() == d.tobytes()
-    for a, b in zip(m.estimator_outputs_from(legacy), m.estimator_outputs_from(d),
-                    strict=True):
-        for f in ("omega_hat", "amplitude", "lock", "snr_db"):
-            assert np.array_equal(getattr(a, f), getattr(b, f)), f
-        assert a.rejected == b.rejected
+            assert m.estimate_digest_of(k, x.view(np.float64)) != digest, (i, b)
+    assert m.estimate_problem(d[:-1], 500.0) == "shape"
+    assert m.estimate_problem(np.append(d, 0.0), 500.0) == "shape"
+    off_grid = d.copy()
+    off_grid[0] += 1e-4  # not the time of a tick
+    assert m.estimate_problem(off_grid, 500.0) == "shape"
+    # layout version 1: (t, k, digest) and 13 fields per plane (the 13th: rejected)
+    a = d[m.ESTIMATE_OFFSET:].reshape(2, m.NF_ESTIMATE)
+    v1 = np.concatenate([[d[0], float(k), 0.0],
+                         np.column_stack([a, [3.0, 4.0]]).ravel()])
+    v1[2] = m.estimate_digest(k, v1[0], v1[3:])
+    assert v1.size == legacy.V1_ESTIMATE_SIZE and legacy.v1_estimate_verifies(v1)
+    assert legacy.v1_estimate_to_current(v1).tobytes() == d.tobytes()
+    v0 = np.delete(v1, 2)
+    assert v0.size == legacy.V0_ESTIMATE_SIZE and not legacy.v1_estimate_verifies(v0)
+    assert legacy.v1_estimate_to_current(v0).tobytes() == d.tobytes()
+    bad = v1.copy()
+    bad[5] += 1.0
+    assert not legacy.v1_estimate_verifies(bad)
     with pytest.raises(ValueError, match="values"):
         m.estimator_outputs_from(d[:-2])
 
 
-def test_bag_scoring_reads_estimates_of_both_layouts():
-    """``bags.result.estimate_rows``: a bag of the current layout takes each tick's first
-    estimate that verifies (foreign ones of the same tick, with or without a digest of
-    other values, are left out); a bag recorded before the digest is read in the legacy
-    layout (the tick's first well-formed message)."""
-    from flv_ros import wire as m
-    from flv_ros.bags.reader import TopicData
-    from flv_ros.bags.result import estimate_rows
+def _bag(topics: dict) -> object:
+    """A :class:`BagData` of array topics: ``{topic: (msgtype, [data arrays])}``."""
+    from flv_ros.bags.reader import BagData, TopicData
 
-    rows = _estimates(20)
-
-    def topic(msgs: list[np.ndarray]) -> TopicData:
+    out = {}
+    for name, (msgtype, msgs) in topics.items():
         width = max(r.size for r in msgs)
         cols = np.full((len(msgs), width), np.nan)
         for i, r in enumerate(msgs):
             cols[i, :r.size] = r
-        return TopicData(name=m.TOPIC_ESTIMATE, msgtype="std_msgs/msg/Float64MultiArray",
-                         log_ns=np.arange(len(msgs)),
-                         fields={f"data[{i}]": cols[:, i] for i in range(width)})
+        out[name] = TopicData(name=name, msgtype=msgtype, log_ns=np.arange(len(msgs)),
+                              fields={f"data[{i}]": cols[:, i] for i in range(width)})
+    return BagData(path=Path("mem"), storage="mcap", topics=out, custom_data={},
+                   duration_ns=0, start_ns=0, message_count=0)
 
-    msgs = []
+
+def test_bag_scoring_reads_estimates_of_both_layouts():
+    """``bags.verified.estimates``: a bag of layout version 2 takes each tick's first
+    estimate a ``/flv/estimator/tick`` marker vouches for (foreign ones of the same
+    tick, before it, or foreign markers are left out); a bag of version 1 (no marker
+    topics) is read in its own layout (the first estimate whose data[2] digest
+    verifies), converted to today's, bit for bit."""
+    from flv_ros import wire as m
+    from flv_ros.bags import verified
+
+    rows = _estimates(20)
+    f64, i64 = "std_msgs/msg/Float64MultiArray", "std_msgs/msg/Int64MultiArray"
+    msgs, marks = [], []
     for k, r in enumerate(rows):
-        if k % 3 == 1:  # an intruder stamped with the tick, first: no valid digest
+        if k % 3 == 1:  # an intruder stamped with the tick, first, and a foreign marker
             fake = r.copy()
             fake[m.ESTIMATE_OFFSET:] = 1.0
             msgs.append(fake)
-        if k % 5 == 2:  # a legacy-width intruder
-            msgs.append(np.delete(r, m.ESTIMATE_DIGEST) * 0.5)
+            marks.append(np.array([k, 12345]))
+        if k % 5 == 2:  # a version-1-width intruder
+            msgs.append(np.append(r, [0.0] * 4))
         msgs.append(r)
-    got, off = estimate_rows(topic(msgs))
-    assert off == m.ESTIMATE_OFFSET and np.array_equal(got, np.array(rows))
-    legacy = [np.delete(r, m.ESTIMATE_DIGEST) for r in rows]
-    got, off = estimate_rows(topic([legacy[0], *legacy[:5], np.append(legacy[5], 7.0),
-                                    *legacy[5:]]))
-    assert off == m.LEGACY_ESTIMATE_OFFSET and np.array_equal(got, np.array(legacy))
+        marks.append(np.array([k, m.estimate_digest_of(k, r)]))
+    bag = _bag({m.TOPIC_ESTIMATE: (f64, msgs), m.TOPIC_ESTIMATE_TICK: (i64, marks),
+                m.TOPIC_COMMAND_TICK: (i64, [np.array([0, 0])])})
+    assert verified.layout_version(bag) == 2
+    got = verified.estimates(bag, len(rows), 500.0)
+    assert got.tobytes() == np.array(rows).tobytes()
+    v1 = []
+    for k, r in enumerate(rows):
+        a = r[m.ESTIMATE_OFFSET:].reshape(2, m.NF_ESTIMATE)
+        d = np.concatenate([[r[0], float(k), 0.0], np.column_stack([a, [0.0, 0.0]]).ravel()])
+        d[2] = m.estimate_digest(k, d[0], d[3:])
+        v1.append(d)
+    nodigest = v1[5].copy()
+    nodigest[2] = 5.0
+    bag = _bag({m.TOPIC_ESTIMATE: (f64, [*v1[:5], nodigest, *v1[5:]])})
+    assert verified.layout_version(bag) == 1
+    got = verified.estimates(bag, len(rows), 500.0)
+    assert got.tobytes() == np.array(rows).tobytes()
 
 
 def test_serialized_messages_are_rclpys_bit_for_bit():
@@ -281,7 +329,7 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.serialization import deserialize_message, serialize_message
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+    from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension
 
     from flv_ros import wire as m
     from flv_ros.core.closed_loop import make_estimators
@@ -326,10 +374,9 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
         for f in ("rigid", "g", "g_dot", "omega", "sigma", "delta", "delta_rate", "wind"):
             assert np.array_equal(getattr(back, f), getattr(truth, f)), f
         outs = [e.update(float(truth.rigid[i, 1])) for i, e in enumerate(ests)]
-        msg = deserialize_message(m.estimate_cdr(truth.t, truth.k, outs), Float64MultiArray)
-        assert np.asarray(msg.data).tobytes() == \
-            m.estimate_values(truth.t, truth.k, outs).tobytes()
-        assert msg.layout == msgs.estimate_message(truth.t, truth.k, outs).layout
+        msg = deserialize_message(m.estimate_cdr(truth.t, outs), Float64MultiArray)
+        assert np.asarray(msg.data).tobytes() == m.estimate_values(truth.t, outs).tobytes()
+        assert msg.layout == msgs.estimate_message(truth.t, outs).layout
     for dims, n in [([], 0), ([("x", 3, 3)], 3), ([("ab", 2, 4), ("cde", 2, 2)], 5)]:
         msg = Float64MultiArray(data=list(rng.normal(size=n)))
         msg.layout.dim = [MultiArrayDimension(label=a, size=b, stride=c) for a, b, c in dims]
@@ -337,6 +384,20 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
         got = m.f64_from_cdr(serialize_message(msg))
         assert got.tobytes() == np.asarray(msg.data, dtype=float).tobytes()
     assert m.f64_from_cdr(b"\x00\x01\x00\x00\xff\xff\xff\xff") is None
+    # the tick markers (Int64MultiArray): labelled layout and values as rclpy reads them
+    for raw, layout, want in [
+            (m.ins_marker_cdr(7, 6, (0.1, 0.2), (0.3, 0.4)), m.INS_MARKER_LAYOUT,
+             m.ins_marker_values(7, 6, (0.1, 0.2), (0.3, 0.4))),
+            (m.ins_marker_cdr(8, None), m.INS_MARKER_LAYOUT, m.ins_marker_values(8, None)),
+            (m.estimate_marker_cdr(9, 2**32 - 1), m.ESTIMATE_MARKER_LAYOUT, [9, 2**32 - 1]),
+            (m.command_marker_cdr(2**40, 5), m.COMMAND_MARKER_LAYOUT, [2**40, 5])]:
+        msg = deserialize_message(raw, Int64MultiArray)
+        assert list(msg.data) == [int(v) for v in want]
+        assert msg.layout == msgs.multiarray_layout(layout)
+        assert m.i64_from_cdr(serialize_message(msg)).tolist() == list(msg.data)
+    assert m.ins_marker_of(m.i64_from_cdr(m.ins_marker_cdr(8, None)))[1] is None
+    for bad in ([1, 2], [5, 6, 0], [-1, -1, 0], [5, -2, 0], [5, 4, 2**52]):
+        assert m.ins_marker_of(np.array(bad)) is None, bad
 
 
 def test_parameter_spec_refuses_with_name_and_range():

@@ -7,9 +7,9 @@ stamp (``stamp_ns``).  Messages with variable content (``DiagnosticArray``, ``St
 are kept as decoded objects in :attr:`TopicData.messages`.
 
 Speed: the fixed-layout types of the graph (``Vector3Stamped``, ``TwistStamped``,
-``Clock``) are decoded in bulk with numpy straight from the CDR bytes when every message
-of a topic has the same size (a fixed ``frame_id``); anything else goes through the
-rosbags deserializer.  Both paths give the same values (tested).
+``Clock``, the multi-arrays) are decoded in bulk with numpy straight from the CDR bytes
+when every message of a topic has the same size (a fixed ``frame_id``); anything else
+goes through the rosbags deserializer.  Both paths give the same values (tested).
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ _STAMPED_DOUBLES = {
                                             for c in "xyz"),
 }
 _KEEP_OBJECTS = ("diagnostic_msgs/msg/DiagnosticArray", "std_msgs/msg/String")
+_ARRAYS = {"std_msgs/msg/Float64MultiArray": "<f8", "std_msgs/msg/Int64MultiArray": "<i8"}
 
 
 @dataclass
@@ -148,8 +149,8 @@ def _bulk(msgtype: str, raw: list[bytes]) -> tuple[np.ndarray, dict[str, np.ndar
         nsec = buf[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
         stamp = sec * 1_000_000_000 + nsec
         return stamp, {"clock.sec": sec.astype(float), "clock.nanosec": nsec.astype(float)}
-    if msgtype == "std_msgs/msg/Float64MultiArray":
-        return _bulk_array(raw, buf)
+    if msgtype in _ARRAYS:
+        return _bulk_array(raw, buf, msgtype)
     names = _STAMPED_DOUBLES.get(msgtype)
     if names is None:
         return None
@@ -166,19 +167,20 @@ def _bulk(msgtype: str, raw: list[bytes]) -> tuple[np.ndarray, dict[str, np.ndar
     return sec * 1_000_000_000 + nsec, {n: doubles[:, i].copy() for i, n in enumerate(names)}
 
 
-def _bulk_array(raw: list[bytes], buf: np.ndarray):
-    """Float64MultiArray of one size: the data doubles are the last 8 L bytes."""
-    first = types.deserialize(raw[0], "std_msgs/msg/Float64MultiArray")
-    last = types.deserialize(raw[-1], "std_msgs/msg/Float64MultiArray")
+def _bulk_array(raw: list[bytes], buf: np.ndarray, msgtype: str):
+    """Float64MultiArray (Int64MultiArray) of one size: the data are the last 8 L bytes
+    (fields float64, as the slow path gives them)."""
+    first = types.deserialize(raw[0], msgtype)
+    last = types.deserialize(raw[-1], msgtype)
     n = len(first.data)
     size = buf.shape[1]
     if n == 0 or len(last.data) != n or (size - 8 * n - 4) % 8 != 0:
         return None
-    doubles = buf[:, size - 8 * n:].copy().view("<f8")
-    if not (np.array_equal(doubles[0], first.data, equal_nan=True)
-            and np.array_equal(doubles[-1], last.data, equal_nan=True)):
+    values = buf[:, size - 8 * n:].copy().view(_ARRAYS[msgtype])
+    if not (np.array_equal(values[0], first.data, equal_nan=True)
+            and np.array_equal(values[-1], last.data, equal_nan=True)):
         return None
-    return None, {f"data[{i}]": doubles[:, i].copy() for i in range(n)}
+    return None, {f"data[{i}]": values[:, i].astype(float) for i in range(n)}
 
 
 def read_bag(path: str | Path, *, topics: set[str] | None = None) -> BagData:
@@ -206,7 +208,7 @@ def read_bag(path: str | Path, *, topics: set[str] | None = None) -> BagData:
             bulk = _bulk(msgtype, raw)
             if bulk is not None:
                 td.stamp_ns, td.fields = bulk
-                if msgtype == "std_msgs/msg/Float64MultiArray":
+                if msgtype in _ARRAYS:
                     td.stamp_ns = None
             else:
                 _decode_slow(td, msgtype, raw)

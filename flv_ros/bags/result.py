@@ -1,25 +1,26 @@
 """A recorded run rebuilt into the core's :class:`~flv_ros.core.closed_loop.SimResult`.
 
-The bag's truth and measured topics (layouts of :mod:`flv_ros.wire.layouts`, the contract
-``msg_schemas/topics.yaml``) are aligned on the sample tick (header stamp, or the tick
-carried in the array messages), and the run's scenario comes from the bag's run info,
-so :func:`flv_ros.tools.summary.summarize` scores a bag with the same code, and to the
-same values, as ``flv-ros sim`` scores the offline loop.
+The bag's truth and measured topics (layouts of :mod:`flv_ros.wire.layouts`, the
+contract ``msg_schemas/topics.yaml``) are aligned on the sample tick (header stamp, or
+the tick carried in the array messages; per-tick messages by the consumers' rules of the
+bag's layout version, :mod:`flv_ros.bags.verified`), and the run's scenario comes from
+the bag's run info, so :func:`flv_ros.tools.summary.summarize` scores a bag with the
+same code, and to the same values, as ``flv-ros sim`` scores the offline loop.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from flv_ros import wire as m
-from flv_ros.bags.reader import BagData, TopicData, read_bag
+from flv_ros.bags import verified
+from flv_ros.bags.reader import BagData, read_bag
 from flv_ros.bags.runinfo import vehicle_and_scenario
+from flv_ros.bags.verified import array_rows, by_tick
 from flv_ros.core.closed_loop import DIVERGED_RATE, SimResult
 from flv_ros.core.controller import acts_at_frequencies
-from flv_ros.core.errors import InputError
 from flv_ros.core.scenario import Scenario
 from flv_ros.core.vehicle import Vehicle
 
@@ -33,86 +34,6 @@ class BagRun:
     vehicle: Vehicle | None
     bag: BagData
     info: dict[str, str]
-
-
-def array_rows(td: TopicData, width: int, *,
-               verify: Callable[[np.ndarray], bool] | None = None) -> np.ndarray:
-    """(n, width) values of a ``Float64MultiArray`` topic (fields ``data[i]``), keeping only
-    the rows that form the tick sequence 0, 1, 2, ... (``data[1]`` = tick): well-formed,
-    finite, each the next tick, and passing ``verify`` if given (the estimate's digest).
-    Foreign messages on the topic (wrong length, NaN, stamps out of sequence, no digest)
-    are left out, as the graph's consumers leave them out."""
-    n = len(td)
-    cols = [td.fields.get(f"data[{i}]", np.full(n, np.nan)) for i in range(width)]
-    if n and not any(f"data[{i}]" in td.fields for i in range(width)):
-        raise InputError(f"{td.name}: messages do not have {width} values", source="bag")
-    values = np.column_stack(cols) if n else np.zeros((0, width))
-    extra = [k for k in td.fields if k.startswith("data[") and int(k[5:-1]) >= width]
-    too_long = np.zeros(n, dtype=bool)
-    for k in extra:
-        too_long |= np.isfinite(td.fields[k])
-    keep = []
-    for i in range(n):
-        row = values[i]
-        if not too_long[i] and np.all(np.isfinite(row)) and row[1] == len(keep) \
-                and (verify is None or verify(row)):
-            keep.append(i)
-    return values[keep]
-
-
-def estimate_rows(td: TopicData) -> tuple[np.ndarray, int]:
-    """(rows, data_offset) of the estimator topic, in the layout the bag was recorded
-    with: the current one (header t, k, digest; a tick's estimate is its first message
-    whose digest verifies, the controller's rule), or, for bags recorded before the
-    digest (no message of the current width verifies), the legacy one (header t, k; a
-    tick's first well-formed message)."""
-    has_new = f"data[{m.ESTIMATE_SIZE - 1}]" in td.fields
-    rows = array_rows(td, m.ESTIMATE_SIZE, verify=m.estimate_verifies) if has_new \
-        else np.zeros((0, m.ESTIMATE_SIZE))
-    if len(rows):
-        return rows, m.ESTIMATE_OFFSET
-    return array_rows(td, m.LEGACY_ESTIMATE_SIZE), m.LEGACY_ESTIMATE_OFFSET
-
-
-def ins_per_tick(markers: TopicData, rate: TopicData, angle: TopicData, n: int,
-                 rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
-    """(rate, angle) the INS delivered at ticks 0..n-1, paired by its tick markers.
-
-    The graph consumers' rule (:func:`flv_ros.wire.digest.pair_ins_by_markers`): a
-    tick's marker is its first one whose digest (``vector.z``) verifies, and its sample
-    the queued message of the announced stamp whose values match; bags recorded before
-    the digest (every ``vector.z`` 0) take a tick's first marker.  NaN where none was
-    delivered.
-    """
-
-    def ticks(td: TopicData) -> np.ndarray:
-        return np.rint(td.stamp_ns * rate_hz / 1e9).astype(np.int64)
-
-    def values(td: TopicData) -> np.ndarray:
-        return np.column_stack([td.fields["vector.y"], td.fields["vector.z"]])
-
-    z = np.asarray(markers.fields["vector.z"], dtype=float)
-    # bags recorded before the digest carry z = 0 on every marker: first-marker rule
-    digests = z if np.any(z != 0.0) else None
-    return m.pair_ins_by_markers(ticks(markers), markers.fields["vector.x"],
-                                 markers.fields["vector.y"], ticks(rate), values(rate),
-                                 ticks(angle), values(angle), n, marker_z=digests)
-
-
-def _by_tick(ticks: np.ndarray, values: np.ndarray, n: int, topic: str) -> np.ndarray:
-    """Rows of ticks 0..n-1 (first message of each tick)."""
-    out = np.full((n, *values.shape[1:]), np.nan)
-    seen = np.zeros(n, dtype=bool)
-    for i, k in enumerate(ticks):
-        if 0 <= k < n and not seen[k]:
-            out[k] = values[i]
-            seen[k] = True
-    if not seen.all():
-        missing = int(n - seen.sum())
-        first = int(np.argmin(seen))
-        raise InputError(f"{topic}: {missing} of {n} ticks missing (first: tick {first})",
-                         source="bag")
-    return out
 
 
 def needs_estimator(mode: str) -> bool:
@@ -152,24 +73,18 @@ def rebuild(bag: BagData, *, scenario: Scenario | None = None, mode: str | None 
     truth = array_rows(truth_td, width_t)
     tick = truth[:, 1].astype(np.int64)
     n = int(tick.max()) + 1 if tick.size else 0
-    truth = _by_tick(tick, truth, n, m.TOPIC_TRUTH)
+    truth = by_tick(tick, truth, n, m.TOPIC_TRUTH)
 
-    def pairs(topic: str, *, verify: bool = False) -> np.ndarray:
+    def pairs(topic: str) -> np.ndarray:
         td = bag.require(topic)
         k = np.rint(td.stamp_ns * rate / 1e9).astype(np.int64)
-        v = np.column_stack([td.fields["vector.y"], td.fields["vector.z"]])
-        x = np.asarray(td.fields["vector.x"], dtype=float)
-        if verify and np.any(x != 0.0):  # the plant's rule: only commands that verify
-            ok = np.array([xi == m.command_digest(int(ki), (vi[0], vi[1]))
-                           for ki, vi, xi in zip(k, v, x, strict=True)], dtype=bool)
-            k, v = k[ok], v[ok]
-        return _by_tick(k, v, n, topic)
+        return by_tick(k, np.column_stack([td.fields["vector.y"], td.fields["vector.z"]]),
+                       n, topic)
 
-    command = pairs(m.TOPIC_COMMAND, verify=True)
+    command = verified.commands(bag, n, rate)
     markers = bag.topics.get(m.TOPIC_INS_TICK)
     if markers is not None and len(markers):
-        ins_rate, ins_angle = ins_per_tick(markers, bag.require(m.TOPIC_INS_RATE),
-                                           bag.require(m.TOPIC_INS_ANGLE), n, rate)
+        ins_rate, ins_angle = verified.ins_per_tick(bag, n, rate)
     else:  # bags from before the INS tick marker
         ins_rate, ins_angle = pairs(m.TOPIC_INS_RATE), pairs(m.TOPIC_INS_ANGLE)
     a = truth[:, m.TRUTH_OFFSET:].reshape(n, 2, m.NF_TRUTH)
@@ -189,15 +104,14 @@ def rebuild(bag: BagData, *, scenario: Scenario | None = None, mode: str | None 
     if with_estimator is None:
         with_estimator = needs_estimator(result.mode)
     if with_estimator and est is not None and len(est):
-        rows, off = estimate_rows(est)
-        e = _by_tick(rows[:, 1].astype(np.int64), rows, n, m.TOPIC_ESTIMATE)
-        e = e[:, off:].reshape(n, 2, m.NF_ESTIMATE)
+        e = verified.estimates(bag, n, rate)[:, m.ESTIMATE_OFFSET:].reshape(
+            n, 2, m.NF_ESTIMATE)
         result.omega_hat, result.amplitude = e[:, :, 0:3].copy(), e[:, :, 3:6].copy()
         result.lock = e[:, :, 9:12] > 0.5
     used = bag.topics.get(m.TOPIC_FREQUENCY_IN_USE)
     if acts_at_frequencies(result.mode) and used is not None and len(used):
         rows = array_rows(used, m.FREQUENCY_IN_USE_SIZE)
-        rows = _by_tick(rows[:, 1].astype(np.int64), rows, n, m.TOPIC_FREQUENCY_IN_USE)
+        rows = by_tick(rows[:, 1].astype(np.int64), rows, n, m.TOPIC_FREQUENCY_IN_USE)
         result.omega_used = m.frequency_in_use_from(rows)
     q_r = result.rigid[:, :, 1]
     bad = np.flatnonzero(~(np.abs(q_r) < DIVERGED_RATE).all(axis=1))

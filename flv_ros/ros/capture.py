@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -22,7 +22,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
 from flv_ros import wire as m
 from flv_ros.core.closed_loop import SimResult
@@ -39,10 +39,13 @@ CAPTURED = (
     (m.TOPIC_INS_RATE, Vector3Stamped),
     (m.TOPIC_INS_ANGLE, Vector3Stamped),
     (m.TOPIC_ESTIMATE, Float64MultiArray),
+    (m.TOPIC_ESTIMATE_TICK, Int64MultiArray),
     (m.TOPIC_COMMAND, Vector3Stamped),
-    (m.TOPIC_INS_TICK, Vector3Stamped),
+    (m.TOPIC_COMMAND_TICK, Int64MultiArray),
+    (m.TOPIC_INS_TICK, Int64MultiArray),
     (m.TOPIC_FREQUENCY_IN_USE, Float64MultiArray),
 )
+MARKERS = (m.TOPIC_INS_TICK, m.TOPIC_ESTIMATE_TICK, m.TOPIC_COMMAND_TICK)  # data[0] = k
 GUARD_REASONS = ("missing", "nonfinite", "stale", "future", "shape")
 
 
@@ -86,10 +89,12 @@ class Capture(FlvNode):
     def _make_cb(self, topic: str, kind: type):
         data, arrival = self.data[topic], self.arrival[topic]
         clock = time.perf_counter
-        if kind is Float64MultiArray:
-            def cb(msg: Float64MultiArray) -> None:
+        if kind in (Float64MultiArray, Int64MultiArray):
+            dtype = float if kind is Float64MultiArray else np.int64
+
+            def cb(msg: Any) -> None:
                 arrival.append(clock())
-                data.append(np.asarray(msg.data, dtype=float))
+                data.append(np.asarray(msg.data, dtype=dtype))
         else:
             def cb(msg: Vector3Stamped) -> None:
                 arrival.append(clock())
@@ -105,10 +110,21 @@ class Capture(FlvNode):
     def stamps_ns(self, topic: str) -> np.ndarray:
         """Stamps (ns) of every captured message of a topic, in arrival order."""
         rows = self.data[topic]
-        if topic in (m.TOPIC_TRUTH, m.TOPIC_ESTIMATE, m.TOPIC_FREQUENCY_IN_USE):
-            return np.array([m.tick_to_stamp_ns(int(r[1]), self.rate_hz) for r in rows],
-                            dtype=np.int64)
+        if topic in (m.TOPIC_TRUTH, m.TOPIC_FREQUENCY_IN_USE, m.TOPIC_ESTIMATE, *MARKERS):
+            return np.array([m.tick_to_stamp_ns(self._tick(topic, r), self.rate_hz)
+                             for r in rows], dtype=np.int64)
         return np.array([r[0] for r in rows], dtype=np.int64)
+
+    def _tick(self, topic: str, row: np.ndarray) -> int:
+        """Tick of an array message: data[1] (truth, frequencies), data[0] (markers), or
+        the estimate's time."""
+        if topic == m.TOPIC_ESTIMATE:
+            return m.estimate_tick(row, self.rate_hz)
+        return int(row[0] if topic in MARKERS else row[1])
+
+    def _markers(self, topic: str) -> np.ndarray:
+        """(m, 2) ``[k, digest]`` rows of the estimator's or the controller's markers."""
+        return m.marker_rows(self.data.get(topic, []), m.TICK_MARKER_SIZE)
 
     def pairs(self, topic: str) -> np.ndarray:
         """(n, 2) pitch/yaw values of a ``y = pitch, z = yaw`` topic."""
@@ -116,28 +132,45 @@ class Capture(FlvNode):
 
     def per_tick(self, topic: str, n: int) -> np.ndarray:
         """(n, 2) pitch/yaw of a topic stamped with its tick (command, deflection); NaN
-        where tick k has no message."""
+        where tick k has no message.  Commands by the plant's rule: the first of tick k
+        whose digest a controller marker of k carries."""
         out = np.full((n, 2), np.nan)
-        command = topic == m.TOPIC_COMMAND
-        for r in self.data.get(topic, []):
-            k = m.stamp_ns_to_tick(r[0], self.rate_hz)
-            if 0 <= k < n and np.isnan(out[k, 0]):  # the first one per tick (foreign
-                if command and r[3] != m.command_digest(k, (r[1], r[2])):  # input comes
-                    continue  # later, if at all; a command must carry its digest)
+        rows = self.data.get(topic, [])
+        ks = [m.stamp_ns_to_tick(r[0], self.rate_hz) for r in rows]
+        ok = np.ones(len(rows), dtype=bool)
+        if topic == m.TOPIC_COMMAND:
+            ok = m.verified_by_markers(
+                ks, [m.command_digest(k, (r[1], r[2])) for k, r in zip(ks, rows, strict=True)],
+                self._markers(m.TOPIC_COMMAND_TICK))
+        for k, r, good in zip(ks, rows, ok, strict=True):
+            if good and 0 <= k < n and np.isnan(out[k, 0]):  # the first one per tick
                 out[k] = (r[1], r[2])
         return out
 
-    def sequence(self, topic: str, size: int, *,
-                 verify: Callable[[np.ndarray], bool] | None = None) -> np.ndarray:
+    def sequence(self, topic: str, size: int) -> np.ndarray:
         """Rows of an array topic that form the tick sequence 0, 1, 2, ... (well-formed,
-        finite, each the next tick, and passing ``verify`` if given: the estimate's
-        digest): foreign messages on the topic are left out."""
+        finite, each the next tick): foreign messages on the topic are left out."""
         rows = []
         for r in self.data.get(topic, []):
-            if r.size == size and np.all(np.isfinite(r)) and r[1] == len(rows) \
-                    and (verify is None or verify(r)):
+            if r.size == size and np.all(np.isfinite(r)) and r[1] == len(rows):
                 rows.append(r)
         return np.array(rows).reshape(-1, size)
+
+    def estimates(self, n: int) -> np.ndarray | None:
+        """(n, ESTIMATE_SIZE) estimates of ticks 0..n-1 by the controller's rule (the
+        first of tick k whose digest an estimator marker of k carries); None if a tick
+        has none."""
+        rows = [r for r in self.data.get(m.TOPIC_ESTIMATE, [])
+                if not m.estimate_problem(r, self.rate_hz)]
+        ks = [m.estimate_tick(r, self.rate_hz) for r in rows]
+        ok = m.verified_by_markers(ks, [m.estimate_digest_of(k, r) for k, r in
+                                        zip(ks, rows, strict=True)],
+                                   self._markers(m.TOPIC_ESTIMATE_TICK))
+        out = np.full((n, m.ESTIMATE_SIZE), np.nan)
+        for k, r, good in zip(ks, rows, ok, strict=True):
+            if good and 0 <= k < n and np.isnan(out[k, 0]):
+                out[k] = r
+        return None if np.isnan(out[:, 0]).any() else out
 
     def ins_per_tick(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """(rate, angle) the INS delivered at each tick, by its markers and their digests
@@ -147,14 +180,13 @@ class Capture(FlvNode):
             r, a = self.pairs(m.TOPIC_INS_RATE)[:n], self.pairs(m.TOPIC_INS_ANGLE)[:n]
             rate[:len(r)], angle[:len(a)] = r, a
             return rate, angle
-        mk = self.data[m.TOPIC_INS_TICK]
+        mk = m.marker_rows(self.data[m.TOPIC_INS_TICK], m.INS_MARKER_SIZE)
         r, a = self.data[m.TOPIC_INS_RATE], self.data[m.TOPIC_INS_ANGLE]
         return m.pair_ins_by_markers(
-            [m.stamp_ns_to_tick(x[0], self.rate_hz) for x in mk], [x[3] for x in mk],
-            [x[1] for x in mk],
+            mk[:, 0], (mk[:, 1] >= 0).astype(float), mk[:, 1],
             [m.stamp_ns_to_tick(x[0], self.rate_hz) for x in r], self.pairs(m.TOPIC_INS_RATE),
             [m.stamp_ns_to_tick(x[0], self.rate_hz) for x in a], self.pairs(m.TOPIC_INS_ANGLE),
-            n, marker_z=[x[2] for x in mk])
+            n, marker_z=mk[:, 2])
 
     def run_counters(self) -> dict:
         """The run's counters from the nodes' last /diagnostics, named as in SimResult."""
@@ -190,15 +222,12 @@ class Capture(FlvNode):
             truth_omega=a[:, :, 9:12], stable=True,
         )
         res.counters.update(self.run_counters())
-        if self.data.get(m.TOPIC_ESTIMATE):
-            est = self.sequence(m.TOPIC_ESTIMATE, m.ESTIMATE_SIZE,
-                                verify=m.estimate_verifies)  # the controller's rule
-            est = est[:n, m.ESTIMATE_OFFSET:]
-            est = est.reshape(-1, 2, m.NF_ESTIMATE)
-            if est.shape[0] == n:
-                res.omega_hat = est[:, :, 0:3]
-                res.amplitude = est[:, :, 3:6]
-                res.lock = est[:, :, 9:12] > 0.5
+        est = self.estimates(n) if self.data.get(m.TOPIC_ESTIMATE) else None
+        if est is not None:
+            est = est[:, m.ESTIMATE_OFFSET:].reshape(-1, 2, m.NF_ESTIMATE)
+            res.omega_hat = est[:, :, 0:3]
+            res.amplitude = est[:, :, 3:6]
+            res.lock = est[:, :, 9:12] > 0.5
         if mode == "proposed" and self.data.get(m.TOPIC_FREQUENCY_IN_USE):
             used = self.sequence(m.TOPIC_FREQUENCY_IN_USE, m.FREQUENCY_IN_USE_SIZE)[:n]
             if used.shape[0] == n:

@@ -2,8 +2,9 @@
 
 One command per tick k, computed exactly as :func:`flv_ros.core.closed_loop.simulate`
 does: ``controller.command(sample_or_None, estimates, k=k)``, published on
-``/flv/controller/command`` (y = pitch, z = yaw, rad; x = the command's digest, which the
-plant checks) stamped t_k, and after it, in ``proposed`` mode, the frequency each
+``/flv/controller/command`` (y = pitch, z = yaw, rad; x = 0) stamped t_k, then the
+marker ``/flv/controller/tick`` ``[k, the command's digest]``, which the plant checks
+(:class:`flv_ros.wire.pair_join.PairJoin`), and after it, in ``proposed`` mode, the frequency each
 vibration component acts at on ``/flv/controller/frequency_in_use`` (0 = off), so a bag
 scores ``used_freq_error_rel`` as the offline loop does (the publisher exists in every
 mode, silent in the others: about 2 % of a core at 500 Hz).  The core guards the
@@ -16,8 +17,9 @@ Clocking (see :class:`flv_ros.wire.tick_inputs.TickInputs`): tick k is produced 
 marker ``/flv/ins/tick`` of tick k is held together with the ``/flv/ins/rate`` and
 ``/flv/ins/angle`` messages it announces (none in a dropout) and, when the
 vibration-control mode needs the estimator, in lockstep the ``/flv/estimator/modes``
-message of tick k: the first one that carries the digest of its tick and values
-(data[2]; an estimate without it is foreign, ``foreign_unverified``).  In real time the
+message of tick k: the first one whose digest the estimator's marker
+``/flv/estimator/tick`` of tick k carries (an estimate without one is foreign,
+``foreign_unverified``).  In real time the
 controller never waits for the estimator (it uses the newest estimate it holds, normally
 that of tick k - 1) and it keeps its own tick: it follows the plant's ``/clock``
 (published every tick in both modes): when no INS marker has arrived for
@@ -37,7 +39,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
 from flv_ros import wire as m
 from flv_ros.core.controller import VIBRATION_MODES, Controller, acts_at_frequencies
@@ -74,6 +76,7 @@ class ControllerNode(FlvNode):
         self.needs_estimator = self.controller.needs_estimator
         qos = self.qos()
         self.pub = self.create_publisher(Vector3Stamped, m.TOPIC_COMMAND, qos)
+        self.marker_pub = self.create_publisher(Int64MultiArray, m.TOPIC_COMMAND_TICK, qos)
         # the frequency each vibration component acts at (the L1 check's eps), published
         # in the modes that have such components; the publisher exists in every mode, so
         # a recorder waiting for the contract's topics matches it
@@ -85,20 +88,23 @@ class ControllerNode(FlvNode):
             policy = "join" if self.lockstep else "latest"
         now = None if self.lockstep else self._now
         self.inputs = TickInputs(self.rate_hz, self._on_tick, angle=True, estimate=policy,
-                                 estimate_size=m.ESTIMATE_SIZE, now=now)
+                                 now=now)
         subs = [
             self.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, self.inputs.on_rate, qos,
                                      raw=True),
             self.create_subscription(Vector3Stamped, m.TOPIC_INS_ANGLE, self.inputs.on_angle,
                                      qos, raw=True),
-            self.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, self.inputs.on_marker,
+            self.create_subscription(Int64MultiArray, m.TOPIC_INS_TICK, self.inputs.on_marker,
                                      qos, raw=True),
         ]
         if self.needs_estimator:
             subs.append(self.create_subscription(Float64MultiArray, m.TOPIC_ESTIMATE,
                                                  self.inputs.on_estimate, qos, raw=True))
+            subs.append(self.create_subscription(Int64MultiArray, m.TOPIC_ESTIMATE_TICK,
+                                                 self.inputs.on_estimate_marker, qos,
+                                                 raw=True))
         self.track_inputs(subs)
-        self.track_outputs([self.pub])
+        self.track_outputs([self.pub])  # the marker's reader is the command's (the plant)
         self.overruns = Overruns(self.rate_hz)
         self.counters = {"commands": 0, "watchdog_ticks": 0}
         if not self.lockstep:
@@ -122,8 +128,8 @@ class ControllerNode(FlvNode):
         estimates = m.estimator_outputs_from(est) if est is not None else None
         u = self.controller.command(sample, estimates, k=k)
         u = (float(u[0]), float(u[1]))
-        self.pub.publish(m.v3_cdr(m.tick_to_stamp_ns(k, self.rate_hz),
-                                  float(m.command_digest(k, u)), *u))
+        self.pub.publish(m.v3_cdr(m.tick_to_stamp_ns(k, self.rate_hz), 0.0, *u))
+        self.marker_pub.publish(m.command_marker_cdr(k, m.command_digest(k, u)))
         if self.publishes_frequencies:
             vib = self.controller.vibration
             self.freq_pub.publish(m.frequency_in_use_cdr(

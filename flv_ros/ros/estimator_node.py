@@ -7,9 +7,10 @@ and called exactly as :func:`flv_ros.core.closed_loop.simulate` does: once per t
 None in a dropout (see :class:`flv_ros.wire.tick_inputs.TickInputs`).  A non-finite, stale
 (stuck sensor) or missing sample is rejected by the guard, adaptation freezes and the
 estimates are held until samples return, as offline.  Both planes' outputs (omega_hat,
-amplitude, band SNR, lock, rejected count) go out in one ``/flv/estimator/modes``
-message stamped with tick k and carrying the digest of its tick and values (data[2],
-:func:`flv_ros.wire.digest.estimate_digest`), which the controller checks.
+amplitude, band SNR, lock) go out in one labelled ``/flv/estimator/modes`` message
+(data[0] = t_k, then plane x quantity x mode), and after it the marker
+``/flv/estimator/tick`` ``[k, digest]`` that binds it to its tick and values
+(:func:`flv_ros.wire.layouts.estimate_digest_of`), which the controller checks.
 
 Health (``/diagnostics``): ``rejected_<reason>`` of the guard (missing, nonfinite,
 stale, future, shape), ``foreign_<reason>`` (messages that are not the INS's), locked
@@ -23,7 +24,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from geometry_msgs.msg import Vector3Stamped
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
 from flv_ros import wire as m
 from flv_ros.core.estimation import EstimationStage
@@ -50,16 +51,17 @@ class EstimatorNode(FlvNode):
         self.stage = EstimationStage(vehicle, self.rate_hz)
         qos = self.qos()
         self.pub = self.create_publisher(Float64MultiArray, m.TOPIC_ESTIMATE, qos)
+        self.marker_pub = self.create_publisher(Int64MultiArray, m.TOPIC_ESTIMATE_TICK, qos)
         now = None if self.lockstep else (lambda: self._steady.now().nanoseconds * 1e-9)
         self.inputs = TickInputs(self.rate_hz, self._on_tick, angle=False, now=now)
         subs = [
             self.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, self.inputs.on_rate, qos,
                                      raw=True),
-            self.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, self.inputs.on_marker,
+            self.create_subscription(Int64MultiArray, m.TOPIC_INS_TICK, self.inputs.on_marker,
                                      qos, raw=True),
         ]
         self.track_inputs(subs)
-        self.track_outputs([self.pub])
+        self.track_outputs([self.pub])  # the marker's reader is the estimate's
         self.overruns = Overruns(self.rate_hz)
         self._locked = np.zeros((2, 3), dtype=bool)
         self._lock_key = b""
@@ -75,7 +77,9 @@ class EstimatorNode(FlvNode):
             sample = InsSample(k=s, t=m.tick_time(s, self.rate_hz),
                                rate=np.array((rate.y, rate.z)), angle=ZERO2)
         outs = self.stage.update(sample, k=k)
-        self.pub.publish(m.estimate_cdr(m.tick_time(k, self.rate_hz), k, outs))
+        values = m.estimate_values(m.tick_time(k, self.rate_hz), outs)
+        self.pub.publish(m.estimate_cdr_of(values))
+        self.marker_pub.publish(m.estimate_marker_cdr(k, m.estimate_digest_of(k, values)))
         key = outs[0].lock.tobytes() + outs[1].lock.tobytes()
         if key != self._lock_key:  # lock transitions (rare): count them
             lock = np.array([outs[0].lock, outs[1].lock], dtype=bool)

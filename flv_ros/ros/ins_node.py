@@ -5,11 +5,12 @@ scenario's INS faults included: dropout, non-finite burst, stuck sensor, noise b
 and publishes ``/flv/ins/rate`` (y = q_T, z = r_T, rad/s) and ``/flv/ins/angle``
 (y = theta_T, z = psi_T, rad), stamped with the time of the sample (with a sensor
 latency of L ticks, the sample of tick k - L; a stuck sensor repeats the previous
-sample, stamp included), then the tick marker ``/flv/ins/tick`` (stamp t_k; whether a
-sample went out, which, and the digest that binds the marker to those two messages).
-In a dropout only the marker goes out: the estimator and
-the controller still produce tick k (see :class:`flv_ros.wire.tick_inputs.TickInputs`).
-Event driven in both timing modes: one marker per truth tick.
+sample, stamp included), then the tick marker ``/flv/ins/tick`` (``Int64MultiArray``
+``[k, sample_k, digest]``: which sample went out for tick k, -1 for none, and the
+digest that binds the marker to those two messages, :mod:`flv_ros.wire.markers`).  In a
+dropout only the marker goes out: the estimator and the controller still produce tick k
+(see :class:`flv_ros.wire.tick_inputs.TickInputs`).  Event driven in both timing modes: one
+marker per truth tick.
 
 Truth messages that cannot be the plant's next tick are rejected and counted by reason
 (``rejected_shape``, ``rejected_nonfinite``, ``rejected_stale``, ``rejected_future``)
@@ -23,7 +24,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from geometry_msgs.msg import Vector3Stamped
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
 from flv_ros import wire as m
 from flv_ros.core.ins import Ins
@@ -48,7 +49,7 @@ class InsNode(FlvNode):
         qos = self.qos()
         self.rate_pub = self.create_publisher(Vector3Stamped, m.TOPIC_INS_RATE, qos)
         self.angle_pub = self.create_publisher(Vector3Stamped, m.TOPIC_INS_ANGLE, qos)
-        self.tick_pub = self.create_publisher(Vector3Stamped, m.TOPIC_INS_TICK, qos)
+        self.tick_pub = self.create_publisher(Int64MultiArray, m.TOPIC_INS_TICK, qos)
         self.sub = self.create_subscription(Float64MultiArray, m.TOPIC_TRUTH, self._on_truth, qos,
                                             raw=True)
         self.track_inputs([self.sub])
@@ -84,10 +85,9 @@ class InsNode(FlvNode):
         truth = m.truth_from_message(data)
         k = self.last_k = truth.k
         sample = self.ins.measure(truth)
-        ns = m.tick_to_stamp_ns(k, self.rate_hz)
         if sample is None:  # a sensor dropout (scenario fault): only the marker goes out
             self.counters["dropouts"] += 1
-            self.tick_pub.publish(m.v3_cdr(ns, 0.0, -1.0, float(m.marker_digest(k, None))))
+            self.tick_pub.publish(m.ins_marker_cdr(k, None))
         else:
             s = sample.k
             rate = (float(sample.rate[0]), float(sample.rate[1]))
@@ -96,8 +96,7 @@ class InsNode(FlvNode):
             self.rate_pub.publish(m.v3_cdr(sample_ns, 0.0, *rate))
             self.angle_pub.publish(m.v3_cdr(sample_ns, 0.0, *angle))
             self.counters["samples"] += 1
-            self.tick_pub.publish(m.v3_cdr(ns, 1.0, float(s),
-                                           float(m.marker_digest(k, s, rate, angle))))
+            self.tick_pub.publish(m.ins_marker_cdr(k, s, rate, angle))
         self.counters["ticks"] += 1
         self.overruns.stop()
 

@@ -15,11 +15,14 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Vector3, Vector3Stamped
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+from std_msgs.msg import (
+    Float64MultiArray,
+    MultiArrayDimension,
+    MultiArrayLayout,
+)
 
 from flv_ros.core.estimator import EstimatorOutput
 from flv_ros.core.plant import PlantTruth
-from flv_ros.wire.digest import marker_vector
 from flv_ros.wire.layouts import (
     ESTIMATE_LAYOUT,
     FREQUENCY_IN_USE_LAYOUT,
@@ -29,7 +32,7 @@ from flv_ros.wire.layouts import (
     frequency_in_use_values,
     truth_values,
 )
-from flv_ros.wire.topics import FRAME_ID, tick_to_stamp_ns
+from flv_ros.wire.topics import FRAME_ID
 
 
 def time_msg(ns: int) -> Time:
@@ -73,11 +76,10 @@ def truth_message(truth: PlantTruth) -> Float64MultiArray:
                              data=_f64(truth_values(truth)))
 
 
-def estimate_message(sample_t: float, k: int,
-                     outs: Sequence[EstimatorOutput]) -> Float64MultiArray:
-    """The ``/flv/estimator/modes`` message of both planes' outputs at tick ``k``."""
+def estimate_message(sample_t: float, outs: Sequence[EstimatorOutput]) -> Float64MultiArray:
+    """The ``/flv/estimator/modes`` message of both planes' outputs at time ``sample_t``."""
     return Float64MultiArray(layout=multiarray_layout(ESTIMATE_LAYOUT),
-                             data=_f64(estimate_values(sample_t, k, outs)))
+                             data=_f64(estimate_values(sample_t, outs)))
 
 
 def frequency_in_use_message(k: int, t: float,
@@ -85,19 +87,3 @@ def frequency_in_use_message(k: int, t: float,
     """The ``/flv/controller/frequency_in_use`` message of tick ``k``."""
     return Float64MultiArray(layout=multiarray_layout(FREQUENCY_IN_USE_LAYOUT),
                              data=_f64(frequency_in_use_values(k, t, omega_used)))
-
-
-def tick_marker(k: int, rate_hz: float, sample_k: int | None,
-                rate: Vector3Stamped | None = None,
-                angle: Vector3Stamped | None = None) -> Vector3Stamped:
-    """Marker ``k`` announcing the (rate, angle) messages stamped ``sample_k`` (None: dropout)."""
-    msg = Vector3Stamped()
-    msg.header.stamp = time_msg(tick_to_stamp_ns(k, rate_hz))
-    msg.header.frame_id = FRAME_ID
-    if sample_k is None:
-        x, y, z = marker_vector(k, None)
-    else:
-        x, y, z = marker_vector(k, sample_k, (rate.vector.y, rate.vector.z),
-                                (angle.vector.y, angle.vector.z))
-    msg.vector = Vector3(x=x, y=y, z=z)
-    return msg

@@ -26,10 +26,11 @@ act inside the core :class:`Plant`; commands are clamped to the (reduced) actuat
 limits and the clamps counted (``command_clamps``, ``servo_clamps``).  A command is used
 only if it is finite, stamped with the tick it must answer (lockstep: exactly the
 current tick; real time: newer than the last one used and not ahead of the current
-tick) and carries the digest of that tick and its values (``vector.x``, see
-:func:`flv_ros.wire.digest.command_digest`: a foreign command stamped with the tick due
-cannot take the controller's place); otherwise it is rejected and counted
-(``rejected_nonfinite``, ``rejected_stale``, ``rejected_future``, ``rejected_unverified``).
+tick) and the controller's marker ``/flv/controller/tick`` of that tick carries its
+digest (:class:`flv_ros.wire.pair_join.PairJoin`, either arrival order: a foreign command
+stamped with the tick due cannot take the controller's place); otherwise it is rejected
+and counted (``rejected_nonfinite``, ``rejected_stale``, ``rejected_future``,
+``rejected_unverified``; markers malformed or not for a pending tick: ``foreign_markers``).
 With ``hold_for_restarts`` (set by ``flv-ros launch`` in lockstep
 when the scenario has ``node_restart`` faults) the plant holds before the first tick at
 or after each restart time, logs ``HOLD_MARK`` so the launcher kills and restarts the
@@ -51,7 +52,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
 from flv_ros import wire as m
 from flv_ros.core.plant import Plant
@@ -60,6 +61,7 @@ from flv_ros.ros.node_base import DONE_MARK, READY_MARK, FlvNode
 from flv_ros.ros.params import ParamSpec
 from flv_ros.ros.qos import CLOCK_PUBLISH_DEPTH, clock_qos, diagnostics_qos
 from flv_ros.ros.runner import run_node
+from flv_ros.wire.pair_join import PairJoin
 
 PLANT_PARAMS = (
     ParamSpec("duration_s", 0.0, "simulated run length, s; 0: the scenario's duration",
@@ -106,7 +108,10 @@ class PlantNode(FlvNode):
         self.deflection_pub = self.create_publisher(Vector3Stamped, m.TOPIC_DEFLECTION, qos)
         self.cmd_sub = self.create_subscription(
             Vector3Stamped, m.TOPIC_COMMAND, self._on_command, qos, raw=True)
-        self.track_inputs([self.cmd_sub])
+        self.marker_sub = self.create_subscription(
+            Int64MultiArray, m.TOPIC_COMMAND_TICK, self._on_marker, qos, raw=True)
+        self.join = PairJoin(lambda k, u: m.command_digest(k, u), self._join_drop)
+        self.track_inputs([self.cmd_sub, self.marker_sub])
         self.track_outputs([self.truth_pub])
         self.peers: dict[str, dict[str, str]] = {}
         self.diag_sub = self.create_subscription(
@@ -114,7 +119,7 @@ class PlantNode(FlvNode):
         self.counters = {"tick": 0, "commands": 0, "late_commands": 0, "overruns": 0,
                          "command_clamps": 0, "servo_clamps": 0, "rejected_nonfinite": 0,
                          "rejected_stale": 0, "rejected_future": 0, "rejected_unverified": 0,
-                         "restarts": 0}
+                         "foreign_markers": 0, "restarts": 0}
         self.restarts: list[tuple[int, str]] = []
         if self.lockstep and self.params["hold_for_restarts"]:
             self.restarts = sorted(
@@ -280,8 +285,6 @@ class PlantNode(FlvNode):
             return "stale"
         elif k_cmd > self.plant.k:
             return "future"
-        if msg.x != m.command_digest(k_cmd, (msg.y, msg.z)):
-            return "unverified"
         return ""
 
     def _on_command(self, raw: bytes) -> None:
@@ -296,7 +299,27 @@ class PlantNode(FlvNode):
         if why:
             self.counters[f"rejected_{why}"] += 1
             return
-        u = np.array((msg.y, msg.z))
+        u = self.join.on_payload(k_cmd, (msg.y, msg.z))
+        if u is not None:
+            self._use(k_cmd, u)
+
+    def _on_marker(self, raw: bytes) -> None:
+        if self.state not in ("running", "draining"):
+            return
+        mk = m.tick_marker_of(m.i64_from_cdr(raw))
+        if mk is None or mk[0] > self.plant.k:  # malformed, or for a tick not yet due
+            self.counters["foreign_markers"] += 1
+            return
+        u = self.join.on_marker(*mk)
+        if u is not None:
+            self._use(mk[0], u)
+
+    def _join_drop(self, what: str, n: int) -> None:
+        self.counters["rejected_unverified" if what == "payload" else "foreign_markers"] += n
+
+    def _use(self, k_cmd: int, cmd: tuple[float, float]) -> None:
+        """The verified command of tick ``k_cmd``: advance (lockstep) or hold it."""
+        u = np.array(cmd)
         self.counters["commands"] += 1
         if self.lockstep:
             self._t_last_cmd = time.monotonic()  # CLOCK_MONOTONIC, as the steady clock
@@ -317,6 +340,7 @@ class PlantNode(FlvNode):
                 return
             if self._command_k != self.plant.k:
                 self.counters["late_commands"] += 1
+                self.join.drop_through(self.plant.k - int(self.rate_hz))  # bound memory
             self._advance(self._command if self._command is not None else (0.0, 0.0))
             if self.plant.k % int(self.rate_hz) == 0:
                 self._warn_late()

@@ -11,11 +11,9 @@ Two pacings:
   controller nodes fed the recorded INS stream then compute exactly what they computed
   in the recorded run.
 
-A bag recorded before the INS tick marker carried its digest gets the digests computed
-from its own INS messages (:func:`_upgrade_markers`), so today's estimator and
-controller accept its stream; likewise its estimator messages, recorded before the
-estimate carried a digest, are republished in the current layout with their digests
-(:func:`_upgrade_estimates`).
+A bag of an older layout version (digests inside the physical messages, or none) is
+republished in today's layout, with the tick markers today's estimator, controller and
+plant check (:func:`flv_ros.bags.upgrade.upgrade`).
 
 Before the first message the replayer waits until every publisher is matched and the
 nodes named in ``wait_for`` report ready on ``/diagnostics`` (as the plant does).
@@ -33,9 +31,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
 
+from flv_ros import wire as m
 from flv_ros.bags import types
 from flv_ros.bags.reader import open_reader
 from flv_ros.bags.runinfo import RUN_INFO_TOPIC
+from flv_ros.bags.upgrade import Stream, upgrade
 from flv_ros.core.errors import InputError
 from flv_ros.ros import bag_qos as rosqos
 
@@ -53,20 +53,28 @@ class Recorded:
     rate_hz: float
 
 
-def _tick_of(msgtype: str, raw: bytes, rate_hz: float) -> int:
+def _tick_of(topic: str, msgtype: str, raw: bytes, rate_hz: float) -> int:
     if msgtype in ("geometry_msgs/msg/Vector3Stamped", "geometry_msgs/msg/TwistStamped",
                    "rosgraph_msgs/msg/Clock"):
         sec = int.from_bytes(raw[4:8], "little", signed=True)
         nsec = int.from_bytes(raw[8:12], "little")
         return int(round((sec * 1_000_000_000 + nsec) * rate_hz / 1e9))
+    if msgtype == "std_msgs/msg/Int64MultiArray":  # the tick markers: data[0] = k
+        d = m.i64_from_cdr(raw)
+        return int(d[0]) if d is not None and d.size else -1
     if msgtype == "std_msgs/msg/Float64MultiArray":
-        return int(types.deserialize(raw, msgtype).data[1])
+        d = m.f64_from_cdr(raw)
+        if d is None or d.size < 2:
+            return -1
+        return m.estimate_tick(d, rate_hz) if topic == m.TOPIC_ESTIMATE \
+            and d.size == m.ESTIMATE_SIZE else int(d[1])
     return -1
 
 
 def load_recorded(bag: str | Path, topics: Sequence[str] | None, rate_hz: float | None = None
                   ) -> Recorded:
-    """Read the messages to replay (default: every topic but the recorder's own).
+    """Read the messages to replay (default: every topic but the recorder's own), a bag
+    of an older layout rewritten for today's graph (:func:`flv_ros.bags.upgrade.upgrade`).
 
     Raises
     ------
@@ -87,114 +95,25 @@ def load_recorded(bag: str | Path, topics: Sequence[str] | None, rate_hz: float 
             wanted = list(topics)
         else:
             wanted = [t for t in conns if t not in (RUN_INFO_TOPIC, "/diagnostics")]
-        names = wanted
-        idx = {t: i for i, t in enumerate(names)}
-        log, ti, data, tick = [], [], [], []
-        sel = [conns[t] for t in names]
-        for c, ts, raw in reader.messages(connections=sel):
-            raw = bytes(raw)
-            log.append(ts)
-            ti.append(idx[c.topic])
-            data.append(raw)
-            tick.append(_tick_of(types.normalize_type(c.msgtype), raw, rate))
-        tmap = {t: (types.normalize_type(conns[t].msgtype),
-                    list(conns[t].ext.offered_qos_profiles)) for t in names}
+        idx = {t: i for i, t in enumerate(wanted)}
+        stream = Stream(names=list(wanted), topics={
+            t: (types.normalize_type(conns[t].msgtype),
+                list(conns[t].ext.offered_qos_profiles)) for t in wanted})
+        for c, ts, raw in reader.messages(connections=[conns[t] for t in wanted]):
+            stream.log.append(ts)
+            stream.ti.append(idx[c.topic])
+            stream.data.append(bytes(raw))
     finally:
         reader.close()
-    _upgrade_markers(bag, names, ti, data, rate)
-    _upgrade_estimates(names, ti, data)
-    tick_a = np.asarray(tick, dtype=np.int64)
+    upgrade(bag, stream, rate)
+    tick_a = np.array([_tick_of(stream.names[t], stream.topics[stream.names[t]][0], raw, rate)
+                       for t, raw in zip(stream.ti, stream.data, strict=True)], dtype=np.int64)
     for i in range(1, len(tick_a)):  # untimed messages go with the tick before them
         if tick_a[i] < 0:
             tick_a[i] = tick_a[i - 1]
-    return Recorded(topics=tmap, log_ns=np.asarray(log, dtype=np.int64),
-                    topic_index=np.asarray(ti), data=data, names=names,
+    return Recorded(topics=stream.topics, log_ns=np.asarray(stream.log, dtype=np.int64),
+                    topic_index=np.asarray(stream.ti), data=stream.data, names=stream.names,
                     tick=tick_a, rate_hz=rate)
-
-
-def _upgrade_markers(bag: str | Path, names: list[str], ti: list[int], data: list[bytes],
-                     rate_hz: float) -> int:
-    """Bags recorded before the INS tick marker carried its digest (``vector.z`` was the
-    INS's sample count): give each tick's marker its digest, computed from the bag's own
-    rate and angle messages it announces (the tick's first marker, paired with the next
-    message of the announced stamp on each topic, the rule those bags were scored by),
-    so today's consumers accept the replayed stream.  Bags whose markers already carry
-    digests are left as they are.  Returns the number of markers rewritten (in place)."""
-    from flv_ros import wire as m
-    from flv_ros.bags.reader import read_bag
-
-    if m.TOPIC_INS_TICK not in names:
-        return 0
-    ins = read_bag(bag, topics={m.TOPIC_INS_RATE, m.TOPIC_INS_ANGLE}).topics
-    if m.TOPIC_INS_RATE not in ins or m.TOPIC_INS_ANGLE not in ins:
-        return 0
-    streams = []
-    for topic in (m.TOPIC_INS_RATE, m.TOPIC_INS_ANGLE):
-        td = ins[topic]
-        streams.append((np.rint(td.stamp_ns * rate_hz / 1e9).astype(np.int64),
-                        td.fields["vector.y"], td.fields["vector.z"]))
-    i_tick = names.index(m.TOPIC_INS_TICK)
-    msgtype = "geometry_msgs/msg/Vector3Stamped"
-    pos, seen, new, legacy = [0, 0], set(), {}, True
-    for i in (j for j, t in enumerate(ti) if t == i_tick):
-        mk = types.deserialize(data[i], msgtype)
-        k = m.stamp_ns_to_tick(mk.header.stamp.sec * 1_000_000_000 + mk.header.stamp.nanosec,
-                               rate_hz)
-        if k in seen or mk.vector.x not in (0.0, 1.0):
-            continue
-        seen.add(k)
-        if mk.vector.x == 0.0:
-            z = m.marker_digest(k, None)
-        else:
-            s, vec = int(mk.vector.y), []
-            for j, (ks, ys, zs) in enumerate(streams):
-                p = pos[j]
-                while p < ks.size and ks[p] != s:
-                    p += 1
-                if p >= ks.size:
-                    break
-                vec.append((float(ys[p]), float(zs[p])))
-                pos[j] = p + 1
-            if len(vec) < 2:
-                continue
-            z = m.marker_digest(k, s, vec[0], vec[1])
-        if float(z) == mk.vector.z:
-            legacy = False
-            break
-        mk.vector.z = float(z)
-        new[i] = types.serialize(mk, msgtype)
-    if not legacy:
-        return 0
-    for i, raw in new.items():
-        data[i] = raw
-    return len(new)
-
-
-def _upgrade_estimates(names: list[str], ti: list[int], data: list[bytes]) -> int:
-    """Bags recorded before the estimate carried its digest (data[0:2] = (t_k, k), then
-    the values): rewrite the estimator's messages (those forming the tick sequence 0, 1,
-    2, ..., the rule those bags were scored by) in the current layout with their digest,
-    so today's controller accepts them; other messages on the topic are left as they
-    are (foreign input then as now).  Bags with a message of the current layout that
-    verifies are left as they are.  Returns the number of messages rewritten (in place)."""
-    from flv_ros import wire as m
-
-    if m.TOPIC_ESTIMATE not in names:
-        return 0
-    i_est = names.index(m.TOPIC_ESTIMATE)
-    new: dict[int, bytes] = {}
-    for i in (j for j, t in enumerate(ti) if t == i_est):
-        d = m.f64_from_cdr(data[i])
-        if d is None:
-            continue
-        if m.estimate_verifies(d):
-            return 0
-        if d.size == m.LEGACY_ESTIMATE_SIZE and not m.array_problem(d, d.size) \
-                and int(d[1]) == len(new):
-            new[i] = m.estimate_cdr_of(m.upgraded_estimate(d))
-    for i, raw in new.items():
-        data[i] = raw
-    return len(new)
 
 
 class Replayer(Node):

@@ -11,10 +11,9 @@
   series and summary metric; exit 0 if identical (within ``--rtol``), 1 naming what
   moved and by how much.
 
-Bags recorded before the INS marker digest or the estimate digest are accepted: the
-republished markers and estimator messages get their digests
-(:func:`flv_ros.ros.replay_node.load_recorded`), and ``--rerun`` scores the bag in the
-layout it was recorded with (:func:`flv_ros.bags.result.estimate_rows`).
+Bags of an older layout version are accepted: they are republished in today's layout,
+with the tick markers (:func:`flv_ros.bags.upgrade.upgrade`), and ``--rerun`` scores the
+bag in the layout it was recorded with (:mod:`flv_ros.bags.verified`).
 """
 
 from __future__ import annotations

@@ -58,19 +58,7 @@ def render(contract: dict[str, Any]) -> str:
         if "meaning" in t:
             lines += [t["meaning"], ""]
         if "layout" in t:
-            lay = t["layout"]
-            dims = " x ".join(f"{d['label']}({d['size']})" for d in lay["dims"])
-            off, stride = lay["data_offset"], lay["dims"][0]["stride"]
-            lines += [f"`layout.data_offset = {lay['data_offset']}` header values, then a "
-                      f"row-major {dims} array (plane 0 = pitch, 1 = yaw): value of field f of "
-                      f"plane p at `data[{off} + p*{stride} + f]`.",
-                      "", "| index | name | units | meaning |", "|---|---|---|---|"]
-            for h in lay["header"]:
-                lines.append(f"| data[{h['index']}] | {h['name']} | {h['units']} | "
-                             f"{h['meaning']} |")
-            for f in lay["fields"]:
-                lines.append(f"| field {f['index']} | {f['name']} | {f['units']} | "
-                             f"{f['meaning']} |")
+            lines += _layout(t["layout"])
         else:
             lines += ["| field | units | meaning |", "|---|---|---|"]
             for name, f in t["fields"].items():
@@ -80,6 +68,28 @@ def render(contract: dict[str, Any]) -> str:
             for node, keys in t["values"].items():
                 lines.append(f"| {node} | " + ", ".join(f"`{k}`" for k in keys) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _layout(lay: dict) -> list[str]:
+    """The lines describing a multi-array layout: a (plane, field...) array after a
+    header, or (the tick markers, no header) a single labelled dimension of entries."""
+    dims = " x ".join(f"`{d['label']}`({d['size']})" for d in lay["dims"])
+    off, stride = lay["data_offset"], lay["dims"][0]["stride"]
+    if "header" not in lay:
+        lines = [f"One dimension {dims}: the entries in order, `data[i]`.", ""]
+        place = "data[{}]"
+    else:
+        lines = [f"`layout.data_offset = {off}` header values, then a row-major {dims} "
+                 f"array (plane 0 = pitch, 1 = yaw): value of field f of plane p at "
+                 f"`data[{off} + p*{stride} + f]`.", ""]
+        place = "field {}"
+    lines += ["| index | name | units | meaning |", "|---|---|---|---|"]
+    for h in lay.get("header", []):
+        lines.append(f"| data[{h['index']}] | {h['name']} | {h['units']} | {h['meaning']} |")
+    for f in lay["fields"]:
+        lines.append(f"| {place.format(f['index'])} | {f['name']} | {f['units']} | "
+                     f"{f['meaning']} |")
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:

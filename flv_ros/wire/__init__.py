@@ -2,13 +2,15 @@
 
 Topic names and stamp arithmetic (:mod:`.topics`), the array layouts of the bundled
 topics (:mod:`.layouts`), the integrity digests that bind a message to its tick
-(:mod:`.digest`), the hand-written CDR codecs (:mod:`.cdr`), the per-tick input join of
-the estimator and the controller (:mod:`.tick_inputs`) and the node registry
-(:mod:`.nodes`).  Both :mod:`flv_ros.ros` (the nodes) and :mod:`flv_ros.bags` (recording,
-scoring) import it; it imports only :mod:`flv_ros.core`, numpy, rosbags (CDR of foreign
-encodings) and the standard library.
+(:mod:`.digest`) and the tick-marker topics that carry them (:mod:`.markers`), the
+hand-written CDR codecs (:mod:`.cdr`), the per-tick input joins of the estimator, the
+controller (:mod:`.tick_inputs`) and the plant (:mod:`.pair_join`), the decoders of
+bags of layout version 1 (:mod:`.legacy`) and the node registry (:mod:`.nodes`).  Both
+:mod:`flv_ros.ros` (the nodes) and :mod:`flv_ros.bags` (recording, scoring) import it;
+it imports only :mod:`flv_ros.core`, numpy, rosbags (CDR of foreign encodings) and the
+standard library.
 
-The package namespace gives the public names of the four contract modules, loaded on
+The package namespace gives the public names of the five contract modules, loaded on
 first use (so that ``flv_ros.wire.topics`` and ``flv_ros.wire.nodes`` stay importable
 with the standard library alone, e.g. from ``setup.py``): ``from flv_ros import wire``,
 then ``wire.TOPIC_TRUTH``, ``wire.v3_cdr``.
@@ -19,8 +21,8 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-_CONTRACT = ("topics", "layouts", "digest", "cdr")
-_MODULES = (*_CONTRACT, "tick_inputs", "nodes")
+_CONTRACT = ("topics", "layouts", "digest", "markers", "cdr")
+_MODULES = (*_CONTRACT, "legacy", "pair_join", "tick_inputs", "nodes")
 
 
 def __getattr__(name: str) -> Any:

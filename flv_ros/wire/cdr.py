@@ -12,7 +12,8 @@ Layout of a little-endian ``Vector3Stamped``: encapsulation (4 bytes), stamp sec
 nanosec (uint32), frame_id (uint32 length incl. NUL, bytes, NUL), padding to 8, then
 x, y, z (float64).  ``Float64MultiArray``: dims (uint32 count, then per dim label,
 padding to 4, size, stride), data_offset (uint32), data length (uint32), padding to 8,
-the float64 data.
+the float64 data; ``Int64MultiArray`` (the tick markers, :mod:`flv_ros.wire.markers`)
+is the same with int64 data.
 """
 
 from __future__ import annotations
@@ -35,6 +36,14 @@ from flv_ros.wire.layouts import (
     estimate_values,
     frequency_in_use_values,
     truth_values,
+)
+from flv_ros.wire.markers import (
+    COMMAND_MARKER_LAYOUT,
+    ESTIMATE_MARKER_LAYOUT,
+    INS_MARKER_LAYOUT,
+    INS_MARKER_SIZE,
+    TICK_MARKER_SIZE,
+    ins_marker_values,
 )
 from flv_ros.wire.topics import FRAME_ID
 
@@ -112,24 +121,39 @@ def _layout_cdr(layout: ArrayLayout) -> bytes:
 
 
 class ArrayCodec:
-    """Serialized ``Float64MultiArray`` messages of one layout and length."""
+    """Serialized ``Float64MultiArray`` (``dtype`` ``<f8``) or ``Int64MultiArray``
+    (``<i8``) messages of one layout and length."""
 
-    def __init__(self, layout: ArrayLayout, size: int):
+    def __init__(self, layout: ArrayLayout, size: int, dtype: str = "<f8"):
         head = _layout_cdr(layout) + _U32.pack(size)
         self.prefix = _ENCAP_LE + head + b"\x00" * ((-len(head)) % 8)
         self.size = size
+        self.dtype = dtype
 
     def encode(self, values: np.ndarray) -> bytes:
-        return self.prefix + np.ascontiguousarray(values, dtype="<f8").tobytes()
+        return self.prefix + np.ascontiguousarray(values, dtype=self.dtype).tobytes()
+
+
+_ARRAY_TYPES = {"<f8": "std_msgs/msg/Float64MultiArray", "<i8": "std_msgs/msg/Int64MultiArray"}
 
 
 def f64_from_cdr(raw: bytes) -> np.ndarray | None:
     """The ``data`` of a serialized ``Float64MultiArray`` (read-only float64 array);
     None if it is not one."""
+    return _array_from_cdr(raw, "<f8")
+
+
+def i64_from_cdr(raw: bytes) -> np.ndarray | None:
+    """The ``data`` of a serialized ``Int64MultiArray`` (read-only int64 array); None if
+    it is not one."""
+    return _array_from_cdr(raw, "<i8")
+
+
+def _array_from_cdr(raw: bytes, dtype: str) -> np.ndarray | None:
     try:
         if raw[:2] != b"\x00\x01":
-            msg = _foreign(raw, "std_msgs/msg/Float64MultiArray")
-            return np.asarray(msg.data, dtype=float)
+            msg = _foreign(raw, _ARRAY_TYPES[dtype])
+            return np.asarray(msg.data, dtype=dtype[1:])
         (ndim,) = _U32.unpack_from(raw, 4)
         if ndim > 64:
             return None
@@ -141,7 +165,7 @@ def f64_from_cdr(raw: bytes) -> np.ndarray | None:
         (n,) = _U32.unpack_from(raw, 4 + rel + 4)  # after data_offset
         rel += 8
         rel += (-rel) % 8
-        return np.frombuffer(raw, dtype="<f8", count=n, offset=4 + rel)
+        return np.frombuffer(raw, dtype=dtype, count=n, offset=4 + rel)
     except Exception:  # noqa: BLE001 - whatever it is, it is not a well-formed message
         return None
 
@@ -149,6 +173,9 @@ def f64_from_cdr(raw: bytes) -> np.ndarray | None:
 TRUTH_CODEC = ArrayCodec(TRUTH_LAYOUT, TRUTH_SIZE)
 ESTIMATE_CODEC = ArrayCodec(ESTIMATE_LAYOUT, ESTIMATE_SIZE)
 FREQUENCY_IN_USE_CODEC = ArrayCodec(FREQUENCY_IN_USE_LAYOUT, FREQUENCY_IN_USE_SIZE)
+INS_MARKER_CODEC = ArrayCodec(INS_MARKER_LAYOUT, INS_MARKER_SIZE, "<i8")
+ESTIMATE_MARKER_CODEC = ArrayCodec(ESTIMATE_MARKER_LAYOUT, TICK_MARKER_SIZE, "<i8")
+COMMAND_MARKER_CODEC = ArrayCodec(COMMAND_MARKER_LAYOUT, TICK_MARKER_SIZE, "<i8")
 
 
 def truth_cdr(truth) -> bytes:
@@ -156,9 +183,9 @@ def truth_cdr(truth) -> bytes:
     return TRUTH_CODEC.encode(truth_values(truth))
 
 
-def estimate_cdr(sample_t: float, k: int, outs) -> bytes:
-    """Serialized ``/flv/estimator/modes`` message at tick ``k``."""
-    return ESTIMATE_CODEC.encode(estimate_values(sample_t, k, outs))
+def estimate_cdr(sample_t: float, outs) -> bytes:
+    """Serialized ``/flv/estimator/modes`` message of the tick of time ``sample_t``."""
+    return ESTIMATE_CODEC.encode(estimate_values(sample_t, outs))
 
 
 def estimate_cdr_of(values: np.ndarray) -> bytes:
@@ -171,3 +198,19 @@ def estimate_cdr_of(values: np.ndarray) -> bytes:
 def frequency_in_use_cdr(k: int, t: float, omega_used) -> bytes:
     """Serialized ``/flv/controller/frequency_in_use`` message of tick ``k``."""
     return FREQUENCY_IN_USE_CODEC.encode(frequency_in_use_values(k, t, omega_used))
+
+
+def ins_marker_cdr(k: int, sample_k: int | None, rate=None, angle=None) -> bytes:
+    """Serialized ``/flv/ins/tick`` marker ``k``
+    (:func:`flv_ros.wire.markers.ins_marker_values`)."""
+    return INS_MARKER_CODEC.encode(ins_marker_values(k, sample_k, rate, angle))
+
+
+def estimate_marker_cdr(k: int, digest: int) -> bytes:
+    """Serialized ``/flv/estimator/tick`` marker: (tick ``k``, the estimate's digest)."""
+    return ESTIMATE_MARKER_CODEC.encode(np.array((k, digest), dtype=np.int64))
+
+
+def command_marker_cdr(k: int, digest: int) -> bytes:
+    """Serialized ``/flv/controller/tick`` marker: (tick ``k``, the command's digest)."""
+    return COMMAND_MARKER_CODEC.encode(np.array((k, digest), dtype=np.int64))

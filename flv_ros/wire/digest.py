@@ -4,16 +4,17 @@ All digests are CRC-32s (:func:`zlib.crc32`) of a tag, the tick and the float64 
 the values, so they are deterministic (the same run gives the same bag) and a message
 matches only if its tick and every value are the sender's, bit for bit.
 
-* INS tick marker ``k`` (``/flv/ins/tick``, a ``Vector3Stamped`` stamped t_k):
-  ``x`` = 1 when a sample went out on ``/flv/ins/rate`` and ``/flv/ins/angle`` for this
-  tick, 0 for a dropout; ``y`` = the tick of that sample's stamp (k - latency; the
-  previous sample's tick when the sensor is stuck; -1 when none); ``z`` =
+* INS tick marker ``k`` (``/flv/ins/tick``, :mod:`flv_ros.wire.markers`):
   :func:`marker_digest`: ``crc26(rate) * 2**26 + crc26(angle)`` (one 26-bit half per
-  topic, exact in float64), the CRC of the tick alone for a dropout.
+  topic, below 2**52: exact in the float64 of layout version 1 too), the CRC of the
+  tick alone for a dropout.
 * Command of tick ``k``: :func:`command_digest`, 26 bits of the CRC of (k, the pitch
   and yaw commands).
-* Estimate of tick ``k``: :func:`estimate_digest`, the full CRC-32 of (k, t_k, the 2 x 13
+* Estimate of tick ``k``: :func:`estimate_digest`, the full CRC-32 of (k, t_k, the
   values).
+
+The command's and the estimate's digests travel on their producers' tick markers
+(``/flv/controller/tick``, ``/flv/estimator/tick``), not in the physical messages.
 
 :func:`pair_ins_by_markers` is the consumers' pairing rule applied to recorded arrays
 (the live capture and the bag scoring), so both pair the samples as the nodes do.
@@ -21,14 +22,11 @@ matches only if its tick and every value are the sender's, bit for bit.
 
 from __future__ import annotations
 
-import math
 import struct
 import zlib
 from collections.abc import Sequence
 
 import numpy as np
-
-from flv_ros.wire.topics import stamp_ns_to_tick
 
 DIGEST_BITS = 26  # per topic; the two halves of the marker's vector.z (exact in float64)
 _DIGEST_MASK = (1 << DIGEST_BITS) - 1
@@ -60,15 +58,6 @@ def marker_digest(k: int, sample_k: int | None, rate: Sequence[float] | None = N
             | _crc(_TAG_ANGLE, k, sample_k, angle[0], angle[1]))
 
 
-def marker_vector(k: int, sample_k: int | None, rate: Sequence[float] | None = None,
-                  angle: Sequence[float] | None = None) -> tuple[float, float, float]:
-    """(x, y, z) of marker ``k`` announcing the (pitch, yaw) ``rate`` and ``angle``
-    samples stamped ``sample_k`` (None: dropout)."""
-    if sample_k is None:
-        return 0.0, -1.0, float(marker_digest(k, None))
-    return 1.0, float(sample_k), float(marker_digest(k, sample_k, rate, angle))
-
-
 def rate_matches(digest: int, k: int, sample_k: int, msg) -> bool:
     """Whether ``msg`` (y, z) is the ``/flv/ins/rate`` message marker ``k`` announces."""
     return digest >> DIGEST_BITS == _crc(_TAG_RATE, k, sample_k, msg.y, msg.z)
@@ -83,21 +72,6 @@ def command_digest(k: int, command: Sequence[float]) -> int:
     """The digest of the command answering tick ``k``: the low 26 bits of the CRC-32 of
     (tag, k, the pitch and yaw commands' float64 bits)."""
     return _crc(_TAG_COMMAND, k, k, command[0], command[1])
-
-
-def marker_of(msg, rate_hz: float) -> tuple[int, int | None, int] | None:
-    """(tick, sample tick or None, digest) of a decoded marker (``ns``, ``x``, ``y``,
-    ``z``); None if the marker is malformed."""
-    x, y, z = msg.x, msg.y, msg.z
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)) \
-            or x not in (0.0, 1.0) or not 0.0 <= z < MARKER_Z_MAX or z != math.floor(z):
-        return None
-    k = stamp_ns_to_tick(msg.ns, rate_hz)
-    if x == 0.0:
-        return k, None, int(z)
-    if y != math.floor(y) or y < 0 or y > k:
-        return None
-    return k, int(y), int(z)
 
 
 def _half(digest: int, tag: int) -> int:

@@ -6,10 +6,9 @@ first ``data_offset`` values are the sample header (time t_k in s and tick k as 
 exact below 2**53), then ``data[offset + plane * n_fields + field]``.  Everything is
 float64 and copied verbatim, so a value survives a message round trip bit for bit.
 
-The estimate's header also holds its digest (:func:`flv_ros.wire.digest.estimate_digest`);
-bags recorded before the digest carry the legacy layout (``LEGACY_ESTIMATE_*``: header
-(t_k, k), then the same array), read by :func:`estimate_offset` and
-:func:`upgraded_estimate`.
+The estimate carries physical values only: its header is t_k alone, its (plane,
+quantity, mode) dimensions are labelled; the layouts of bags recorded before (layout
+version 1) are :mod:`flv_ros.wire.legacy`'s.
 """
 
 from __future__ import annotations
@@ -24,7 +23,7 @@ import numpy as np
 from flv_ros.core.estimator import EstimatorOutput
 from flv_ros.core.plant import PlantTruth
 from flv_ros.wire.digest import estimate_digest
-from flv_ros.wire.topics import TOPIC_ESTIMATE, TOPIC_FREQUENCY_IN_USE, TOPIC_TRUTH
+from flv_ros.wire.topics import TOPIC_ESTIMATE, TOPIC_FREQUENCY_IN_USE, TOPIC_TRUTH, tick_time
 
 
 @dataclass(frozen=True)
@@ -115,91 +114,85 @@ def truth_from_message(msg: Any) -> PlantTruth:
 
 
 # ------------------------------------------------------------------ estimator
-# /flv/estimator/modes: data[0:3] = (t_k s, k, digest) of the tick; then a (plane, field)
-# array, fields ESTIMATE_FIELDS.  The digest binds the message to its tick and values, so
-# the controller tells the estimator's estimate from a foreign one stamped with the tick.
-ESTIMATE_HEADER = ("t", "k", "digest")
-ESTIMATE_FIELDS = (
-    "omega_hat1", "omega_hat2", "omega_hat3", "amplitude1", "amplitude2", "amplitude3",
-    "snr_db1", "snr_db2", "snr_db3", "lock1", "lock2", "lock3", "rejected",
-)
+# /flv/estimator/modes: data[0] = t_k (s) of the tick; then a (plane, quantity, mode)
+# array of physical values only, each dimension labelled with its entries and units, so
+# ``ros2 topic echo`` reads without a document.  The tick is round(t_k rate_hz); the
+# digest that binds the message to the estimator travels on /flv/estimator/tick
+# (:mod:`flv_ros.wire.markers`).  Bags of layout version 1 (digest at data[2], 13 fields
+# per plane): :mod:`flv_ros.wire.legacy`.
+ESTIMATE_HEADER = ("t",)
+ESTIMATE_QUANTITIES = ("omega_hat", "amplitude", "snr_db", "lock")
+ESTIMATE_FIELDS = tuple(f"{q}{j}" for q in ESTIMATE_QUANTITIES for j in (1, 2, 3))
 ESTIMATE_OFFSET = len(ESTIMATE_HEADER)
 NF_ESTIMATE = len(ESTIMATE_FIELDS)
 ESTIMATE_SIZE = ESTIMATE_OFFSET + 2 * NF_ESTIMATE
-ESTIMATE_DIGEST = 2  # index of the digest in data
-LEGACY_ESTIMATE_OFFSET = 2  # bags recorded before the digest: data[0:2] = (t_k, k)
-LEGACY_ESTIMATE_SIZE = LEGACY_ESTIMATE_OFFSET + 2 * NF_ESTIMATE
-ESTIMATE_LAYOUT = plane_layout(ESTIMATE_OFFSET, NF_ESTIMATE)
+ESTIMATE_LAYOUT = ArrayLayout((
+    ("plane [pitch, yaw] (data[0] = t_k, s)", 2, 2 * NF_ESTIMATE),
+    ("quantity [omega_hat rad/s, amplitude rad/s, snr_db dB, lock 1/0]", 4, NF_ESTIMATE),
+    ("mode [1, 2, 3]", 3, 3),
+), ESTIMATE_OFFSET)
 
 
-def estimate_values(sample_t: float, k: int, outs: Sequence[EstimatorOutput]) -> np.ndarray:
-    """The ``/flv/estimator/modes`` data of both planes' outputs at tick ``k`` (with the
-    digest, :func:`flv_ros.wire.digest.estimate_digest`)."""
+def estimate_values(sample_t: float, outs: Sequence[EstimatorOutput]) -> np.ndarray:
+    """The ``/flv/estimator/modes`` data of both planes' outputs for the tick of time
+    ``sample_t``: ``[t, (omega_hat, amplitude, snr_db, lock) x 3 modes per plane]``."""
     out = np.empty(ESTIMATE_SIZE)
-    out[0], out[1] = float(sample_t), float(k)
+    out[0] = float(sample_t)
     a = out[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
     for i, o in enumerate(outs):
         a[i, 0:3] = o.omega_hat
         a[i, 3:6] = o.amplitude
         a[i, 6:9] = o.snr_db
         a[i, 9:12] = o.lock
-        a[i, 12] = o.rejected
-    out[ESTIMATE_DIGEST] = estimate_digest(int(k), out[0], out[ESTIMATE_OFFSET:])
     return out
 
 
-def estimate_verifies(msg: Any) -> bool:
-    """Whether an estimate (message or data) has the current layout and carries the
-    digest of its own tick, time and values (the controller's rule for taking it)."""
-    d = array_data(msg)
+def estimate_tick(d: np.ndarray, rate_hz: float) -> int:
+    """Tick of an estimate's data: ``round(t_k rate_hz)`` (-1 if ``t`` is not finite or
+    negative)."""
+    t = float(d[0])
+    return int(round(t * rate_hz)) if math.isfinite(t) and t >= 0 else -1
+
+
+def estimate_problem(d: np.ndarray, rate_hz: float) -> str:
+    """Why an estimate's data is unusable: ``shape`` (wrong length, or ``t`` not the time
+    of a tick), ``nonfinite``, or ``""``."""
     if d.size != ESTIMATE_SIZE:
-        return False
-    k = d[1]
-    if not (math.isfinite(k) and k == math.floor(k) and 0 <= k < 2**62):
-        return False
-    return float(d[ESTIMATE_DIGEST]) == estimate_digest(int(k), float(d[0]),
-                                                        d[ESTIMATE_OFFSET:])
+        return "shape"
+    if not np.isfinite(d).all():
+        return "nonfinite"
+    k = estimate_tick(d, rate_hz)
+    if k < 0 or d[0] != tick_time(k, rate_hz):
+        return "shape"
+    return ""
 
 
-def estimate_offset(size: int) -> int:
-    """``data_offset`` of an estimate of ``size`` values: the current or the legacy layout
-    (ValueError for any other size)."""
-    if size == ESTIMATE_SIZE:
-        return ESTIMATE_OFFSET
-    if size == LEGACY_ESTIMATE_SIZE:
-        return LEGACY_ESTIMATE_OFFSET
-    raise ValueError(f"estimate message has {size} values, expected {ESTIMATE_SIZE} "
-                     f"(or {LEGACY_ESTIMATE_SIZE} before the digest)")
-
-
-def upgraded_estimate(d: np.ndarray) -> np.ndarray:
-    """A legacy estimate's data (no digest) in the current layout, with its digest."""
-    d = np.asarray(d, dtype=float)
-    if d.size != LEGACY_ESTIMATE_SIZE:
-        raise ValueError(f"legacy estimate has {d.size} values, expected "
-                         f"{LEGACY_ESTIMATE_SIZE}")
-    out = np.empty(ESTIMATE_SIZE)
-    out[0:2] = d[0:2]
-    out[ESTIMATE_OFFSET:] = d[LEGACY_ESTIMATE_OFFSET:]
-    out[ESTIMATE_DIGEST] = estimate_digest(int(d[1]), float(d[0]), out[ESTIMATE_OFFSET:])
-    return out
+def estimate_digest_of(k: int, d: np.ndarray) -> int:
+    """The digest of tick ``k``'s estimate data ``d``, carried by /flv/estimator/tick:
+    :func:`flv_ros.wire.digest.estimate_digest` of (k, t, the 24 values)."""
+    return estimate_digest(int(k), float(d[0]), d[ESTIMATE_OFFSET:])
 
 
 def estimator_outputs_from(msg: Any) -> list[EstimatorOutput]:
-    """Rebuild both planes' :class:`EstimatorOutput` (read-only arrays), bit for bit, from
-    an estimate of the current layout (or the legacy one, without the digest)."""
+    """Rebuild both planes' :class:`EstimatorOutput` (read-only arrays, ``rejected`` 0:
+    the count is on /diagnostics), bit for bit, from an estimate (message or data)."""
     d = array_data(msg)
-    off = estimate_offset(d.size)
-    if d.flags.writeable:  # a message's own buffer: copy (a decoded one is read-only)
-        d = d.copy()
-        d.flags.writeable = False
-    a = d[off:].reshape(2, NF_ESTIMATE)
+    if d.size != ESTIMATE_SIZE:
+        raise ValueError(f"estimate message has {d.size} values, expected {ESTIMATE_SIZE}")
+    return outputs_from_rows(d[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE))
+
+
+def outputs_from_rows(a: np.ndarray, rejected: Sequence[int] = (0, 0)) -> list[EstimatorOutput]:
+    """Both planes' outputs from (2, >= 12) rows (omega_hat, amplitude, snr_db, lock)."""
+    if a.flags.writeable:  # a message's own buffer: copy (a decoded one is read-only)
+        a = a.copy()
+        a.flags.writeable = False
     outs = []
     for i in (0, 1):
         lock = a[i, 9:12] > 0.5
         lock.flags.writeable = False
         outs.append(EstimatorOutput(a[i, 0:3], a[i, 3:6], lock, a[i, 6:9],
-                                    rejected=int(a[i, 12])))
+                                    rejected=int(rejected[i])))
     return outs
 
 

@@ -21,6 +21,7 @@ from flv_ros.wire import topics as t
 
 VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
 FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
+INT64_ARRAY = "std_msgs/msg/Int64MultiArray"
 
 
 @dataclass(frozen=True)
@@ -45,11 +46,12 @@ NODES: tuple[NodeSpec, ...] = (
         (t.TOPIC_DEFLECTION, VECTOR3_STAMPED), _DIAG)),
     NodeSpec("ins", True, (
         (t.TOPIC_INS_RATE, VECTOR3_STAMPED), (t.TOPIC_INS_ANGLE, VECTOR3_STAMPED),
-        (t.TOPIC_INS_TICK, VECTOR3_STAMPED), _DIAG)),
-    NodeSpec("estimator", True, ((t.TOPIC_ESTIMATE, FLOAT64_ARRAY), _DIAG)),
+        (t.TOPIC_INS_TICK, INT64_ARRAY), _DIAG)),
+    NodeSpec("estimator", True, (
+        (t.TOPIC_ESTIMATE, FLOAT64_ARRAY), (t.TOPIC_ESTIMATE_TICK, INT64_ARRAY), _DIAG)),
     NodeSpec("controller", True, (
-        (t.TOPIC_COMMAND, VECTOR3_STAMPED), (t.TOPIC_FREQUENCY_IN_USE, FLOAT64_ARRAY),
-        _DIAG)),
+        (t.TOPIC_COMMAND, VECTOR3_STAMPED), (t.TOPIC_COMMAND_TICK, INT64_ARRAY),
+        (t.TOPIC_FREQUENCY_IN_USE, FLOAT64_ARRAY), _DIAG)),
     NodeSpec("recorder", False, ()),
     NodeSpec("graph", False, ()),  # the four loop nodes composed in one process
 )

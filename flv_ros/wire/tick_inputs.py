@@ -13,9 +13,11 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-from flv_ros.wire.cdr import Stamped3, f64_from_cdr, v3_from_cdr
-from flv_ros.wire.digest import angle_matches, marker_digest, marker_of, rate_matches
-from flv_ros.wire.layouts import array_problem, estimate_verifies
+from flv_ros.wire.cdr import Stamped3, f64_from_cdr, i64_from_cdr, v3_from_cdr
+from flv_ros.wire.digest import angle_matches, marker_digest, rate_matches
+from flv_ros.wire.layouts import estimate_digest_of, estimate_problem, estimate_tick
+from flv_ros.wire.markers import ins_marker_of, tick_marker_of
+from flv_ros.wire.pair_join import PairJoin
 
 FUTURE_TICKS = 2  # a marker further ahead than this (beyond the tick due) is "future"
 MAX_PENDING = 50  # markers waiting for a sample that never comes: the oldest is given up
@@ -32,15 +34,16 @@ class TickInputs:
     """The inputs of one tick of the estimator or the controller, joined deterministically.
 
     The INS publishes, per tick k, its sample on ``/flv/ins/rate`` and ``/flv/ins/angle``
-    (unless it delivers none: a dropout) and then the marker ``/flv/ins/tick`` (stamp
-    t_k; which sample tick went out, if any, and the tick's digest, see
-    :func:`flv_ros.wire.digest.marker_digest`).  The marker clocks the consumer: tick k
+    (unless it delivers none: a dropout) and then the marker ``/flv/ins/tick`` (``[k,
+    sample_k, digest]``: which sample tick went out, if any, and the tick's digest, see
+    :mod:`flv_ros.wire.markers`).  The marker clocks the consumer: tick k
     is emitted once a marker k that verifies is held: a dropout marker carrying the
     digest of its tick, or a delivered one together with the rate (and angle) message
     stamped s whose values match its digest; with ``estimate="join"`` also
-    ``/flv/estimator/modes`` of tick k.  Nothing depends on arrival order across topics
-    or on the wall clock, so a lockstep run is deterministic, and a dropout still
-    produces tick k (sample None).
+    ``/flv/estimator/modes`` of tick k (t = t_k), taken once the estimator's marker
+    ``/flv/estimator/tick`` of tick k carries its digest (:class:`PairJoin`).  Nothing
+    depends on arrival order across topics or on the wall clock, so a lockstep run is
+    deterministic, and a dropout still produces tick k (sample None).
 
     Foreign input cannot take the INS's place: a foreign marker or sample only becomes
     part of tick k if it reproduces the INS's digest, so a message stamped with a tick
@@ -58,10 +61,11 @@ class TickInputs:
     stream.  A real sample with NaN (the ``ins_nonfinite`` fault) is announced by its
     marker and reaches the core's input guard, which rejects it exactly as offline.
 
-    An estimate is taken only if it carries the digest of its own tick and values
-    (:func:`flv_ros.wire.layouts.estimate_verifies`; ``unverified`` otherwise), so a
-    foreign estimate stamped with a pending tick never takes the estimator's place; of
-    the estimates of one tick the first that verifies is used, later ones are ``stale``.
+    An estimate is taken only once a marker of its tick carries the digest of its tick
+    and values (:func:`flv_ros.wire.layouts.estimate_digest_of`; estimates and markers
+    left unmatched are ``unverified``), so a foreign estimate stamped with a pending
+    tick never takes the estimator's place; of the estimates of one tick the first that
+    verifies is used, later ones are ``stale``.
     ``estimate="latest"`` (real time): the newest verified estimate received is used,
     the controller never waits for the estimator.  ``now`` (real time) gives steady
     seconds, so that after a gap the tick due advances with the wall clock.
@@ -69,14 +73,15 @@ class TickInputs:
 
     def __init__(
         self, rate_hz: float, callback: Callable[[int, Any, Any, Any], None], *,
-        angle: bool, estimate: str = "none", estimate_size: int = 0,
+        angle: bool, estimate: str = "none",
         now: Callable[[], float] | None = None, max_queue: int = 10000,
     ):
         self.rate_hz = float(rate_hz)
         self._cb = callback
         self._use_angle = angle
         self._estimate = estimate  # none | join | latest
-        self._est_size = estimate_size
+        self._est_join = PairJoin(estimate_digest_of, lambda _what, n: self._reject(
+            "unverified", n))
         self._now = now
         self._max = max_queue
         self._pending: dict[int, list[tuple[int | None, int]]] = {}  # tick -> markers
@@ -109,8 +114,8 @@ class TickInputs:
         self.lost = 0
         self._horizon = int(self.rate_hz)  # one second of ticks
 
-    def _reject(self, reason: str) -> None:
-        self.foreign[reason] += 1
+    def _reject(self, reason: str, n: int = 1) -> None:
+        self.foreign[reason] += n
 
     def _due(self) -> int:
         """The newest tick that may legitimately be announced now (real time: plus the
@@ -124,8 +129,7 @@ class TickInputs:
     # ------------------------------------------------------------ inputs
     def on_marker(self, raw: bytes) -> None:
         """A serialized ``/flv/ins/tick`` message."""
-        msg = v3_from_cdr(raw)
-        mk = None if msg is None else marker_of(msg, self.rate_hz)
+        mk = ins_marker_of(i64_from_cdr(raw))
         if mk is None:
             self._reject("shape")
             return
@@ -184,28 +188,43 @@ class TickInputs:
             self._wake(msg)
             self._pump()
 
+    def _estimate_tick_problem(self, k: int) -> str:
+        """Why an estimate or estimator marker of tick ``k`` cannot be taken now."""
+        newest = self._latest_k if self._estimate == "latest" else self.last_tick
+        if k <= newest:
+            return "stale"
+        if self.last_marker >= 0 and k > self._due():
+            return "future"
+        return ""
+
     def on_estimate(self, raw: bytes) -> None:
         """A serialized ``/flv/estimator/modes`` message (kept as its data array)."""
         msg = f64_from_cdr(raw)
-        why = "shape" if msg is None else array_problem(msg, self._est_size)
+        why = "shape" if msg is None else estimate_problem(msg, self.rate_hz)
+        k = -1 if why else estimate_tick(msg, self.rate_hz)
+        why = why or self._estimate_tick_problem(k)
         if why:
             self._reject(why)
             return
-        k = int(msg[1])
-        newest = self._latest_k if self._estimate == "latest" else self.last_tick
-        if k <= newest:
-            self._reject("stale")
+        self._take_estimate(k, self._est_join.on_payload(k, msg))
+
+    def on_estimate_marker(self, raw: bytes) -> None:
+        """A serialized ``/flv/estimator/tick`` message."""
+        mk = tick_marker_of(i64_from_cdr(raw))
+        why = "shape" if mk is None else self._estimate_tick_problem(mk[0])
+        if why:
+            self._reject(why)
             return
-        if self.last_marker >= 0 and k > self._due():
-            self._reject("future")
-            return
-        if not estimate_verifies(msg):  # not the estimator's: no digest of its values
-            self._reject("unverified")
+        self._take_estimate(mk[0], self._est_join.on_marker(*mk))
+
+    def _take_estimate(self, k: int, est: Any) -> None:
+        """The estimate of tick ``k`` once verified (None: not yet)."""
+        if est is None:
             return
         if self._estimate == "latest":
-            self.latest_estimate, self._latest_k = msg, k
+            self.latest_estimate, self._latest_k = est, k
             return
-        self._put(self._ests, msg)
+        self._put(self._ests, est)
         self._pump()
 
     def _put(self, q: deque, msg: Any) -> None:
@@ -303,14 +322,15 @@ class TickInputs:
                 continue
             est = None
             if self._estimate == "join":
-                while self._ests and int(self._ests[0][1]) < k:
+                while self._ests and self._est_k(self._ests[0]) < k:
                     self._ests.popleft()
                     self._reject("stale")
                 if not self._ests:
                     if not self._stalled():
                         return
                     self.lost += 1  # produce the tick without an estimate
-                elif int(self._ests[0][1]) > k:  # cannot be ours (ours come in order)
+                    self._est_join.drop_through(k)
+                elif self._est_k(self._ests[0]) > k:  # cannot be ours (ours come in order)
                     self._ests.popleft()
                     self._reject("future")
                     continue
@@ -335,6 +355,9 @@ class TickInputs:
                 continue
             self.last_tick = k
             self._cb(k, rate, angle, est)
+
+    def _est_k(self, est: Any) -> int:
+        return estimate_tick(est, self.rate_hz)
 
     def _stalled(self) -> bool:
         """The head tick waits in vain: ``MAX_PENDING`` later ticks have a marker that

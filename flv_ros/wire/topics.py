@@ -8,11 +8,14 @@ with :func:`tick_time` (``k * (1 / rate_hz)``, exactly as
 :class:`flv_ros.core.plant.Plant` computes it).
 
 Axis conventions (REP 103): a per-plane scalar pair travels in a ``Vector3`` as
-``y = pitch``, ``z = yaw`` (``x`` = roll, unused, 0).
+``y = pitch``, ``z = yaw`` (``x`` = roll, unused, 0).  The physical topics carry
+nothing else: the integrity digests travel on the tick-marker topics
+(:mod:`flv_ros.wire.markers`).
 """
 
 from __future__ import annotations
 
+LAYOUT_VERSION = 2  # msg_schemas/topics.yaml ``version``; bags of version 1: wire.legacy
 PLANES = ("pitch", "yaw")
 FRAME_ID = "flv_body"  # body frame of the vehicle, x forward, y/z pitch/yaw axes
 
@@ -25,6 +28,8 @@ TOPIC_INS_ANGLE = "/flv/ins/angle"
 TOPIC_ESTIMATE = "/flv/estimator/modes"
 TOPIC_COMMAND = "/flv/controller/command"
 TOPIC_INS_TICK = "/flv/ins/tick"
+TOPIC_ESTIMATE_TICK = "/flv/estimator/tick"
+TOPIC_COMMAND_TICK = "/flv/controller/tick"
 TOPIC_FREQUENCY_IN_USE = "/flv/controller/frequency_in_use"
 
 
