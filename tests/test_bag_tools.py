@@ -38,6 +38,23 @@ def test_metrics_equal_sim_summary(tmp_path, capsys, mode):
     assert printed == sim  # equal values (lockstep graph == offline loop)
 
 
+def test_legacy_v1_bag_scores_as_today_s(tmp_path, capsys):
+    """A bag of layout version 1 (digests inside the physical messages; tests/data/
+    legacy_v1, the golden bag recorded before version 2) scores with ``flv-ros bag
+    metrics`` to exactly the summary of today's bag of the same run, and exports with
+    its own column names."""
+    legacy = BAG.parent / "legacy_v1" / "golden_none"
+    assert cli(["bag", "metrics", str(legacy)]) == 0
+    old = json.loads(capsys.readouterr().out)
+    assert cli(["bag", "metrics", str(BAG)]) == 0
+    assert old == json.loads(capsys.readouterr().out)
+    assert cli(["bag", "export", str(legacy), "--out", str(tmp_path / "csv"), "--topics",
+                "/flv/estimator/modes"]) == 0
+    with open(tmp_path / "csv" / "flv__estimator__modes.csv", newline="") as f:
+        head = next(csv.reader(f))
+    assert head[:4] == ["log_time_ns", "t", "k", "digest"] and "yaw.rejected" in head
+
+
 def test_info_shows_topics_qos_and_run(capsys):
     assert cli(["bag", "info", str(BAG)]) == 0
     out = capsys.readouterr().out
@@ -65,6 +82,11 @@ def test_export_csv_round_trips_values(tmp_path, capsys):
         head = next(csv.reader(f))
     assert head[:4] == ["log_time_ns", "t", "k", "flight_time"] and "yaw.omega1" in head
     assert (out / "diagnostics.csv").exists()
+    with open(out / "flv__estimator__modes.csv", newline="") as f:
+        head = next(csv.reader(f))
+    assert head[:3] == ["log_time_ns", "t", "pitch.omega_hat1"] and "yaw.lock3" in head
+    with open(out / "flv__ins__tick.csv", newline="") as f:
+        assert next(csv.reader(f)) == ["log_time_ns", "k", "sample_k", "digest"]
     assert cli(["bag", "export", str(BAG), "--out", str(tmp_path / "one"), "--topics",
                 "/flv/controller/command"]) == 0
     assert [p.name for p in (tmp_path / "one").iterdir()] == ["flv__controller__command.csv"]

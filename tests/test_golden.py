@@ -63,6 +63,7 @@ def test_golden_bag_second_reader(golden):
     n = len(run.result.t)
     for topic in ("/clock", "/flv/plant/truth", "/flv/ins/rate", "/flv/ins/angle",
                   "/flv/estimator/modes", "/flv/controller/command", "/flv/plant/deflection",
+                  "/flv/ins/tick", "/flv/estimator/tick", "/flv/controller/tick",
                   *(["/flv/controller/frequency_in_use"] if mode == "proposed" else [])):
         assert mc[topic]["count"] == n, topic
         assert mc[topic]["increasing"], topic
@@ -70,6 +71,8 @@ def test_golden_bag_second_reader(golden):
         assert mc.get("/flv/controller/frequency_in_use", {"count": 0})["count"] == 0
     assert mc["/flv/ins/rate"]["type"] == "geometry_msgs/msg/Vector3Stamped"
     assert mc["/flv/plant/truth"]["type"] == "std_msgs/msg/Float64MultiArray"
+    for marker in ("/flv/ins/tick", "/flv/estimator/tick", "/flv/controller/tick"):
+        assert mc[marker]["type"] == "std_msgs/msg/Int64MultiArray", marker  # layout v2
 
 
 def test_regression_report_names_topic_and_size(golden):

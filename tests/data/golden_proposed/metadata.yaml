@@ -4,36 +4,37 @@ rosbag2_bagfile_information:
   custom_data:
     flv_ros.duration_s: '6.0'
     flv_ros.format: '1'
-    flv_ros.git_commit: 286460ad56b53035e89e3773bdca796d8f5d9f4f+dirty
+    flv_ros.git_commit: 0d5f8bb55529fce5bf59f7af3326be32c9761759+dirty
     flv_ros.graph_diagnostics: '{"controller": {"commands": "3000", "degraded": "false",
       "degraded_ticks": "0", "fade": "1.0", "foreign_future": "0", "foreign_nonfinite":
       "0", "foreign_shape": "0", "foreign_stale": "0", "foreign_unverified": "0",
-      "inputs_matched": "false", "instance": "13506-524769429811", "last_tick": "2999",
-      "matched:/flv/controller/command": "1", "max_tick_ms": "136.368", "mean_tick_us":
-      "1513.1", "needs_estimator": "true", "outputs_matched": "true", "overruns":
-      "408", "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
+      "inputs_matched": "false", "instance": "20801-1488101666593", "last_tick": "2999",
+      "matched:/flv/controller/command": "1", "max_tick_ms": "35.355", "mean_tick_us":
+      "2110.6", "needs_estimator": "true", "outputs_matched": "true", "overruns":
+      "1067", "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
       "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0",
       "timing": "lockstep", "vibration_control": "proposed", "watchdog_ticks": "0"},
       "estimator": {"foreign_future": "0", "foreign_nonfinite": "0", "foreign_shape":
       "0", "foreign_stale": "0", "foreign_unverified": "0", "inputs_matched": "false",
-      "instance": "13508-525359164343", "last_tick": "2999", "lock_acquired": "6",
+      "instance": "20803-1486802864868", "last_tick": "2999", "lock_acquired": "6",
       "lock_lost": "1", "locked_pitch": "2", "locked_yaw": "3", "matched:/flv/estimator/modes":
-      "2", "max_tick_ms": "15.26", "mean_tick_us": "403.5", "outputs_matched": "true",
-      "overruns": "81", "rate_hz": "500.0", "ready": "false", "rejected_future": "0",
-      "rejected_missing": "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale":
-      "0", "ticks": "3000", "timing": "lockstep"}, "ins": {"dropouts": "0", "inputs_matched":
-      "false", "instance": "13510-524338520094", "matched:/flv/ins/angle": "2", "matched:/flv/ins/rate":
-      "3", "matched:/flv/ins/tick": "3", "max_tick_ms": "16.657", "mean_tick_us":
-      "647.4", "outputs_matched": "true", "overruns": "148", "rate_hz": "500.0", "ready":
-      "false", "rejected_future": "0", "rejected_nonfinite": "0", "rejected_shape":
-      "0", "rejected_stale": "0", "samples": "3000", "ticks": "3000", "timing": "lockstep"},
-      "plant": {"command_clamps": "0", "commands": "3000", "inputs_matched": "true",
-      "instance": "13512-524951360819", "late_commands": "0", "matched:/flv/plant/truth":
-      "2", "n_ticks": "3000", "outputs_matched": "true", "overruns": "0", "rate_hz":
-      "500.0", "ready": "true", "rejected_future": "0", "rejected_nonfinite": "0",
-      "rejected_stale": "0", "rejected_unverified": "0", "restarts": "0", "servo_clamps":
-      "0", "state": "done", "tick": "2999", "timing": "lockstep"}}'
-    flv_ros.parameters: "# file: /work/main/config/flv_ros.yaml\n# Default parameters
+      "2", "max_tick_ms": "13.334", "mean_tick_us": "570.7", "outputs_matched": "true",
+      "overruns": "200", "rate_hz": "500.0", "ready": "false", "rejected_future":
+      "0", "rejected_missing": "0", "rejected_nonfinite": "0", "rejected_shape": "0",
+      "rejected_stale": "0", "ticks": "3000", "timing": "lockstep"}, "ins": {"dropouts":
+      "0", "inputs_matched": "false", "instance": "20805-1486866012799", "matched:/flv/ins/angle":
+      "2", "matched:/flv/ins/rate": "3", "matched:/flv/ins/tick": "3", "max_tick_ms":
+      "13.395", "mean_tick_us": "844.4", "outputs_matched": "true", "overruns": "361",
+      "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_nonfinite":
+      "0", "rejected_shape": "0", "rejected_stale": "0", "samples": "3000", "ticks":
+      "3000", "timing": "lockstep"}, "plant": {"command_clamps": "0", "commands":
+      "3000", "foreign_markers": "0", "inputs_matched": "true", "instance": "20807-1483887830493",
+      "late_commands": "0", "matched:/flv/plant/truth": "2", "n_ticks": "3000", "outputs_matched":
+      "true", "overruns": "0", "rate_hz": "500.0", "ready": "true", "rejected_future":
+      "0", "rejected_nonfinite": "0", "rejected_stale": "0", "rejected_unverified":
+      "0", "restarts": "0", "servo_clamps": "0", "state": "done", "tick": "2999",
+      "timing": "lockstep"}}'
+    flv_ros.parameters: "# file: /work/wt/wire/config/flv_ros.yaml\n# Default parameters
       of the flv_ros nodes (ROS 2 parameter file layout).\n#   ros2 run flv_ros plant
       --ros-args --params-file config/flv_ros.yaml\n#   flv-ros node plant --ros-args
       --params-file config/flv_ros.yaml\n#   flv-ros launch --params config/flv_ros.yaml\n\
@@ -53,14 +54,14 @@ rosbag2_bagfile_information:
       \  ros__parameters:\n    vibration_control: none # none | proposed | notch |
       adaptive-notch (as registered)\n"
     flv_ros.rate_hz: '500.0'
-    flv_ros.recorder: '{"bag_path": "/work/main/tests/data/golden_proposed", "chunk_kb":
+    flv_ros.recorder: '{"bag_path": "/work/wt/wire/tests/data/golden_proposed", "chunk_kb":
       256, "compression": "zstd", "contract_file": "", "discovery_period_s": 0.2,
       "duration_s": 6.0, "executor": "events", "flush_interval_s": 0.5, "min_free_mb":
-      50.0, "params_files": "/work/main/config/flv_ros.yaml", "qos_depth": 1000, "queue_depth":
-      5000, "rate_hz": 500.0, "record_all": false, "scenario_file": "", "storage":
-      "mcap", "timing": "lockstep", "topics": "", "vehicle_file": "", "vibration_control":
-      "proposed"}'
-    flv_ros.scenario_file: /work/main/flv_ros/data/scenario_default.yaml
+      50.0, "params_files": "/work/wt/wire/config/flv_ros.yaml", "qos_depth": 1000,
+      "queue_depth": 5000, "rate_hz": 500.0, "record_all": false, "scenario_file":
+      "", "storage": "mcap", "timing": "lockstep", "topics": "", "vehicle_file": "",
+      "vibration_control": "proposed"}'
+    flv_ros.scenario_file: /work/wt/wire/flv_ros/data/scenario_default.yaml
     flv_ros.scenario_yaml: "# Default scenario: 20 s through max-q with time-varying
       bending frequencies.\n# Times are scenario seconds (0 = start of the run); angles
       in rad.\nname: maxq-20s\nduration_s: 20.0\nflight_time_start_s: 60.0     # flight
@@ -76,7 +77,7 @@ rosbag2_bagfile_information:
       per tick)\nsensor:\n  rate_noise_rad_s: 2.0e-4\n  angle_noise_rad: 2.0e-5\n\
       \  rate_bias_rad_s: 0.0\n  quantization_rad_s: 0.0\n  latency_samples: 0\n"
     flv_ros.timing_mode: lockstep
-    flv_ros.vehicle_file: /work/main/flv_ros/data/vehicle_default.yaml
+    flv_ros.vehicle_file: /work/wt/wire/flv_ros/data/vehicle_default.yaml
     flv_ros.vehicle_yaml: "# Default vehicle of flv_ros: a two-stage-class flexible
       launch vehicle, first-stage\n# flight from lift-off to burnout.  Sized after
       the public references of DESIGN.md §2\n# (Greensite's NASA CR-832 vehicle: first
@@ -111,26 +112,45 @@ rosbag2_bagfile_information:
       -13.5, -14.0, -14.5, -15.0, -15.0, -14.5, -14.0, -13.5]   # m, + aft\n  C_T:
       [1.0e6, 1.02e6, 1.05e6, 1.09e6, 1.1e6, 1.12e6, 1.14e6, 1.15e6, 1.15e6]  # N/rad\n\
       \  d_x: [18.0, 18.2, 18.5, 18.8, 19.0, 19.3, 19.6, 20.0, 20.3]             #
-      m, + aft\nmodes:\n  pitch:\n    - omega: [16.5, 17.2, 17.9, 18.5, 18.9, 20.5,
-      23.5, 27.5, 31.8]\n      zeta: 0.005\n      sigma: [-0.125, -0.134, -0.144,
-      -0.154, -0.160, -0.170, -0.182, -0.193, -0.203]\n      f: 1.0\n      K: 6.0\n\
-      \    - omega: [44.0, 45.0, 46.0, 46.8, 47.5, 49.0, 51.5, 54.0, 57.0]\n     \
-      \ zeta: 0.008\n      sigma: [0.30, 0.31, 0.32, 0.33, 0.34, 0.35, 0.36, 0.37,
-      0.38]\n      f: 1.0\n      K: 9.0\n    - omega: [88.0, 90.0, 92.0, 93.5, 94.5,
-      97.0, 100.0, 104.0, 108.0]\n      zeta: 0.010\n      sigma: [0.45, 0.46, 0.47,
-      0.48, 0.49, 0.50, 0.51, 0.52, 0.53]\n      f: 1.0\n      K: 16.0\n  yaw:\n \
-      \   - omega: [16.6, 17.3, 18.0, 18.6, 19.0, 20.6, 23.6, 27.6, 31.9]\n      zeta:
-      0.005\n      sigma: [-0.125, -0.134, -0.144, -0.154, -0.160, -0.170, -0.182,
-      -0.193, -0.203]\n      f: 1.0\n      K: 6.0\n    - omega: [44.2, 45.2, 46.2,
-      47.0, 47.7, 49.2, 51.7, 54.2, 57.2]\n      zeta: 0.008\n      sigma: [0.30,
+      m, + aft\n# Sources of the modal numbers (issue 13):\n#   mode 1: omega 16.5
+      -> 31.8 rad/s (18.9 at 72 s), zeta 0.005, sigma 0.125 -> 0.203 rad/m:\n#   \
+      \  Greensite's NASA CR-832 benchmark vehicle (DESIGN.md §2).\n#   modes 2, 3:
+      omega from the published three-mode vehicle (16.0 / 46.5 / 93.9 rad/s)\n#  \
+      \   shifted to this vehicle (44 / 88 rad/s at lift-off) and rising with the
+      burn\n#     (assumed).  zeta 0.008 / 0.010: assumed (higher modes slightly better
+      damped).\n#   sigma_2, sigma_3 (0.30 -> 0.38, 0.45 -> 0.53 rad/m): ASSUMED,
+      no public source.  For\n#     comparison, a uniform free-free beam normalised
+      to unit deflection at the gimbal has\n#     end-station slopes in the ratio
+      beta_2 L / beta_1 L = 7.853 / 4.730 = 1.66 and\n#     10.996 / 4.730 = 2.32
+      to mode 1; the file's ratios (2.4, 3.6 at lift-off) are larger,\n#     i.e.
+      an INS station nearer an antinode of the slope of modes 2-3 than of mode 1.\n\
+      #   K_j (6, 9, 16; f_j = 1): ASSUMED.  K_j f_j = (control force per rad) phi_j(gimbal)
+      / M_j\n#     with M_j the generalized mass; a uniform free-free beam (M_j =
+      m / 4) would give\n#     8 C_T / m = 27 -> 102 m/s^2 per rad over the flight,
+      i.e. 2-17x more.  The values are\n#     chosen so that mode 1 of the rigid autopilot
+      alone carries +12 to +17 dB of loop gain\n#     at resonance (unstable without
+      vibration control: the case the bench studies) and\n#     modes 2-3 are marginal;
+      the benchmark vehicle (vehicle_benchmark.yaml) keeps them.\nmodes:\n  pitch:\n\
+      \    - omega: [16.5, 17.2, 17.9, 18.5, 18.9, 20.5, 23.5, 27.5, 31.8]\n     \
+      \ zeta: 0.005\n      sigma: [-0.125, -0.134, -0.144, -0.154, -0.160, -0.170,
+      -0.182, -0.193, -0.203]\n      f: 1.0\n      K: 6.0\n    - omega: [44.0, 45.0,
+      46.0, 46.8, 47.5, 49.0, 51.5, 54.0, 57.0]\n      zeta: 0.008\n      sigma: [0.30,
       0.31, 0.32, 0.33, 0.34, 0.35, 0.36, 0.37, 0.38]\n      f: 1.0\n      K: 9.0\n\
-      \    - omega: [88.3, 90.3, 92.3, 93.8, 94.8, 97.3, 100.3, 104.3, 108.3]\n  \
+      \    - omega: [88.0, 90.0, 92.0, 93.5, 94.5, 97.0, 100.0, 104.0, 108.0]\n  \
       \    zeta: 0.010\n      sigma: [0.45, 0.46, 0.47, 0.48, 0.49, 0.50, 0.51, 0.52,
-      0.53]\n      f: 1.0\n      K: 16.0\nservo:\n  omega_n: 70.0               #
-      rad/s\n  zeta: 0.7\n  max_deflection_rad: 0.0873  # 5 deg\n  max_rate_rad_s:
-      0.5236      # 30 deg/s\n  delay_s: 0.02               # transport delay, s\n\
-      autopilot:\n  crossover_rad_s: 2.5        # design gain crossover of the rigid
-      loop\n  phase_margin_deg: 40.0      # design phase margin at that crossover\n"
+      0.53]\n      f: 1.0\n      K: 16.0\n  yaw:\n    - omega: [16.6, 17.3, 18.0,
+      18.6, 19.0, 20.6, 23.6, 27.6, 31.9]\n      zeta: 0.005\n      sigma: [-0.125,
+      -0.134, -0.144, -0.154, -0.160, -0.170, -0.182, -0.193, -0.203]\n      f: 1.0\n\
+      \      K: 6.0\n    - omega: [44.2, 45.2, 46.2, 47.0, 47.7, 49.2, 51.7, 54.2,
+      57.2]\n      zeta: 0.008\n      sigma: [0.30, 0.31, 0.32, 0.33, 0.34, 0.35,
+      0.36, 0.37, 0.38]\n      f: 1.0\n      K: 9.0\n    - omega: [88.3, 90.3, 92.3,
+      93.8, 94.8, 97.3, 100.3, 104.3, 108.3]\n      zeta: 0.010\n      sigma: [0.45,
+      0.46, 0.47, 0.48, 0.49, 0.50, 0.51, 0.52, 0.53]\n      f: 1.0\n      K: 16.0\n\
+      servo:\n  omega_n: 70.0               # rad/s\n  zeta: 0.7\n  max_deflection_rad:
+      0.0873  # 5 deg\n  max_rate_rad_s: 0.5236      # 30 deg/s\n  delay_s: 0.02 \
+      \              # transport delay, s\nautopilot:\n  crossover_rad_s: 2.5    \
+      \    # design gain crossover of the rigid loop\n  phase_margin_deg: 40.0   \
+      \   # design phase margin at that crossover\n"
     flv_ros.version: 0.1.0
     flv_ros.vibration_control: proposed
   duration:
@@ -138,11 +158,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 5998000000
-    message_count: 27116
+    message_count: 33170
     path: golden_proposed.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 27116
+  message_count: 33170
   relative_file_paths:
   - golden_proposed.mcap
   ros_distro: rosbags
@@ -173,25 +193,10 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 115
+  - message_count: 169
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
       - avoid_ros_namespace_conventions: false
         deadline:
           nsec: 854775807
@@ -361,9 +366,9 @@ rosbag2_bagfile_information:
           sec: 9223372036
         reliability: reliable
       serialization_format: cdr
-      type: geometry_msgs/msg/Vector3Stamped
+      type: std_msgs/msg/Int64MultiArray
       type_description_hash: 
-        RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
+        RIHS01_e60f9fe34d697f0939ad49d33158693c1277fbac0e2f04b7c2995dc21c89b422
   - message_count: 3000
     topic_metadata:
       name: /flv/estimator/modes
@@ -389,6 +394,29 @@ rosbag2_bagfile_information:
         RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
   - message_count: 3000
     topic_metadata:
+      name: /flv/estimator/tick
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: std_msgs/msg/Int64MultiArray
+      type_description_hash: 
+        RIHS01_e60f9fe34d697f0939ad49d33158693c1277fbac0e2f04b7c2995dc21c89b422
+  - message_count: 3000
+    topic_metadata:
       name: /flv/controller/command
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
@@ -410,6 +438,29 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/Vector3Stamped
       type_description_hash: 
         RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
+  - message_count: 3000
+    topic_metadata:
+      name: /flv/controller/tick
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: std_msgs/msg/Int64MultiArray
+      type_description_hash: 
+        RIHS01_e60f9fe34d697f0939ad49d33158693c1277fbac0e2f04b7c2995dc21c89b422
   - message_count: 3000
     topic_metadata:
       name: /flv/controller/frequency_in_use
