@@ -7,7 +7,8 @@
 #     in both timing modes (stamp or, for arrays, data[0]); the plant publishes /clock.
 #   * Vector3 pairs: y = pitch plane, z = yaw plane, x = unused (0).
 #   * Float64MultiArray bundles: data[0:layout.data_offset] is the sample header, then a
-#     row-major (plane, field) array; plane 0 = pitch, 1 = yaw.
+#     row-major (plane, field) array; plane 0 = pitch, 1 = yaw.  Each dimension's label
+#     names its entries and units (and the header), so ros2 topic echo reads as is.
 #   * Physical topics carry physical quantities only.  The integrity data (digests that
 #     bind a message to its producer's tick and values) travel on the tick-marker topics
 #     (std_msgs/Int64MultiArray, one dimension labelled with the entries' names):
@@ -45,7 +46,9 @@ topics:
         - {index: 0, name: t, units: s, meaning: "sample time t_k"}
         - {index: 1, name: k, units: "1", meaning: "tick (integer-valued float64)"}
         - {index: 2, name: flight_time, units: s, meaning: "flight time of the sample"}
-      dims: [{label: plane, size: 2, stride: 36}, {label: field, size: 18, stride: 18}]
+      dims:
+        - {label: "plane [pitch, yaw] (data[0:3] = t_k s, k, flight_time s)", size: 2, stride: 36}
+        - {label: "field [alpha rad, q rad/s, theta rad, g1 m, g2 m, g3 m, g1_dot m/s, g2_dot m/s, g3_dot m/s, omega1 rad/s, omega2 rad/s, omega3 rad/s, sigma1 rad/m, sigma2 rad/m, sigma3 rad/m, delta rad, delta_rate rad/s, wind rad]", size: 18, stride: 18}
       fields:
         - {index: 0, name: alpha, units: rad, meaning: "angle of attack (yaw plane: sideslip)"}
         - {index: 1, name: q, units: rad/s, meaning: "rigid body rate q_r (yaw: r_r)"}
@@ -233,7 +236,9 @@ topics:
       header:
         - {index: 0, name: t, units: s, meaning: "t_k of the tick"}
         - {index: 1, name: k, units: "1", meaning: "tick k"}
-      dims: [{label: plane, size: 2, stride: 6}, {label: field, size: 3, stride: 3}]
+      dims:
+        - {label: "plane [pitch, yaw] (data[0:2] = t_k s, k)", size: 2, stride: 6}
+        - {label: "field [omega_used1 rad/s (0: off), omega_used2 rad/s (0: off), omega_used3 rad/s (0: off)]", size: 3, stride: 3}
       fields:
         - {index: 0, name: omega_used1, units: rad/s, meaning: "frequency in use, mode 1 (0: off)"}
         - {index: 1, name: omega_used2, units: rad/s, meaning: "frequency in use, mode 2 (0: off)"}

@@ -13,9 +13,12 @@ with the reason.  One colcon build is shared by the module.
 * ``flv_sil_composed.launch.py`` (one ``graph`` process) ends by itself after its ticks;
 * ``ros2 run flv_ros plant`` with the three other nodes (lockstep, so the loop holds on a
   loaded host: in real time a late command is a tick of delay, and a loaded host ran
-  the proposed loop unstable): ``ros2 topic echo --once`` of every sample topic of the
-  contract shows finite values in physical range and stamps on the tick grid;
-  ``ros2 param describe`` shows the descriptors' ranges.
+  the proposed loop unstable): ``ros2 topic echo --once`` of every topic of the contract
+  shows, on the physical topics, only finite values in physical range named by their
+  fields or the layout's dimension labels (no digest: unused fields are 0), stamps on
+  the tick grid; on the tick-marker topics labelled ticks and digests; ``/clock`` and
+  ``/diagnostics`` as the contract says; ``ros2 param describe`` shows the descriptors'
+  ranges.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ RATE = float(CONTRACT["rate_hz"])
 BOUNDS = {"rad": 10.0, "rad/s": 2000.0, "m": 100.0, "m/s": 1000.0, "rad/m": 100.0,
           "s": 1.0e4, "dB": 400.0}
 SAMPLE_TYPES = ("geometry_msgs/msg/Vector3Stamped", "std_msgs/msg/Float64MultiArray")
+MARKER_TYPE = "std_msgs/msg/Int64MultiArray"  # the tick markers: the integrity data
 
 
 def _tools_dir() -> Path | None:
@@ -157,7 +161,12 @@ def test_ros2_launch_composed_ends_by_itself(ros2, install, tmp_path, ros_domain
 
 # ------------------------------------------------------------------ ros2 run + echo
 def _echo_topics() -> list[dict]:
+    """The physical (sample) topics of the contract."""
     return [t for t in CONTRACT["topics"] if t["type"] in SAMPLE_TYPES]
+
+
+def _marker_topics() -> list[dict]:
+    return [t for t in CONTRACT["topics"] if t["type"] == MARKER_TYPE]
 
 
 @pytest.fixture(scope="module")
@@ -195,7 +204,7 @@ def live(ros2, install, tmp_path_factory):
             echoes = {t["name"]: subprocess.Popen(
                 [ros2, "topic", "echo", "--once", "--full-length", t["name"], t["type"]],
                 env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-                for t in _echo_topics()}
+                for t in CONTRACT["topics"]}
             out = {}
             for name, p in echoes.items():
                 so, se = p.communicate(timeout=120)
@@ -220,12 +229,16 @@ def _fields(topic: dict, msg: dict) -> list[tuple[str, str, float]]:
         for h in lay["header"]:
             rows.append((h["name"], h["units"], data[h["index"]]))
         planes = lay["dims"][0]["size"]
-        n = lay["dims"][1]["size"]
+        n = lay["dims"][0]["stride"] // planes  # values per plane
+        assert len(lay["fields"]) == n, topic["name"]
         for p in range(planes):
             for f in lay["fields"]:
                 rows.append((f"{f['name']}[{p}]", f["units"],
                              data[lay["data_offset"] + p * n + f["index"]]))
         assert len(data) == lay["data_offset"] + planes * n, (topic["name"], len(data))
+        # the dimensions echoed are the contract's, labels included (readable as is)
+        assert [(d["label"], d["size"], d["stride"]) for d in msg["layout"]["dim"]] == \
+            [(d["label"], d["size"], d["stride"]) for d in lay["dims"]], topic["name"]
     else:
         for key, f in topic.get("fields", {}).items():
             part, comp = key.split(".")
@@ -254,22 +267,67 @@ def test_topic_echo_shows_physical_values(live, topic):
             assert abs(value) <= BOUNDS[units], f"{topic['name']} {name} = {value} {units}"
         if name.startswith("omega"):  # frequencies: positive, or 0 = none/off
             assert value >= 0.0, f"{topic['name']} {name} = {value}"
+        if name.startswith("lock"):
+            assert value in (0.0, 1.0), f"{topic['name']} {name} = {value}"
+        meaning = topic.get("fields", {}).get(name, {}).get("meaning", "")
+        if "unused" in meaning:
+            assert value == 0.0, f"{topic['name']} {name} = {value} (unused field)"
 
 
-@pytest.mark.xfail(strict=True, reason="digests still sit in physical messages "
-                   "(/flv/controller/command vector.x, /flv/ins/tick vector.z, "
-                   "/flv/estimator/modes data[2]): their removal is issue 15 item 1 "
-                   "(branch rosarch), not landed in this branch")
+@pytest.mark.parametrize("topic", _marker_topics(), ids=lambda t: t["name"])
+def test_topic_echo_of_tick_markers_is_labelled(live, topic):
+    """The integrity data travel on the tick-marker topics, each entry named by the one
+    dimension's label: the tick, (INS) the sample's tick, the digest."""
+    out, _ = live
+    rc, so, se = out[topic["name"]]
+    assert rc == 0 and so.strip(), f"{topic['name']}: {se[-500:]}"
+    msg = yaml.safe_load(so.split("\n---")[0])
+    lay = topic["layout"]
+    assert [(d["label"], d["size"], d["stride"]) for d in msg["layout"]["dim"]] == \
+        [(d["label"], d["size"], d["stride"]) for d in lay["dims"]]
+    label = msg["layout"]["dim"][0]["label"]
+    assert label.startswith("[k, ") and "digest" in label, label
+    data = msg["data"]
+    assert len(data) == len(lay["fields"]) and all(isinstance(v, int) for v in data)
+    k = data[0]
+    assert 0 <= k <= 600 * RATE and 0 <= data[-1] < 2**52, data
+    if len(data) == 3:  # the INS's: the sample's tick, or -1 for none
+        assert -1 <= data[1] <= k, data
+
+
+def test_topic_echo_of_clock_and_diagnostics(live):
+    out, _ = live
+    rc, so, se = out["/clock"]
+    assert rc == 0, se[-500:]
+    clock = yaml.safe_load(so.split("\n---")[0])["clock"]
+    t = clock["sec"] + clock["nanosec"] * 1e-9
+    assert t >= 0 and abs(t * RATE - round(t * RATE)) < 1e-6, clock
+    rc, so, se = out["/diagnostics"]
+    assert rc == 0, se[-500:]
+    diag = yaml.safe_load(so.split("\n---")[0])
+    st = diag["status"][0]
+    assert st["name"].startswith("flv_ros: ") and st["hardware_id"] == "flv_ros", st
+    keys = {kv["key"] for kv in st["values"]}
+    assert {"ready", "timing", "rate_hz"} <= keys, keys
+
+
 def test_topic_echo_shows_no_digest(live):
+    """No physical topic's field or header is integrity data (the contract's meanings),
+    and the echoed messages hold only the contract's fields: the command's x is 0, the
+    estimate has no tick counter or digest (its length is the labelled array's)."""
     out, _ = live
     carrying = []
     for topic in _echo_topics():
         names = [k for k, f in topic.get("fields", {}).items() if "digest" in f["meaning"]]
         names += [h["name"] for h in topic.get("layout", {}).get("header", [])
                   if "digest" in h["meaning"] or h["name"] == "digest"]
-        if names and out[topic["name"]][1].strip():
+        if names:
             carrying.append(f"{topic['name']}: {', '.join(names)}")
-    assert not carrying, "digest values in echoed messages: " + "; ".join(carrying)
+    assert not carrying, "digest values in physical messages: " + "; ".join(carrying)
+    cmd = yaml.safe_load(out["/flv/controller/command"][1].split("\n---")[0])
+    assert cmd["vector"]["x"] == 0.0, cmd
+    est = yaml.safe_load(out["/flv/estimator/modes"][1].split("\n---")[0])
+    assert len(est["data"]) == 25 and est["layout"]["data_offset"] == 1, est
 
 
 def test_param_describe_shows_descriptors(live):

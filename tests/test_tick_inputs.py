@@ -249,9 +249,9 @@ def test_pair_join_takes_the_vouched_payload_in_either_order(marker_first):
         got = []
         if k % 2:
             got += [join.on_payload(k, (1.0, 1.0)), join.on_marker(k, 99), join.on_marker(k, 99)]
-        pair = [lambda: join.on_payload(k, u), lambda: join.on_marker(k, command_digest(k, u))]
-        for f in (pair[::-1] if marker_first else pair):
-            got.append(f())
+        pair = [("payload", u), ("marker", command_digest(k, u))]
+        for what, x in (pair[::-1] if marker_first else pair):
+            got.append(join.on_payload(k, x) if what == "payload" else join.on_marker(k, x))
         taken = [g for g in got if g is not None]
         assert len(taken) == 1
         used[k] = taken[0]

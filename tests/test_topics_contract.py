@@ -52,7 +52,15 @@ def test_contract_names_types_and_code_agree():
     assert est["data_offset"] == m.ESTIMATE_OFFSET
     assert est["data_offset"] + est["dims"][0]["stride"] == m.ESTIMATE_SIZE
     # the labelled dimensions on the wire are the contract's, and name every entry
-    assert [tuple(d.values()) for d in est["dims"]] == list(m.ESTIMATE_LAYOUT.dims)
+    for topic, layout in ((m.TOPIC_TRUTH, m.TRUTH_LAYOUT), (m.TOPIC_ESTIMATE, m.ESTIMATE_LAYOUT),
+                          (m.TOPIC_FREQUENCY_IN_USE, m.FREQUENCY_IN_USE_LAYOUT)):
+        lay = names[topic]["layout"]
+        assert [tuple(d.values()) for d in lay["dims"]] == list(layout.dims), topic
+        labels = " ".join(d[0] for d in layout.dims)
+        for f in lay["fields"]:
+            assert f"{f['name']}" in labels or f["name"][:-1] in labels, (topic, f["name"])
+            assert f["units"] in labels or f["units"] == "1", (topic, f["name"])
+    assert [f["units"] for f in truth["fields"]] == list(m.TRUTH_UNITS)
     labels = " ".join(d[0] for d in m.ESTIMATE_LAYOUT.dims)
     for word in ("pitch", "yaw", *m.ESTIMATE_QUANTITIES, "rad/s", "dB", "t_k"):
         assert word in labels, word

@@ -27,9 +27,7 @@ import numpy as np
 
 from flv_ros import wire as m
 from flv_ros.wire import legacy
-
-INT64_ARRAY = "std_msgs/msg/Int64MultiArray"
-VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
+from flv_ros.wire.nodes import INT64_ARRAY, VECTOR3_STAMPED
 
 
 @dataclass

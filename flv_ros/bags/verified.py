@@ -18,8 +18,7 @@ from flv_ros import wire as m
 from flv_ros.bags.reader import BagData, TopicData
 from flv_ros.core.errors import InputError
 from flv_ros.wire import legacy
-
-INT64_ARRAY = "std_msgs/msg/Int64MultiArray"
+from flv_ros.wire.nodes import INT64_ARRAY
 
 
 def layout_version(bag: BagData) -> int:

@@ -34,9 +34,13 @@ class ArrayLayout:
     data_offset: int
 
 
-def plane_layout(offset: int, n_fields: int) -> ArrayLayout:
-    """The (plane, field) layout of ``n_fields`` per plane after ``offset`` header values."""
-    return ArrayLayout((("plane", 2, 2 * n_fields), ("field", n_fields, n_fields)), offset)
+def plane_layout(header: Sequence[str], fields: Sequence[str]) -> ArrayLayout:
+    """The (plane, field) layout of ``fields`` per plane after the ``header`` values,
+    each dimension labelled with its entries (``"name unit"``), so ``ros2 topic echo``
+    reads without a document: ``plane [pitch, yaw] (data[0:n] = ...)``, ``field [...]``."""
+    n, off = len(fields), len(header)
+    return ArrayLayout(((f"plane [pitch, yaw] (data[0:{off}] = {', '.join(header)})", 2, 2 * n),
+                        (f"field [{', '.join(fields)}]", n, n)), off)
 
 
 def array_data(msg: Any) -> np.ndarray:
@@ -79,7 +83,10 @@ TRUTH_FIELDS = (
 TRUTH_OFFSET = len(TRUTH_HEADER)
 NF_TRUTH = len(TRUTH_FIELDS)
 TRUTH_SIZE = TRUTH_OFFSET + 2 * NF_TRUTH
-TRUTH_LAYOUT = plane_layout(TRUTH_OFFSET, NF_TRUTH)
+TRUTH_UNITS = ("rad", "rad/s", "rad", "m", "m", "m", "m/s", "m/s", "m/s", "rad/s", "rad/s",
+               "rad/s", "rad/m", "rad/m", "rad/m", "rad", "rad/s", "rad")
+TRUTH_LAYOUT = plane_layout(("t_k s", "k", "flight_time s"),
+                            [f"{f} {u}" for f, u in zip(TRUTH_FIELDS, TRUTH_UNITS, strict=True)])
 
 
 def truth_values(truth: PlantTruth) -> np.ndarray:
@@ -179,20 +186,15 @@ def estimator_outputs_from(msg: Any) -> list[EstimatorOutput]:
     d = array_data(msg)
     if d.size != ESTIMATE_SIZE:
         raise ValueError(f"estimate message has {d.size} values, expected {ESTIMATE_SIZE}")
-    return outputs_from_rows(d[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE))
-
-
-def outputs_from_rows(a: np.ndarray, rejected: Sequence[int] = (0, 0)) -> list[EstimatorOutput]:
-    """Both planes' outputs from (2, >= 12) rows (omega_hat, amplitude, snr_db, lock)."""
-    if a.flags.writeable:  # a message's own buffer: copy (a decoded one is read-only)
-        a = a.copy()
-        a.flags.writeable = False
+    if d.flags.writeable:  # a message's own buffer: copy (a decoded one is read-only)
+        d = d.copy()
+        d.flags.writeable = False
+    a = d[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
     outs = []
     for i in (0, 1):
         lock = a[i, 9:12] > 0.5
         lock.flags.writeable = False
-        outs.append(EstimatorOutput(a[i, 0:3], a[i, 3:6], lock, a[i, 6:9],
-                                    rejected=int(rejected[i])))
+        outs.append(EstimatorOutput(a[i, 0:3], a[i, 3:6], lock, a[i, 6:9], rejected=0))
     return outs
 
 
@@ -207,7 +209,8 @@ FREQUENCY_IN_USE_FIELDS = ("omega_used1", "omega_used2", "omega_used3")
 FREQUENCY_IN_USE_OFFSET = len(FREQUENCY_IN_USE_HEADER)
 NF_FREQUENCY_IN_USE = len(FREQUENCY_IN_USE_FIELDS)
 FREQUENCY_IN_USE_SIZE = FREQUENCY_IN_USE_OFFSET + 2 * NF_FREQUENCY_IN_USE
-FREQUENCY_IN_USE_LAYOUT = plane_layout(FREQUENCY_IN_USE_OFFSET, NF_FREQUENCY_IN_USE)
+FREQUENCY_IN_USE_LAYOUT = plane_layout(
+    ("t_k s", "k"), [f"{f} rad/s (0: off)" for f in FREQUENCY_IN_USE_FIELDS])
 
 
 def frequency_in_use_values(k: int, t: float, omega_used: Sequence[np.ndarray]) -> np.ndarray:

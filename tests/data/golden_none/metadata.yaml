@@ -4,31 +4,31 @@ rosbag2_bagfile_information:
   custom_data:
     flv_ros.duration_s: '6.0'
     flv_ros.format: '1'
-    flv_ros.git_commit: 0d5f8bb55529fce5bf59f7af3326be32c9761759+dirty
+    flv_ros.git_commit: 3c9e3e0d8127076204ab43724823d9d49e11837e+dirty
     flv_ros.graph_diagnostics: '{"controller": {"commands": "3000", "degraded": "false",
       "degraded_ticks": "0", "fade": "1.0", "foreign_future": "0", "foreign_nonfinite":
       "0", "foreign_shape": "0", "foreign_stale": "0", "foreign_unverified": "0",
-      "inputs_matched": "false", "instance": "20639-1458873266518", "last_tick": "2999",
-      "matched:/flv/controller/command": "1", "max_tick_ms": "15.416", "mean_tick_us":
-      "417.9", "needs_estimator": "false", "outputs_matched": "true", "overruns":
-      "138", "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
+      "inputs_matched": "false", "instance": "22357-1700412795344", "last_tick": "2999",
+      "matched:/flv/controller/command": "1", "max_tick_ms": "11.402", "mean_tick_us":
+      "335.5", "needs_estimator": "false", "outputs_matched": "true", "overruns":
+      "103", "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
       "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0",
       "timing": "lockstep", "vibration_control": "none", "watchdog_ticks": "0"}, "estimator":
       {"foreign_future": "0", "foreign_nonfinite": "0", "foreign_shape": "0", "foreign_stale":
-      "0", "foreign_unverified": "0", "inputs_matched": "false", "instance": "20641-1457057810128",
+      "0", "foreign_unverified": "0", "inputs_matched": "false", "instance": "22359-1698785289385",
       "last_tick": "2999", "lock_acquired": "6", "lock_lost": "0", "locked_pitch":
       "3", "locked_yaw": "3", "matched:/flv/estimator/modes": "1", "max_tick_ms":
-      "15.564", "mean_tick_us": "681.7", "outputs_matched": "true", "overruns": "282",
+      "27.497", "mean_tick_us": "550.4", "outputs_matched": "true", "overruns": "200",
       "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
       "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0",
       "ticks": "3000", "timing": "lockstep"}, "ins": {"dropouts": "0", "inputs_matched":
-      "false", "instance": "20643-1457560408716", "matched:/flv/ins/angle": "2", "matched:/flv/ins/rate":
-      "3", "matched:/flv/ins/tick": "3", "max_tick_ms": "11.587", "mean_tick_us":
-      "810.6", "outputs_matched": "true", "overruns": "342", "rate_hz": "500.0", "ready":
-      "false", "rejected_future": "0", "rejected_nonfinite": "0", "rejected_shape":
+      "false", "instance": "22361-1699369279193", "matched:/flv/ins/angle": "2", "matched:/flv/ins/rate":
+      "3", "matched:/flv/ins/tick": "3", "max_tick_ms": "12.915", "mean_tick_us":
+      "1077.1", "outputs_matched": "true", "overruns": "478", "rate_hz": "500.0",
+      "ready": "false", "rejected_future": "0", "rejected_nonfinite": "0", "rejected_shape":
       "0", "rejected_stale": "0", "samples": "3000", "ticks": "3000", "timing": "lockstep"},
       "plant": {"command_clamps": "0", "commands": "3000", "foreign_markers": "0",
-      "inputs_matched": "true", "instance": "20645-1454158459321", "late_commands":
+      "inputs_matched": "true", "instance": "22363-1696378080550", "late_commands":
       "0", "matched:/flv/plant/truth": "2", "n_ticks": "3000", "outputs_matched":
       "true", "overruns": "0", "rate_hz": "500.0", "ready": "true", "rejected_future":
       "0", "rejected_nonfinite": "0", "rejected_stale": "0", "rejected_unverified":
@@ -158,11 +158,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 5998000000
-    message_count: 30106
+    message_count: 30115
     path: golden_none.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 30106
+  message_count: 30115
   relative_file_paths:
   - golden_none.mcap
   ros_distro: rosbags
@@ -193,7 +193,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 105
+  - message_count: 114
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:

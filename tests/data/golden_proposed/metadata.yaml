@@ -4,31 +4,31 @@ rosbag2_bagfile_information:
   custom_data:
     flv_ros.duration_s: '6.0'
     flv_ros.format: '1'
-    flv_ros.git_commit: 0d5f8bb55529fce5bf59f7af3326be32c9761759+dirty
+    flv_ros.git_commit: 3c9e3e0d8127076204ab43724823d9d49e11837e+dirty
     flv_ros.graph_diagnostics: '{"controller": {"commands": "3000", "degraded": "false",
       "degraded_ticks": "0", "fade": "1.0", "foreign_future": "0", "foreign_nonfinite":
       "0", "foreign_shape": "0", "foreign_stale": "0", "foreign_unverified": "0",
-      "inputs_matched": "false", "instance": "20801-1488101666593", "last_tick": "2999",
-      "matched:/flv/controller/command": "1", "max_tick_ms": "35.355", "mean_tick_us":
-      "2110.6", "needs_estimator": "true", "outputs_matched": "true", "overruns":
-      "1067", "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
+      "inputs_matched": "false", "instance": "22585-1730028613028", "last_tick": "2999",
+      "matched:/flv/controller/command": "1", "max_tick_ms": "19.433", "mean_tick_us":
+      "1554.4", "needs_estimator": "true", "outputs_matched": "true", "overruns":
+      "695", "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
       "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0",
       "timing": "lockstep", "vibration_control": "proposed", "watchdog_ticks": "0"},
       "estimator": {"foreign_future": "0", "foreign_nonfinite": "0", "foreign_shape":
       "0", "foreign_stale": "0", "foreign_unverified": "0", "inputs_matched": "false",
-      "instance": "20803-1486802864868", "last_tick": "2999", "lock_acquired": "6",
+      "instance": "22587-1728673622441", "last_tick": "2999", "lock_acquired": "6",
       "lock_lost": "1", "locked_pitch": "2", "locked_yaw": "3", "matched:/flv/estimator/modes":
-      "2", "max_tick_ms": "13.334", "mean_tick_us": "570.7", "outputs_matched": "true",
-      "overruns": "200", "rate_hz": "500.0", "ready": "false", "rejected_future":
+      "2", "max_tick_ms": "9.019", "mean_tick_us": "761.2", "outputs_matched": "true",
+      "overruns": "316", "rate_hz": "500.0", "ready": "false", "rejected_future":
       "0", "rejected_missing": "0", "rejected_nonfinite": "0", "rejected_shape": "0",
       "rejected_stale": "0", "ticks": "3000", "timing": "lockstep"}, "ins": {"dropouts":
-      "0", "inputs_matched": "false", "instance": "20805-1486866012799", "matched:/flv/ins/angle":
+      "0", "inputs_matched": "false", "instance": "22589-1729147034742", "matched:/flv/ins/angle":
       "2", "matched:/flv/ins/rate": "3", "matched:/flv/ins/tick": "3", "max_tick_ms":
-      "13.395", "mean_tick_us": "844.4", "outputs_matched": "true", "overruns": "361",
+      "16.289", "mean_tick_us": "904.8", "outputs_matched": "true", "overruns": "381",
       "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_nonfinite":
       "0", "rejected_shape": "0", "rejected_stale": "0", "samples": "3000", "ticks":
       "3000", "timing": "lockstep"}, "plant": {"command_clamps": "0", "commands":
-      "3000", "foreign_markers": "0", "inputs_matched": "true", "instance": "20807-1483887830493",
+      "3000", "foreign_markers": "0", "inputs_matched": "true", "instance": "22591-1726409252709",
       "late_commands": "0", "matched:/flv/plant/truth": "2", "n_ticks": "3000", "outputs_matched":
       "true", "overruns": "0", "rate_hz": "500.0", "ready": "true", "rejected_future":
       "0", "rejected_nonfinite": "0", "rejected_stale": "0", "rejected_unverified":
@@ -158,11 +158,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 5998000000
-    message_count: 33170
+    message_count: 33135
     path: golden_proposed.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 33170
+  message_count: 33135
   relative_file_paths:
   - golden_proposed.mcap
   ros_distro: rosbags
@@ -193,7 +193,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 169
+  - message_count: 134
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
