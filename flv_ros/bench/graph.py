@@ -13,7 +13,7 @@ each for the four node processes and for the composed graph (one process) in one
    4 processes <= 1 %, composed <= 0.1 % with p99 <= 2 ms).
 2. Lockstep, four processes then composed: ticks per second of the graph (mode
    ``proposed`` when registered) next to a bare-message loop of the four-process shape
-   (the same message types, counts and QoS per tick, the INS tick marker included, no
+   (the same message types, counts and QoS per tick, the three tick markers included, no
    numerics) measured in the same run; targets: composed >= 3x real time and >= 5x the
    4-process rate.
 """
@@ -151,7 +151,7 @@ def bare_node(name: str, n_ticks: int) -> int:
     from rclpy.node import Node
     from rclpy.task import Future
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Float64MultiArray
+    from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
     from flv_ros import wire as m
     from flv_ros.ros import messages as msgs
@@ -168,6 +168,26 @@ def bare_node(name: str, n_ticks: int) -> int:
     def v3(k: int) -> Vector3Stamped:
         return msgs.planes_stamped(msgs.time_msg(m.tick_to_stamp_ns(k, RATE)), (0.0, 0.0))
 
+    def mark(*values: int) -> Int64MultiArray:  # a tick marker: data[0] = k
+        return Int64MultiArray(data=list(values))
+
+    def stamp_key(msg) -> int:
+        return m.stamp_ns_to_tick(m.stamp_ns(msg), RATE)
+
+    def mark_key(msg) -> int:
+        return int(msg.data[0])
+
+    held: dict[int, list] = {}  # tick -> its messages so far (plant, controller)
+
+    def join(tick, n, answer):  # a subscription callback adding to its tick
+        def put(msg) -> None:
+            items = held.setdefault(tick(msg), [])
+            items.append(msg)
+            if len(items) == n:  # every message of the tick: answer
+                del held[tick(msg)]
+                answer(items)
+        return put
+
     if name == "plant":
         p_truth = node.create_publisher(Float64MultiArray, m.TOPIC_TRUTH, q)
         p_clock = node.create_publisher(Clock, m.TOPIC_CLOCK, clock_qos())
@@ -179,7 +199,7 @@ def bare_node(name: str, n_ticks: int) -> int:
             p_clock.publish(msgs.clock_msg(m.tick_to_stamp_ns(k, RATE)))
             p_defl.publish(v3(k))
 
-        def on_cmd(_msg) -> None:
+        def on_cmd(_items) -> None:
             state["k"] += 1
             if state["k"] >= n_ticks:
                 state["t1"] = time.perf_counter()
@@ -188,50 +208,55 @@ def bare_node(name: str, n_ticks: int) -> int:
             else:
                 tick(state["k"])
 
-        sub = node.create_subscription(Vector3Stamped, m.TOPIC_COMMAND, on_cmd, q)
+        sub = node.create_subscription(Vector3Stamped, m.TOPIC_COMMAND,
+                                       join(stamp_key, 2, on_cmd), q)
+        node.create_subscription(Int64MultiArray, m.TOPIC_COMMAND_TICK,
+                                 join(mark_key, 2, on_cmd), q)
     elif name == "ins":
         p_rate = node.create_publisher(Vector3Stamped, m.TOPIC_INS_RATE, q)
         p_angle = node.create_publisher(Vector3Stamped, m.TOPIC_INS_ANGLE, q)
-        p_tick = node.create_publisher(Vector3Stamped, m.TOPIC_INS_TICK, q)
+        p_tick = node.create_publisher(Int64MultiArray, m.TOPIC_INS_TICK, q)
 
         def on_truth(msg) -> None:
             k = int(msg.data[1])
             p_rate.publish(v3(k))
             p_angle.publish(v3(k))
-            p_tick.publish(v3(k))
+            p_tick.publish(mark(k, k, 0))
 
         sub = node.create_subscription(Float64MultiArray, m.TOPIC_TRUTH, on_truth, q)
     elif name == "estimator":
         p_est = node.create_publisher(Float64MultiArray, m.TOPIC_ESTIMATE, q)
+        p_est_mark = node.create_publisher(Int64MultiArray, m.TOPIC_ESTIMATE_TICK, q)
 
         def on_tick(msg) -> None:
-            est.data[1] = float(m.stamp_ns_to_tick(m.stamp_ns(msg), RATE))
+            k = mark_key(msg)
+            est.data[0] = m.tick_time(k, RATE)
             p_est.publish(est)
+            p_est_mark.publish(mark(k, 0))
 
         sub = [node.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, lambda _m: None, q),
-               node.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, on_tick, q)]
+               node.create_subscription(Int64MultiArray, m.TOPIC_INS_TICK, on_tick, q)]
     else:
         p_cmd = node.create_publisher(Vector3Stamped, m.TOPIC_COMMAND, q)
+        p_cmd_mark = node.create_publisher(Int64MultiArray, m.TOPIC_COMMAND_TICK, q)
 
-        def key(msg) -> int:
-            return m.stamp_ns_to_tick(m.stamp_ns(msg), RATE)
+        def on_inputs(items) -> None:  # answer with a sample message, as the controller
+            cmd = next(x for x in items if isinstance(x, Vector3Stamped))
+            p_cmd.publish(cmd)
+            p_cmd_mark.publish(mark(stamp_key(cmd), 0))
 
-        held: dict[int, list] = {}  # tick -> its messages so far; all four: the command
+        def est_key(msg) -> int:
+            return m.estimate_tick(msg.data, RATE)
 
-        def join(tick):  # a subscription callback adding to its tick
-            def put(msg) -> None:
-                items = held.setdefault(tick(msg), [])
-                items.append(msg)
-                if len(items) == 4:  # answer with a sample message, as the controller
-                    del held[tick(msg)]
-                    p_cmd.publish(next(x for x in items if isinstance(x, Vector3Stamped)))
-            return put
-
-        sub = [node.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, join(key), q),
-               node.create_subscription(Vector3Stamped, m.TOPIC_INS_ANGLE, join(key), q),
-               node.create_subscription(Vector3Stamped, m.TOPIC_INS_TICK, join(key), q),
+        put = join(stamp_key, 5, on_inputs)
+        sub = [node.create_subscription(Vector3Stamped, m.TOPIC_INS_RATE, put, q),
+               node.create_subscription(Vector3Stamped, m.TOPIC_INS_ANGLE, put, q),
+               node.create_subscription(Int64MultiArray, m.TOPIC_INS_TICK,
+                                        join(mark_key, 5, on_inputs), q),
                node.create_subscription(Float64MultiArray, m.TOPIC_ESTIMATE,
-                                        join(m.array_tick), q)]
+                                        join(est_key, 5, on_inputs), q),
+               node.create_subscription(Int64MultiArray, m.TOPIC_ESTIMATE_TICK,
+                                        join(mark_key, 5, on_inputs), q)]
     if name != "plant":  # the others mimic use_sim_time's /clock subscription
         node.create_subscription(Clock, m.TOPIC_CLOCK, lambda _m: None, 1)
     ex = make_executor("events")
@@ -242,7 +267,9 @@ def bare_node(name: str, n_ticks: int) -> int:
             ex.spin_once(timeout_sec=0.05)
             counts = [node.count_subscribers(t) for t in (m.TOPIC_TRUTH, m.TOPIC_INS_RATE,
                                                            m.TOPIC_INS_ANGLE, m.TOPIC_ESTIMATE,
-                                                           m.TOPIC_COMMAND, m.TOPIC_INS_TICK)]
+                                                           m.TOPIC_COMMAND, m.TOPIC_INS_TICK,
+                                                           m.TOPIC_ESTIMATE_TICK,
+                                                           m.TOPIC_COMMAND_TICK)]
             if (p_truth.get_subscription_count() >= 1 and sub.get_publisher_count() >= 1
                     and counts[1] >= 2 and counts[5] >= 2 and min(counts) >= 1):
                 break
