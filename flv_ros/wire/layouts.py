@@ -6,10 +6,9 @@ first ``data_offset`` values are the sample header (time t_k in s and tick k as 
 exact below 2**53), then ``data[offset + plane * n_fields + field]``.  Everything is
 float64 and copied verbatim, so a value survives a message round trip bit for bit.
 
-The estimate's header also holds its digest (:func:`flv_ros.wire.digest.estimate_digest`);
-bags recorded before the digest carry the legacy layout (``LEGACY_ESTIMATE_*``: header
-(t_k, k), then the same array), read by :func:`estimate_offset` and
-:func:`upgraded_estimate`.
+The estimate carries physical values only: its header is t_k alone, its (plane,
+quantity, mode) dimensions are labelled; the layouts of bags recorded before (layout
+version 1) are :mod:`flv_ros.wire.legacy`'s.
 """
 
 from __future__ import annotations
@@ -24,7 +23,7 @@ import numpy as np
 from flv_ros.core.estimator import EstimatorOutput
 from flv_ros.core.plant import PlantTruth
 from flv_ros.wire.digest import estimate_digest
-from flv_ros.wire.topics import TOPIC_ESTIMATE, TOPIC_FREQUENCY_IN_USE, TOPIC_TRUTH
+from flv_ros.wire.topics import TOPIC_ESTIMATE, TOPIC_FREQUENCY_IN_USE, TOPIC_TRUTH, tick_time
 
 
 @dataclass(frozen=True)
@@ -35,9 +34,13 @@ class ArrayLayout:
     data_offset: int
 
 
-def plane_layout(offset: int, n_fields: int) -> ArrayLayout:
-    """The (plane, field) layout of ``n_fields`` per plane after ``offset`` header values."""
-    return ArrayLayout((("plane", 2, 2 * n_fields), ("field", n_fields, n_fields)), offset)
+def plane_layout(header: Sequence[str], fields: Sequence[str]) -> ArrayLayout:
+    """The (plane, field) layout of ``fields`` per plane after the ``header`` values,
+    each dimension labelled with its entries (``"name unit"``), so ``ros2 topic echo``
+    reads without a document: ``plane [pitch, yaw] (data[0:n] = ...)``, ``field [...]``."""
+    n, off = len(fields), len(header)
+    return ArrayLayout(((f"plane [pitch, yaw] (data[0:{off}] = {', '.join(header)})", 2, 2 * n),
+                        (f"field [{', '.join(fields)}]", n, n)), off)
 
 
 def array_data(msg: Any) -> np.ndarray:
@@ -80,7 +83,10 @@ TRUTH_FIELDS = (
 TRUTH_OFFSET = len(TRUTH_HEADER)
 NF_TRUTH = len(TRUTH_FIELDS)
 TRUTH_SIZE = TRUTH_OFFSET + 2 * NF_TRUTH
-TRUTH_LAYOUT = plane_layout(TRUTH_OFFSET, NF_TRUTH)
+TRUTH_UNITS = ("rad", "rad/s", "rad", "m", "m", "m", "m/s", "m/s", "m/s", "rad/s", "rad/s",
+               "rad/s", "rad/m", "rad/m", "rad/m", "rad", "rad/s", "rad")
+TRUTH_LAYOUT = plane_layout(("t_k s", "k", "flight_time s"),
+                            [f"{f} {u}" for f, u in zip(TRUTH_FIELDS, TRUTH_UNITS, strict=True)])
 
 
 def truth_values(truth: PlantTruth) -> np.ndarray:
@@ -115,91 +121,80 @@ def truth_from_message(msg: Any) -> PlantTruth:
 
 
 # ------------------------------------------------------------------ estimator
-# /flv/estimator/modes: data[0:3] = (t_k s, k, digest) of the tick; then a (plane, field)
-# array, fields ESTIMATE_FIELDS.  The digest binds the message to its tick and values, so
-# the controller tells the estimator's estimate from a foreign one stamped with the tick.
-ESTIMATE_HEADER = ("t", "k", "digest")
-ESTIMATE_FIELDS = (
-    "omega_hat1", "omega_hat2", "omega_hat3", "amplitude1", "amplitude2", "amplitude3",
-    "snr_db1", "snr_db2", "snr_db3", "lock1", "lock2", "lock3", "rejected",
-)
+# /flv/estimator/modes: data[0] = t_k (s) of the tick; then a (plane, quantity, mode)
+# array of physical values only, each dimension labelled with its entries and units, so
+# ``ros2 topic echo`` reads without a document.  The tick is round(t_k rate_hz); the
+# digest that binds the message to the estimator travels on /flv/estimator/tick
+# (:mod:`flv_ros.wire.markers`).  Bags of layout version 1 (digest at data[2], 13 fields
+# per plane): :mod:`flv_ros.wire.legacy`.
+ESTIMATE_HEADER = ("t",)
+ESTIMATE_QUANTITIES = ("omega_hat", "amplitude", "snr_db", "lock")
+ESTIMATE_FIELDS = tuple(f"{q}{j}" for q in ESTIMATE_QUANTITIES for j in (1, 2, 3))
 ESTIMATE_OFFSET = len(ESTIMATE_HEADER)
 NF_ESTIMATE = len(ESTIMATE_FIELDS)
 ESTIMATE_SIZE = ESTIMATE_OFFSET + 2 * NF_ESTIMATE
-ESTIMATE_DIGEST = 2  # index of the digest in data
-LEGACY_ESTIMATE_OFFSET = 2  # bags recorded before the digest: data[0:2] = (t_k, k)
-LEGACY_ESTIMATE_SIZE = LEGACY_ESTIMATE_OFFSET + 2 * NF_ESTIMATE
-ESTIMATE_LAYOUT = plane_layout(ESTIMATE_OFFSET, NF_ESTIMATE)
+ESTIMATE_LAYOUT = ArrayLayout((
+    ("plane [pitch, yaw] (data[0] = t_k, s)", 2, 2 * NF_ESTIMATE),
+    ("quantity [omega_hat rad/s, amplitude rad/s, snr_db dB, lock 1/0]", 4, NF_ESTIMATE),
+    ("mode [1, 2, 3]", 3, 3),
+), ESTIMATE_OFFSET)
 
 
-def estimate_values(sample_t: float, k: int, outs: Sequence[EstimatorOutput]) -> np.ndarray:
-    """The ``/flv/estimator/modes`` data of both planes' outputs at tick ``k`` (with the
-    digest, :func:`flv_ros.wire.digest.estimate_digest`)."""
+def estimate_values(sample_t: float, outs: Sequence[EstimatorOutput]) -> np.ndarray:
+    """The ``/flv/estimator/modes`` data of both planes' outputs for the tick of time
+    ``sample_t``: ``[t, (omega_hat, amplitude, snr_db, lock) x 3 modes per plane]``."""
     out = np.empty(ESTIMATE_SIZE)
-    out[0], out[1] = float(sample_t), float(k)
+    out[0] = float(sample_t)
     a = out[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
     for i, o in enumerate(outs):
         a[i, 0:3] = o.omega_hat
         a[i, 3:6] = o.amplitude
         a[i, 6:9] = o.snr_db
         a[i, 9:12] = o.lock
-        a[i, 12] = o.rejected
-    out[ESTIMATE_DIGEST] = estimate_digest(int(k), out[0], out[ESTIMATE_OFFSET:])
     return out
 
 
-def estimate_verifies(msg: Any) -> bool:
-    """Whether an estimate (message or data) has the current layout and carries the
-    digest of its own tick, time and values (the controller's rule for taking it)."""
-    d = array_data(msg)
+def estimate_tick(d: np.ndarray, rate_hz: float) -> int:
+    """Tick of an estimate's data: ``round(t_k rate_hz)`` (-1 if ``t`` is not finite or
+    negative)."""
+    t = float(d[0])
+    return int(round(t * rate_hz)) if math.isfinite(t) and t >= 0 else -1
+
+
+def estimate_problem(d: np.ndarray, rate_hz: float) -> str:
+    """Why an estimate's data is unusable: ``shape`` (wrong length, or ``t`` not the time
+    of a tick), ``nonfinite``, or ``""``."""
     if d.size != ESTIMATE_SIZE:
-        return False
-    k = d[1]
-    if not (math.isfinite(k) and k == math.floor(k) and 0 <= k < 2**62):
-        return False
-    return float(d[ESTIMATE_DIGEST]) == estimate_digest(int(k), float(d[0]),
-                                                        d[ESTIMATE_OFFSET:])
+        return "shape"
+    if not np.isfinite(d).all():
+        return "nonfinite"
+    k = estimate_tick(d, rate_hz)
+    if k < 0 or d[0] != tick_time(k, rate_hz):
+        return "shape"
+    return ""
 
 
-def estimate_offset(size: int) -> int:
-    """``data_offset`` of an estimate of ``size`` values: the current or the legacy layout
-    (ValueError for any other size)."""
-    if size == ESTIMATE_SIZE:
-        return ESTIMATE_OFFSET
-    if size == LEGACY_ESTIMATE_SIZE:
-        return LEGACY_ESTIMATE_OFFSET
-    raise ValueError(f"estimate message has {size} values, expected {ESTIMATE_SIZE} "
-                     f"(or {LEGACY_ESTIMATE_SIZE} before the digest)")
-
-
-def upgraded_estimate(d: np.ndarray) -> np.ndarray:
-    """A legacy estimate's data (no digest) in the current layout, with its digest."""
-    d = np.asarray(d, dtype=float)
-    if d.size != LEGACY_ESTIMATE_SIZE:
-        raise ValueError(f"legacy estimate has {d.size} values, expected "
-                         f"{LEGACY_ESTIMATE_SIZE}")
-    out = np.empty(ESTIMATE_SIZE)
-    out[0:2] = d[0:2]
-    out[ESTIMATE_OFFSET:] = d[LEGACY_ESTIMATE_OFFSET:]
-    out[ESTIMATE_DIGEST] = estimate_digest(int(d[1]), float(d[0]), out[ESTIMATE_OFFSET:])
-    return out
+def estimate_digest_of(k: int, d: np.ndarray) -> int:
+    """The digest of tick ``k``'s estimate data ``d``, carried by /flv/estimator/tick:
+    :func:`flv_ros.wire.digest.estimate_digest` of (k, t, the 24 values)."""
+    return estimate_digest(int(k), float(d[0]), d[ESTIMATE_OFFSET:])
 
 
 def estimator_outputs_from(msg: Any) -> list[EstimatorOutput]:
-    """Rebuild both planes' :class:`EstimatorOutput` (read-only arrays), bit for bit, from
-    an estimate of the current layout (or the legacy one, without the digest)."""
+    """Rebuild both planes' :class:`EstimatorOutput` (read-only arrays, ``rejected`` 0:
+    the count is on /diagnostics), bit for bit, from an estimate (message or data)."""
     d = array_data(msg)
-    off = estimate_offset(d.size)
+    if d.size != ESTIMATE_SIZE:
+        raise ValueError(f"estimate message has {d.size} values, expected {ESTIMATE_SIZE}")
     if d.flags.writeable:  # a message's own buffer: copy (a decoded one is read-only)
         d = d.copy()
         d.flags.writeable = False
-    a = d[off:].reshape(2, NF_ESTIMATE)
+    a = d[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
     outs = []
     for i in (0, 1):
         lock = a[i, 9:12] > 0.5
         lock.flags.writeable = False
-        outs.append(EstimatorOutput(a[i, 0:3], a[i, 3:6], lock, a[i, 6:9],
-                                    rejected=int(a[i, 12])))
+        outs.append(EstimatorOutput(a[i, 0:3], a[i, 3:6], lock, a[i, 6:9], rejected=0))
     return outs
 
 
@@ -214,7 +209,8 @@ FREQUENCY_IN_USE_FIELDS = ("omega_used1", "omega_used2", "omega_used3")
 FREQUENCY_IN_USE_OFFSET = len(FREQUENCY_IN_USE_HEADER)
 NF_FREQUENCY_IN_USE = len(FREQUENCY_IN_USE_FIELDS)
 FREQUENCY_IN_USE_SIZE = FREQUENCY_IN_USE_OFFSET + 2 * NF_FREQUENCY_IN_USE
-FREQUENCY_IN_USE_LAYOUT = plane_layout(FREQUENCY_IN_USE_OFFSET, NF_FREQUENCY_IN_USE)
+FREQUENCY_IN_USE_LAYOUT = plane_layout(
+    ("t_k s", "k"), [f"{f} rad/s (0: off)" for f in FREQUENCY_IN_USE_FIELDS])
 
 
 def frequency_in_use_values(k: int, t: float, omega_used: Sequence[np.ndarray]) -> np.ndarray:
