@@ -55,6 +55,7 @@ def test_margins_match_python_control(vehicle, t, mode):
     assert ours.phase_margin_deg == pytest.approx(pm, abs=0.02)
     assert ours.crossover_rad_s == pytest.approx(wgc, rel=1e-3)
     assert ours.gain_margin_db == pytest.approx(20 * np.log10(gm), abs=0.02)
+    assert ours.phase_crossover_rad_s == pytest.approx(wpc, rel=1e-3)
     assert ours.delay_margin_s == pytest.approx(np.radians(pm) / wgc, rel=1e-3)
 
 

@@ -11,8 +11,10 @@ the estimator's or controller's state:
 * ``future``    -- tick further ahead than ``future_ticks`` (clock error, forged stamp);
 * ``shape``     -- wrong number of values (foreign publisher).
 
-``age(k_now)`` is the number of ticks since the last accepted sample; the controller
-falls back to its safe command when it exceeds its timeout.
+``accepted`` and ``rejected`` count the samples; ``age(k_now)`` is the number of ticks
+since the last accepted sample, counted in sample ticks.  The controller decides when it
+degrades on its own count of loop ticks since an accepted sample
+(:mod:`flv_ros.core.controller`).
 """
 
 from __future__ import annotations

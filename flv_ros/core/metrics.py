@@ -133,23 +133,21 @@ class BuffetFront:
         cd = np.sqrt(np.sum(self.h4 * np.abs(x) ** 2) * self.scale)
         return 20.0 * np.log10(cq / q_none), 20.0 * np.log10(cd / d_none)
 
-    def _solve(self, q_none: float, d_none: float, stop) -> tuple[float, float]:
-        lo, hi = -14.0, 14.0  # log10 lam; q suppression rises, delta falls with lam
+    def best_joint_db(self, q_none: float, d_none: float) -> float:
+        """The lowest r such that both suppressions can be <= r dB (front meets q = delta).
+
+        Bisection on log10 lam over [-14, 14]: the q_T suppression rises and the delta
+        suppression falls with lam, so the crossing q = delta is unique.
+        """
+        lo, hi = -14.0, 14.0
         for _ in range(90):
             mid = 0.5 * (lo + hi)
-            if stop(*self.at(10.0**mid, q_none, d_none)):
+            q, d = self.at(10.0**mid, q_none, d_none)
+            if q > d:
                 hi = mid
             else:
                 lo = mid
-        return self.at(10.0 ** (0.5 * (lo + hi)), q_none, d_none)
-
-    def best_joint_db(self, q_none: float, d_none: float) -> float:
-        """The lowest r such that both suppressions can be <= r dB (front meets q = delta)."""
-        return self._solve(q_none, d_none, lambda q, d: q > d)[0]
-
-    def delta_at_q_db(self, q_none: float, d_none: float, q_db: float) -> float:
-        """The lowest delta suppression (dB) of any control whose q_T suppression is q_db."""
-        return self._solve(q_none, d_none, lambda q, d: q > q_db)[1]
+        return self.at(10.0 ** (0.5 * (lo + hi)), q_none, d_none)[0]
 
 
 def buffet_front(model: PlaneModel, servo: Servo, j: int, *, fs: float, buffet_rms: float,
