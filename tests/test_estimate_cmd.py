@@ -112,7 +112,7 @@ def test_estimate_missing_file_and_bad_fs(tmp_path, capsys):
 def test_estimate_reference_uses_delta_column(tmp_path, capsys):
     """``--reference arx``: the delta column as a model reference (estimator step 7), on
     open-loop input-output data where the output-only estimate is biased."""
-    from flv_ros.bench.estimator import io_case
+    from flv_ros.bench.estimator_cases import io_case
 
     _, s, spec = io_case(500.0, duration=8.0, snr_db=20.0, seed=1)
     inp, out, out0 = tmp_path / "in.csv", tmp_path / "out.csv", tmp_path / "out0.csv"

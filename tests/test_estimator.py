@@ -243,7 +243,8 @@ def test_reference_io_synthetic_matches_closed_form():
     gives the damped frequency w sqrt(1 - zeta^2) (measured 0.57 / 0.17 / 0.17 %), where the
     output-only estimators are at 3-15 % (the broadband response of a mode driven by a white
     input biases a one-tone model)."""
-    from flv_ros.bench.estimator import io_case, run_estimator
+    from flv_ros.bench.estimator import run_estimator
+    from flv_ros.bench.estimator_cases import io_case
     from flv_ros.core.reference_estimators import IpDFTEstimator
 
     _, s, spec = io_case(FS, duration=8.0, snr_db=20.0, seed=1)
@@ -271,7 +272,8 @@ def test_reference_closed_loop():
     fit is gated off (its predicted sigma > 1 %): the output equals the output-only one.
     With a 2 mrad RMS dither on the command, modes 2 and 3 come from the fit and beat the
     output-only IpDFT on the same data (measured 0.77 / 0.34 % against 2.27 / 1.74 %)."""
-    from flv_ros.bench.estimator import closed_loop_dither_case, closed_loop_poles, run_estimator
+    from flv_ros.bench.estimator import run_estimator
+    from flv_ros.bench.estimator_cases import closed_loop_dither_case, closed_loop_poles
     from flv_ros.core.reference_estimators import IpDFTEstimator
     from flv_ros.core.vehicle import load_vehicle
 
@@ -317,7 +319,7 @@ def test_reference_rejects_non_finite_delta_and_is_off_by_default():
     est.process(s.q, d)
     assert est.rejected == 1
     # a sample without a command restarts the fit (no stale channel data in the sums)
-    from flv_ros.bench.estimator import io_case
+    from flv_ros.bench.estimator_cases import io_case
 
     _, s2, spec = io_case(FS, duration=6.0, seed=2)
     est = SubbandEstimator(BANDS, FS, reference="arx")

@@ -19,7 +19,7 @@ Closed-loop recording: the offline ``proposed`` closed loop of the default scena
 (:func:`flv_ros.core.closed_loop.simulate`, pitch INS rate), scored by the steady RMS
 error over the second half against the plant's omega_j and against the frozen
 closed-loop bending poles of the ``proposed`` loop at the same flight times
-(:func:`flv_ros.bench.estimator.closed_loop_poles`).
+(:func:`flv_ros.bench.estimator_cases.closed_loop_poles`).
 """
 
 from __future__ import annotations

@@ -27,7 +27,8 @@ import numpy as np
 from flv_ros.core.autopilot import AutopilotGains, design_gains
 from flv_ros.core.notch import ADAPTIVE_NOTCH, FIXED_NOTCH, NotchDesign, notch_coefficients
 from flv_ros.core.plant import NX, plane_matrices, zoh_integral
-from flv_ros.core.vehicle import PlaneModel, Servo, Vehicle
+from flv_ros.core.scenario import DEFAULT_RATE_HZ
+from flv_ros.core.vehicle import DEFAULT_CROSSOVER_RAD_S, PlaneModel, Servo, Vehicle
 from flv_ros.core.vibration import (
     DEFAULT_DESIGN,
     ModelArrays,
@@ -162,7 +163,7 @@ def plant_ss(model: PlaneModel, servo: Servo, dt: float, *, rigid: bool = False)
 def proposed_component_ss(
     model: PlaneModel, servo: Servo, gains: AutopilotGains, omega_hat: Sequence[float],
     dt: float, design: ProposedDesign = DEFAULT_DESIGN, *, modes: Sequence[int] = (0, 1, 2),
-    omega_c: float = 2.5, omega_gains: Sequence[float] | None = None,
+    omega_c: float = DEFAULT_CROSSOVER_RAD_S, omega_gains: Sequence[float] | None = None,
 ) -> StateSpace:
     """q_T -> sum_j u_j of the proposed control at frozen omega_hat (all fades = 1), the
     joint gains of the active set ``modes`` (:func:`flv_ros.core.vibration.plane_gains_v`).
@@ -199,7 +200,7 @@ def notch_cascade_ss(centres: Sequence[float], design: NotchDesign, dt: float) -
 def controller_ss(
     mode: str, model: PlaneModel, servo: Servo, gains: AutopilotGains, dt: float, *,
     omega_hat: Sequence[float] | None = None, design: ProposedDesign = DEFAULT_DESIGN,
-    omega_c: float = 2.5, omega_gains: Sequence[float] | None = None,
+    omega_c: float = DEFAULT_CROSSOVER_RAD_S, omega_gains: Sequence[float] | None = None,
     fixed: StateSpace | None = None,
 ) -> StateSpace:
     """(q_T, theta_T) -> u of a vibration-control mode (``fixed``: the controller of the
@@ -287,7 +288,8 @@ class FrozenLoop:
     plant: StateSpace
     rigid_plant: StateSpace
     ctrl: StateSpace
-    omega_c: float = 2.5  # design crossover of the proposed mode's gain correction
+    # design crossover of the proposed mode's gain correction
+    omega_c: float = DEFAULT_CROSSOVER_RAD_S
 
     def loop(self, *, rigid: bool = True) -> StateSpace:
         return loop_at_input(self.rigid_plant if rigid else self.plant, self.ctrl)
@@ -313,7 +315,8 @@ def fixed_design_ss(mode: str, vehicle: Vehicle, t: float, plane: str, rate_hz: 
 
 
 def frozen_loop(
-    vehicle: Vehicle, t: float, mode: str, *, plane: str = "pitch", rate_hz: float = 500.0,
+    vehicle: Vehicle, t: float, mode: str, *, plane: str = "pitch",
+    rate_hz: float = DEFAULT_RATE_HZ,
     omega_hat: Sequence[float] | None = None, design: ProposedDesign = DEFAULT_DESIGN,
 ) -> FrozenLoop:
     """The linearized loop of ``plane`` at flight time ``t`` for ``mode``."""

@@ -19,6 +19,8 @@ from flv_ros.core.errors import InputError
 from flv_ros.core.faults import Fault, parse_faults
 from flv_ros.core.vehicle import PLANES, Vehicle
 
+DEFAULT_RATE_HZ = 500.0  # loop rate when a scenario gives none; default of the linear analyses
+
 
 def default_scenario_path() -> Path:
     """Path of the scenario file shipped with the package."""
@@ -130,7 +132,7 @@ def parse_scenario(data: dict, *, source: str, vehicle: Vehicle | None = None) -
     top = Reader(data, source=source)
     duration = top.number("duration_s", positive=True)
     start = top.number("flight_time_start_s", minimum=0.0)
-    rate = top.number("rate_hz", 500.0, minimum=10.0, maximum=5000.0)
+    rate = top.number("rate_hz", DEFAULT_RATE_HZ, minimum=10.0, maximum=5000.0)
     seed = top.integer("seed", 0, minimum=0)
     frozen = bool(top.raw("frozen_time", False))
     prog = top.child("program", {})

@@ -46,6 +46,7 @@ from flv_ros.core.config import Reader, load_yaml_mapping
 from flv_ros.core.errors import InputError
 
 PLANES = ("pitch", "yaw")
+DEFAULT_CROSSOVER_RAD_S = 2.5  # the autopilot design crossover when the file gives none
 N_MODES = 3
 RIGID_KEYS = (
     "rho", "U0", "S", "D", "T", "m", "Iy", "Iz", "Cz_alpha", "Cx0", "Cz_q", "Cm_q",
@@ -195,7 +196,8 @@ class Vehicle:
             delay_s=s.number("delay_s", minimum=0.0, maximum=1.0),
         )
         ap = top.child("autopilot", {})
-        self.crossover_rad_s = ap.number("crossover_rad_s", 2.5, positive=True)
+        self.crossover_rad_s = ap.number("crossover_rad_s", DEFAULT_CROSSOVER_RAD_S,
+                                           positive=True)
         self.phase_margin_deg = ap.number("phase_margin_deg", 40.0, minimum=5.0, maximum=85.0)
         # every tabulated column side by side: at() interpolates them in one vectorized step
         # (it runs at each model refresh of the plant and the controller)

@@ -16,6 +16,7 @@ from flv_ros.core.errors import InputError
 from flv_ros.core.freq_bound import load_bound
 from flv_ros.core.linear_loop import LINEAR_MODES
 from flv_ros.core.requirements import load_requirements
+from flv_ros.core.scenario import DEFAULT_RATE_HZ
 from flv_ros.core.vehicle import PLANES, load_vehicle
 
 
@@ -23,7 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicle", help="vehicle YAML (default: the packaged vehicle)")
     parser.add_argument("--json", action="store_true", help="print a JSON list of records")
     parser.add_argument("--plane", default="pitch", help="pitch or yaw (default pitch)")
-    parser.add_argument("--rate", type=float, default=500.0, help="loop rate, Hz (default 500)")
+    parser.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ,
+                        help=f"loop rate, Hz (default {DEFAULT_RATE_HZ:g})")
     parser.add_argument(
         "--bound",
         help="bound L of the controller's relative frequency error at every point: one "

@@ -41,6 +41,7 @@ from flv_ros.tools.launch_score import IncompleteRun, write_summary
 __all__ = ["IncompleteRun", "add_arguments", "launch", "run", "write_summary"]
 
 TIMINGS = ("real-time", "lockstep")
+START_TIMEOUT_S = 60.0  # longest wait for the graph to come up (--start-timeout), s
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,7 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicle", help="vehicle YAML (default: packaged)")
     parser.add_argument("--scenario", help="scenario YAML (default: packaged)")
     parser.add_argument("--rate", type=float, default=None, metavar="HZ", help="graph rate, Hz")
-    parser.add_argument("--start-timeout", type=float, default=60.0, metavar="S",
+    parser.add_argument("--start-timeout", type=float, default=START_TIMEOUT_S, metavar="S",
                         help="longest wait for the graph to come up, s")
     parser.add_argument("--quiet", action="store_true", help="do not echo node output")
     parser.add_argument("--bag", metavar="DIR", help="record the run into a bag at DIR")
@@ -86,7 +87,8 @@ def _check(args: argparse.Namespace) -> None:
 def launch(
     *, timing: str = "lockstep", duration: float | None = None, vibration_control: str = "none",
     params: str | None = None, out: str | Path | None = None, vehicle: str | None = None,
-    scenario: str | None = None, rate: float | None = None, start_timeout: float = 60.0,
+    scenario: str | None = None, rate: float | None = None,
+    start_timeout: float = START_TIMEOUT_S,
     echo: bool = True, capture: bool = False, stop_event: threading.Event | None = None,
     on_up: Any = None, env: dict[str, str] | None = None, bag: str | Path | None = None,
     wrappers: dict[str, list[str]] | None = None, compose: bool = False,

@@ -52,7 +52,8 @@ def main(argv: list[str] | None = None) -> int:
 
     ns = argparse.Namespace(
         params=None, mode="lockstep", duration=args.duration, vibration_control=mode,
-        out=str(out), vehicle=None, scenario=None, rate=None, start_timeout=60.0, quiet=True,
+        out=str(out), vehicle=None, scenario=None, rate=None,
+        start_timeout=launch_cmd.START_TIMEOUT_S, quiet=True,
         bag=None if args.no_bag else str(out / "bag"), compose=not args.processes)
     t0 = time.perf_counter()
     rc = launch_cmd.run(ns)

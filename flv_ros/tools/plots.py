@@ -10,7 +10,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from flv_ros.core.analysis.margins import grid_top  # noqa: E402
 from flv_ros.core.closed_loop import SimResult  # noqa: E402
+from flv_ros.core.vehicle import DEFAULT_CROSSOVER_RAD_S  # noqa: E402
 
 
 def _save(fig, path: Path) -> Path:
@@ -65,6 +67,18 @@ def plot_run(result: SimResult, out_dir: Path, *, plane: int = 0) -> list[Path]:
     return paths
 
 
+PHASE_ANCHOR_DEG = -140.0  # the rigid loop's phase near its crossover (PM 40 deg)
+
+
+def loop_phase_deg(w: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Unwrapped phase of ``h`` on ``w`` (deg), on the branch nearest ``PHASE_ANCHOR_DEG``
+    at the design crossover ``DEFAULT_CROSSOVER_RAD_S``, so every design's curve is drawn on
+    the same branch (the -180 deg line that the margins refer to)."""
+    ph = np.degrees(np.unwrap(np.angle(h)))
+    k = np.argmin(abs(w - DEFAULT_CROSSOVER_RAD_S))
+    return ph - 360.0 * np.round((ph[k] - PHASE_ANCHOR_DEG) / 360.0)
+
+
 def plot_nichols_flex(loops: dict, omega: np.ndarray, t_flight: float, path: Path) -> Path:
     """Nichols plot of the flexible loop (broken at the actuator input) of each design at
     one flight time, the bending-mode peaks marked; ``loops``: design -> StateSpace."""
@@ -72,11 +86,10 @@ def plot_nichols_flex(loops: dict, omega: np.ndarray, t_flight: float, path: Pat
     cols = min(4, n)
     rows = (n + cols - 1) // cols
     fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.2 * rows), squeeze=False)
-    w = np.logspace(-1, np.log10(0.99 * np.pi / next(iter(loops.values())).dt), 4000)
+    w = np.logspace(-1, np.log10(grid_top(next(iter(loops.values())).dt)), 4000)
     for ax, (name, loop) in zip(axes.ravel(), loops.items(), strict=False):
         h = loop.freqresp(w)[:, 0, 0]
-        ph = np.degrees(np.unwrap(np.angle(h)))
-        ph -= 360.0 * np.round((ph[np.argmin(abs(w - 2.5))] + 140.0) / 360.0)
+        ph = loop_phase_deg(w, h)
         mag = 20 * np.log10(np.abs(h))
         ax.plot(ph, mag, lw=0.8)
         for j, wj in enumerate(omega):

@@ -25,6 +25,7 @@ import tempfile
 from pathlib import Path
 
 from flv_ros.core.errors import InputError
+from flv_ros.tools.launch_cmd import START_TIMEOUT_S
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "factor (2 = twice as fast)")
     parser.add_argument("--wait-for", default="", metavar="NODES",
                         help="comma-separated nodes that must report ready first")
-    parser.add_argument("--start-timeout", type=float, default=60.0, metavar="S")
+    parser.add_argument("--start-timeout", type=float, default=START_TIMEOUT_S, metavar="S")
     parser.add_argument("--rerun", action="store_true", help="re-run the bag's run and "
                         "compare")
     parser.add_argument("--graph", action="store_true", help="--rerun through the node "

@@ -25,13 +25,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flv_ros.core.analysis import ACQUISITION_S, analyze, dynamic_pressure, margins  # noqa: E402
+from flv_ros.core.analysis.margins import grid_top  # noqa: E402
 from flv_ros.core.closed_loop import simulate  # noqa: E402
 from flv_ros.core.linear_loop import frozen_loop  # noqa: E402
 from flv_ros.core.metrics import suppression_db  # noqa: E402
 from flv_ros.core.requirements import load_requirements  # noqa: E402
+from flv_ros.core.scenario import DEFAULT_RATE_HZ  # noqa: E402
 from flv_ros.tools import comparison  # noqa: E402
 from flv_ros.tools.analyze_cmd import json_clean  # noqa: E402
-from flv_ros.tools.plots import plot_margins_time, plot_nichols_flex  # noqa: E402
+from flv_ros.tools.plots import loop_phase_deg, plot_margins_time, plot_nichols_flex  # noqa: E402
 from flv_ros.tools.sim_cmd import check_out_dir, load_inputs, write_json  # noqa: E402
 from flv_ros.tools.summary import summarize  # noqa: E402
 
@@ -102,15 +104,14 @@ def figures(runs: dict, vehicle, t_flight: float, out: Path) -> list[str]:
     axes[0].legend(loc="upper left", fontsize=8)
     axes[-1].set_xlabel("time [s]")
     names.append(_save(fig, out / "omega_hat.png"))
-    w = np.logspace(-1, np.log10(0.99 * np.pi * 500.0), 3000)
+    w = np.logspace(-1, np.log10(grid_top(1.0 / DEFAULT_RATE_HZ)), 3000)  # frozen_loop's rate
     fig, (a_mag, a_ph, a_n) = plt.subplots(1, 3, figsize=(14, 4))
     for m in MODES:
         fl = frozen_loop(vehicle, t_flight, m)
         L = fl.loop(rigid=True)
         h = L.freqresp(w)[:, 0, 0]
         mg = margins(L)
-        ph = np.degrees(np.unwrap(np.angle(h)))
-        ph -= 360.0 * np.round((ph[np.argmin(abs(w - 2.5))] + 140.0) / 360.0)
+        ph = loop_phase_deg(w, h)
         line, = a_mag.semilogx(w, 20 * np.log10(np.abs(h)), lw=1, label=m)
         a_ph.semilogx(w, ph, lw=1, color=line.get_color())
         a_n.plot(ph, 20 * np.log10(np.abs(h)), lw=1, color=line.get_color(),

@@ -19,6 +19,8 @@ from flv_ros.core.errors import InputError
 from flv_ros.core.freq_bound import load_bound
 from flv_ros.core.linear_loop import LINEAR_MODES
 from flv_ros.core.robustness import robustness
+from flv_ros.core.robustness.box import UncertaintyBox
+from flv_ros.core.scenario import DEFAULT_RATE_HZ
 from flv_ros.core.vehicle import PLANES, load_vehicle
 
 
@@ -29,7 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="corners only (no local search)")
     parser.add_argument("--json", action="store_true", help="print a JSON list of records")
     parser.add_argument("--plane", default="pitch", help="pitch or yaw (default pitch)")
-    parser.add_argument("--rate", type=float, default=500.0, help="loop rate, Hz (default 500)")
+    parser.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ,
+                        help=f"loop rate, Hz (default {DEFAULT_RATE_HZ:g})")
     parser.add_argument("--time", type=float, action="append",
                         help="flight time, s, repeatable (default: the vehicle's table points)")
     parser.add_argument("--bound-file",
@@ -90,8 +93,7 @@ def run(args: argparse.Namespace) -> int:
               f"{w['phase_margin_deg']['value']:8.2f} {dm_txt} "
               f"{mu if mu is None else format(mu, '8.3g')!s:>8} "
               f"{r.get('agree', '-')!s}")
-    print("Worst case over the box (docs/robustness.md): omega +-30 %, zeta x0.5-2, sigma and "
-          "K f +-20 %, M_alpha and Z_alpha +-20 %, servo omega_n +-20 %, extra delay 0-10 ms, "
+    print(f"Worst case over the box (docs/robustness.md): {UncertaintyBox().describe()}, "
           "eps = +-L_j(t) for designs that use frequency estimates; " +
           ("corners only." if args.quick else "corners, then a bounded local optimiser.") +
           " mu: D-scaled upper bound of the first-order LFT (complex, frequency-gridded).")

@@ -12,7 +12,6 @@ from flv_ros.core.analysis.l1 import (
     FREQ_ERROR_BOUND,
     FREQ_ERROR_BOUND_20DB,
     FREQ_ERROR_BOUND_CL,
-    FREQ_ERROR_BOUND_CL_OLD,
     L1_GRID,
     ExactL1,
     controller_at,
@@ -35,7 +34,7 @@ from flv_ros.core.analysis.records import analyze, dynamic_pressure, requirement
 
 __all__ = [
     "ACQUISITION_S", "FREQ_ERROR_BOUND", "FREQ_ERROR_BOUND_20DB", "FREQ_ERROR_BOUND_CL",
-    "FREQ_ERROR_BOUND_CL_OLD", "L1_GRID", "L1_TAIL_REL", "BuffetResponse", "ExactL1",
+    "L1_GRID", "L1_TAIL_REL", "BuffetResponse", "ExactL1",
     "FactoredLoop", "Margins", "analyze", "buffet_loop", "buffet_response", "controller_at",
     "dynamic_pressure", "eigen_check_eps", "exact_l1", "flex_bands", "flex_margins",
     "frequency_error_loop", "impulse_response", "l1_loop", "l1_norm", "margins",

@@ -43,9 +43,9 @@ continuum, which the eigenvalue checks on the grid only sample).  It does not co
 time-varying eps(t): the controller with a moving omega_hat is an LTV system (in the
 fixed frame its matrices are functions of omega_hat[k], :mod:`flv_ros.core.vibration`),
 and an exact LFT of that memoryless parameter dependence, which admits arbitrarily fast
-variation, does not pass (rho 3.6 at t = 0, docs/robustness.md); the FLL moves omega_hat
-slowly (tau = 3 s), which a slow-variation argument would need.  The finite acquisition
-transient after a first lock (up to 10.7 % within 10 s) is outside L.
+variation, does not pass (docs/robustness.md); the FLL moves omega_hat slowly (time
+constant ``fll_tau_s``, 6 s by default), which a slow-variation argument would need.
+The finite acquisition transient after a first lock is outside L.
 
 The bound L (:mod:`flv_ros.core.freq_bound`, ``data/freq_error_bound.yaml``).  eps is
 the error of the frequency the controller demodulates at (``omega_used``, modes whose
@@ -56,8 +56,8 @@ L is a table L_j(t_k), measured on the controller itself by ``flv-ros bound``
 (:mod:`flv_ros.tools.bound_cmd`): per point the max over the frozen run at t_k, the two
 time-varying runs over the adjacent flight segments, the whole-flight run scored over
 those segments and the default scenario where it passes, seeds 0-19, both planes, rounded
-up to the next half percent at least 0.4 points above.  With it the check is met at all
-nine points (+0.103 ... +0.289).  The pooled bound (the max over the table,
+up to the next half percent at least 0.4 points above (the check's margins per point:
+docs/robustness.md).  The pooled bound (the max over the table,
 ``FREQ_ERROR_BOUND_CL``) is what the check needs when the flight time is unknown; it is
 met at 0-110 s only (docs/robustness.md).  The maxima are tails of a few runs, so L is a
 measured envelope, not a proof; ``tests/test_used_frequency.py`` holds the table on seed
@@ -90,19 +90,16 @@ from flv_ros.core.linear_loop import (
     proposed_component_ss,
     series,
 )
+from flv_ros.core.scenario import DEFAULT_RATE_HZ
 from flv_ros.core.vehicle import Vehicle
 from flv_ros.core.vibration import DEFAULT_DESIGN, ProposedDesign
 
 FREQ_ERROR_BOUND = 0.03  # the estimator's verified relative error bound at 0 dB (issue 3)
 FREQ_ERROR_BOUND_20DB = 0.005  # the verified steady bound at 20 dB band SNR (issue 3)
-# closed-loop steady bound of the controller's frequency per mode, measured with the
-# zeta_t = (0.05, 0.04, 0.022) design (docs/vibration.md): kept for comparison
-FREQ_ERROR_BOUND_CL_OLD = (0.07, 0.045, 0.025)
 # the pooled L of the L1 check, the max over the flight of the table L_j(t_k)
-# (data/freq_error_bound.yaml, ``flv-ros bound --seeds 20``: 380 runs x 2 planes, max
-# 7.59 / 6.72 / 5.52 %, rounded up to the next half percent at least 0.4 points above);
-# what the check needs when the flight time is not known.  The analysis uses the table.
-# Before the first-lock refinement the pooled max was 13.84 / 7.82 / 5.46 %.
+# (data/freq_error_bound.yaml, ``flv-ros bound``: the table's measured maxima rounded up
+# by freq_bound.round_up_bound; tests/test_freq_bound.py holds the two equal); what the
+# check needs when the flight time is not known.  The analysis uses the table.
 FREQ_ERROR_BOUND_CL = (0.08, 0.075, 0.06)
 # the acquisition transient after a mode's component first comes on, left out of L (s)
 ACQUISITION_S = 4.0
@@ -280,7 +277,8 @@ def exact_l1(fl: FrozenLoop, bound: Sequence[float] = FREQ_ERROR_BOUND_CL,
 
 
 def eigen_check_eps(vehicle: Vehicle, t: float, eps, *, plane: str = "pitch",
-                    rate_hz: float = 500.0, design: ProposedDesign = DEFAULT_DESIGN) -> float:
+                    rate_hz: float = DEFAULT_RATE_HZ,
+                    design: ProposedDesign = DEFAULT_DESIGN) -> float:
     """Spectral radius of the flexible proposed loop with omega_hat_j = omega_j (1 + eps_j)
     (``eps`` a number or one per mode)."""
     w = vehicle.at(t).plane(plane).omega * (1.0 + np.asarray(eps, dtype=float))

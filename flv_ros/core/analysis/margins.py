@@ -39,6 +39,12 @@ from scipy.optimize import brentq
 from flv_ros.core.linear_loop import FrozenLoop, StateSpace
 
 FLEX_LOW = 0.6  # the lower edge of mode 1's band, x omega_1
+NYQUIST_FRACTION = 0.99  # the frequency grids end just below Nyquist (z = -1 excluded)
+
+
+def grid_top(dt: float) -> float:
+    """The top of the frequency grids of a loop sampled at ``dt``: 0.99 pi / dt, rad/s."""
+    return NYQUIST_FRACTION * np.pi / dt
 
 
 @dataclass(frozen=True)
@@ -70,7 +76,7 @@ def _wrap180(deg: float) -> float:
 
 def margins(loop: StateSpace, *, n_grid: int = 6000, w_min: float = 0.01) -> Margins:
     """Gain (closest to 0 dB, low side, high side), phase and delay margins of ``loop``."""
-    w_max = 0.99 * np.pi / loop.dt
+    w_max = grid_top(loop.dt)
     w = np.logspace(np.log10(w_min), np.log10(w_max), n_grid)
     h = loop.freqresp(w)[:, 0, 0]
     wgcs = _gain_crossings(loop, w, h)
@@ -106,7 +112,7 @@ def flex_bands(omega: np.ndarray, dt: float) -> list[tuple[float, float]]:
     w = np.asarray(omega, dtype=float)
     edges = [FLEX_LOW * w[0]] + [float(np.sqrt(a * b)) for a, b in zip(w[:-1], w[1:],
                                                                           strict=True)]
-    edges.append(0.99 * np.pi / dt)
+    edges.append(grid_top(dt))
     return [(edges[j], edges[j + 1]) for j in range(w.size)]
 
 

@@ -31,6 +31,7 @@ from flv_ros.core.analysis.margins import flex_margins, margins, modal_damping, 
 from flv_ros.core.freq_bound import FrequencyErrorBound, load_bound
 from flv_ros.core.linear_loop import LINEAR_MODES, FrozenLoop, frozen_loop
 from flv_ros.core.requirements import Requirements, evaluate, load_requirements
+from flv_ros.core.scenario import DEFAULT_RATE_HZ
 from flv_ros.core.vehicle import Vehicle
 from flv_ros.core.vibration import DEFAULT_DESIGN, ProposedDesign
 
@@ -67,7 +68,7 @@ def requirement_fields(fl: FrozenLoop, req: Requirements, qbar: float) -> dict[s
 
 def analyze(
     vehicle: Vehicle, *, times: Sequence[float] | None = None,
-    modes: Sequence[str] = LINEAR_MODES, plane: str = "pitch", rate_hz: float = 500.0,
+    modes: Sequence[str] = LINEAR_MODES, plane: str = "pitch", rate_hz: float = DEFAULT_RATE_HZ,
     bound: FrequencyErrorBound | Sequence[float] | float | None = None,
     design: ProposedDesign = DEFAULT_DESIGN, with_l1: bool = True, n_grid: int = L1_GRID,
     requirements: Requirements | None = None,

@@ -47,6 +47,7 @@ from flv_ros.core.linear_loop import (
     series,
 )
 from flv_ros.core.requirements import Requirements, load_requirements
+from flv_ros.core.scenario import DEFAULT_RATE_HZ
 from flv_ros.core.vehicle import PlaneModel, Servo, Vehicle
 
 VERSION = 3
@@ -127,7 +128,7 @@ def _controller(vehicle: Vehicle, t: float, design: ClassicalDesign, plane: str,
 
 
 def score(vehicle: Vehicle, design: ClassicalDesign, req: Requirements, *,
-          plane: str = "pitch", rate_hz: float = 500.0, floor: float = -np.inf) -> float:
+          plane: str = "pitch", rate_hz: float = DEFAULT_RATE_HZ, floor: float = -np.inf) -> float:
     """J of the module docstring.  When some corner loop is unstable, J = -2 + the
     fraction of stable corner loops (in [-2, -1)); -inf when a nominal loop is unstable or
     its rigid gain margins fail.  Stops early, returning a value <= ``floor``, once J is
@@ -165,8 +166,8 @@ def score(vehicle: Vehicle, design: ClassicalDesign, req: Requirements, *,
     return j
 
 
-def synthesize(vehicle: Vehicle, req: Requirements | None = None, *, rate_hz: float = 500.0
-               ) -> ClassicalDesign:
+def synthesize(vehicle: Vehicle, req: Requirements | None = None, *,
+               rate_hz: float = DEFAULT_RATE_HZ) -> ClassicalDesign:
     """The best candidate of :data:`GRID` (module docstring), no cache."""
     req = load_requirements() if req is None else req
     best = ClassicalDesign(*GRID[0], score=-np.inf)
@@ -177,7 +178,7 @@ def synthesize(vehicle: Vehicle, req: Requirements | None = None, *, rate_hz: fl
     return best
 
 
-def classical_design(vehicle: Vehicle, *, rate_hz: float = 500.0) -> ClassicalDesign:
+def classical_design(vehicle: Vehicle, *, rate_hz: float = DEFAULT_RATE_HZ) -> ClassicalDesign:
     """The classical design of ``vehicle`` (cached per vehicle content hash)."""
     def compute() -> list[float]:
         d = synthesize(vehicle, rate_hz=rate_hz)

@@ -53,6 +53,7 @@ from flv_ros.core.designs.classical import (
 )
 from flv_ros.core.linear_loop import StateSpace, gain, parallel, select, series
 from flv_ros.core.plant import I_THETA, plane_matrices
+from flv_ros.core.scenario import DEFAULT_RATE_HZ
 from flv_ros.core.vehicle import PlaneModel, Servo, Vehicle
 
 VERSION = 1
@@ -120,7 +121,7 @@ def synthesize_point(model: PlaneModel, servo: Servo, design: ClassicalDesign, *
             "gamma": gamma, "gamma_opt": gamma_opt}
 
 
-def robust_table(vehicle: Vehicle, plane: str = "pitch", *, rate_hz: float = 500.0
+def robust_table(vehicle: Vehicle, plane: str = "pitch", *, rate_hz: float = DEFAULT_RATE_HZ
                  ) -> list[dict]:
     """One synthesised K_inf F per flight-time point of the table (cached)."""
     design = classical_design(vehicle, rate_hz=rate_hz)
@@ -156,7 +157,7 @@ def _entry_ss(e: dict, dt: float, weight: float = 1.0) -> StateSpace:
 
 
 def robust_controller_ss(vehicle: Vehicle, t: float, *, plane: str = "pitch",
-                         rate_hz: float = 500.0) -> StateSpace:
+                         rate_hz: float = DEFAULT_RATE_HZ) -> StateSpace:
     """(q_T, theta_T) -> u of the robust design at flight time ``t`` (blend included)."""
     dt = 1.0 / rate_hz
     table = robust_table(vehicle, plane, rate_hz=rate_hz)

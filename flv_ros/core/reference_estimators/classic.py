@@ -16,9 +16,9 @@ the bands, so the comparison is on the estimation principle alone.
    the upper-half-plane root whose angle lies in the band and which is nearest the unit
    circle (the sharpest spectral peak there).  Lock: the AR spectrum at that root's
    angle over the median of the AR spectrum on [0, pi] >= ``lock_db``; unlocked, the
-   estimate holds.  (The earlier minimal palindromic model, P = 2p with the roots on the
-   unit circle by construction, was biased to the band edges by white noise: the
-   errors-in-variables bias of LS, 30 % on mode 2 at every SNR.)
+   estimate holds.  (A minimal palindromic model, P = 2p with the roots on the unit
+   circle by construction, is biased to the band edges by white noise: the
+   errors-in-variables bias of LS.)
 
 2. :class:`IpDFTEstimator` -- windowed interpolated DFT (Jacobsen's three-bin form
    with the exact Hann-window correction, Candan's approach): every ``hop`` s, the last

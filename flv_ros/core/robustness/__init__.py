@@ -20,6 +20,7 @@ from flv_ros.core.robustness.box import PARAMS, UncertaintyBox
 from flv_ros.core.robustness.evaluate import LoopEvaluator
 from flv_ros.core.robustness.mu import loop_mu
 from flv_ros.core.robustness.search import nominal_point, worst_case
+from flv_ros.core.scenario import DEFAULT_RATE_HZ
 from flv_ros.core.vehicle import Vehicle
 
 __all__ = ["PARAMS", "UncertaintyBox", "LoopEvaluator", "robustness", "compare"]
@@ -43,7 +44,7 @@ def compare(worst: dict, mu: dict) -> tuple[bool, str]:
 
 def robustness(vehicle: Vehicle, *, designs: Sequence[str] | None = None,
                times: Sequence[float] | None = None, plane: str = "pitch",
-               rate_hz: float = 500.0, quick: bool = False,
+               rate_hz: float = DEFAULT_RATE_HZ, quick: bool = False,
                bound: FrequencyErrorBound | None = None, with_mu: bool = True) -> list[dict]:
     """One record per design and flight-time point (``flv-ros robustness --json``).
 

@@ -53,6 +53,15 @@ class UncertaintyBox:
     delay_max_s: float = 0.010
     eps_bound: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
+    def describe(self) -> str:
+        """The half-widths in words, e.g. ``omega +-30 %, zeta x0.5-2, ...``."""
+        rel = (("sigma", self.sigma_rel), ("K f", self.kf_rel), ("M_alpha", self.malpha_rel),
+               ("Z_alpha", self.zalpha_rel), ("servo omega_n", self.servo_rel))
+        return ", ".join([f"omega +-{100 * self.omega_rel:g} %",
+                          f"zeta x{2.0 ** -self.zeta_log2:g}-{2.0 ** self.zeta_log2:g}",
+                          *(f"{name} +-{100 * v:g} %" for name, v in rel),
+                          f"extra delay 0-{1000 * self.delay_max_s:g} ms"])
+
     def physical(self, u: Sequence[float]) -> dict[str, float | list[float]]:
         """The parameters at coordinates ``u`` as multipliers / values (for the report)."""
         u = np.asarray(u, dtype=float)

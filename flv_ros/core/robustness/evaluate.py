@@ -27,6 +27,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from flv_ros.core.analysis import Margins
+from flv_ros.core.analysis.margins import grid_top
 from flv_ros.core.linear_loop import (
     StateSpace,
     closed_loop,
@@ -36,6 +37,7 @@ from flv_ros.core.linear_loop import (
 )
 from flv_ros.core.plant import NX
 from flv_ros.core.robustness.box import PARAMS, RIGID_PARAMS, UncertaintyBox
+from flv_ros.core.scenario import DEFAULT_RATE_HZ
 from flv_ros.core.vehicle import Vehicle
 
 MODE_BAND = 0.15  # relative half-width of the annulus around each omega_j
@@ -115,13 +117,13 @@ class LoopEvaluator:
     """Perturbed loops of ``design`` at flight time ``t`` over ``box`` (module docstring)."""
 
     def __init__(self, vehicle: Vehicle, t: float, design: str, box: UncertaintyBox, *,
-                 plane: str = "pitch", rate_hz: float = 500.0):
+                 plane: str = "pitch", rate_hz: float = DEFAULT_RATE_HZ):
         self.nominal = fl = frozen_loop(vehicle, t, design, plane=plane, rate_hz=rate_hz)
         self.t, self.design, self.box, self.dt = float(t), design, box, fl.dt
         self._ctrl: dict[tuple, StateSpace] = {}
         self._ctrl_fr: dict[tuple, np.ndarray] = {}
         self._plant_fr: dict[tuple, tuple[StateSpace, np.ndarray]] = {}
-        self.w = np.logspace(-2.0, np.log10(0.99 * np.pi / fl.dt), N_GRID)
+        self.w = np.logspace(-2.0, np.log10(grid_top(fl.dt)), N_GRID)
         w0 = np.asarray(fl.model.omega, dtype=float)
         k0, k1 = self.controller(w0), self.controller(1.05 * w0)
         self.uses_estimates = not all(

@@ -34,7 +34,7 @@ from flv_ros.core.subband.bank import (
     twiddle_table,
 )
 from flv_ros.core.subband.config import EstimatorConfig
-from flv_ros.core.subband.lock import ACQ_TOL
+from flv_ros.core.subband.lock import ACQ_TOL, ACQ_TOL_PLAIN
 from flv_ros.core.subband.predictor import (
     annihilated_autocorrelation,
     annihilator,
@@ -159,9 +159,8 @@ def design_channels(bands: tuple[Band, ...], fs: float, cfg: EstimatorConfig) ->
         hp=hp_coef, half_width=half_width, decimation=d, sos=sos_all, n_window=n_window,
         n_lock=n_lock, lags=tuple(lags), rho_n=tuple(rho_n), r_dec=r_decs, r_w=r_ws,
         settles=tuple(settles), gain=gain_tables, kappa_db=kappa_tabs, annihilator=tuple(ann),
-        # acquisition edge tolerance of the coarse in-band test (step 4); with the
-        # neighbour cancellation a mode at a band edge next to a neighbour reads up to
-        # ~3.7 % of the width outside (75 rad/s next to 60: 73.35), so 5 %
-        edge_tol=tuple((ACQ_TOL if cfg.cancel else 0.02) * (b.hi - b.lo) for b in bands),
+        # acquisition edge tolerance of the coarse in-band test (step 4, subband.lock)
+        edge_tol=tuple((ACQ_TOL if cfg.cancel else ACQ_TOL_PLAIN) * (b.hi - b.lo)
+                       for b in bands),
         fs_dec=fs / d, coarse_lambda=math.exp(-d / (fs * cfg.window)),
     )

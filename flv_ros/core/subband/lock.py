@@ -8,54 +8,54 @@ fill penalty and the coarse in-band test (step 4 of :mod:`flv_ros.core.estimator
 
        band_snr = (c - |rho_n|) / (1 - c)       [snr_db = 10 log10 band_snr]
 
-   computed on the estimation window (``window`` = 0.5 s) and on a longer lock window
-   of ``lock_tw / W_b`` s (equal time-bandwidth product in every band, ``lock_tw`` = 25,
-   so the noise-only statistic has the same spread in every band).  Lock is acquired
-   when the lock-window SNR is >= ``lock_on_db`` (9 dB: noise-only maxima 5.5/5.7/7.2 dB
-   over 8 min; 8.7 dB seen once in a band next to a cancelled neighbour), raised by
-   ``fill_penalty_db`` per decade while that window is still filling after a reset, and
-   lost when it falls below ``lock_off_db`` (hysteresis).  A band whose dominant tone
-   lies outside the band is not locked: the check uses the coarse, unambiguous
-   lag-1 estimate ``omega_c + arg(R1) fs/D``, ``R1[m] = lambda R1[m-1] + z[m] conj(z[m-1])``
-   (``lambda = exp(-D/(fs window))``; the lag-``L`` phase may wrap for out-of-band tones),
-   beyond ``[lo, hi]`` by more than 2 % of the band width (5 % with ``cancel=True``): that
-   is a neighbour's
-   leakage through the channel skirt (an absent mode next to a strong one), not a mode
-   of this band.  With the neighbour cancellation on (``cancel=True``; with it off,
-   steps 1-4 stay exactly as :mod:`flv_ros.core.batch` reproduces them) two more rules
-   hold: a locked band keeps its lock up to 10 % of the width outside, and acquires up to
-   5 % outside (a mode at the band edge next to a neighbour reads up to 3.7 % outside:
-   75 rad/s next to 60 reads 73.3-74.1), and the first ``settle_b``
-   products after a reset (the decimated samples holding 99.9 % of the channel's
-   impulse-response energy) are left out of the sums (zero products, and the fill count
-   starts after them): the filters start from rest, and their start-up transient is not
-   a tone (it held a mode at a band edge next to a neighbour unlocked until 2.6 s).
-   Adaptation of
-   ``omega_hat`` is frozen while unlocked: before the first lock the band's nominal
-   value is output; after a loss of lock the last locked estimate is held (when the
-   vibration control suppresses a mode, its frequency must not jump back).
+   computed on the estimation window (``window`` = 0.5 s) and on a longer lock window of
+   ``lock_tw / W_b`` s (equal time-bandwidth product in every band, ``lock_tw`` = 25, so
+   the noise-only statistic has the same spread in every band).  Lock is acquired when the
+   lock-window SNR is >= ``lock_on_db`` (9 dB, above the noise-only maxima of the
+   statistic: docs/estimator.md), raised by ``fill_penalty_db`` per decade while that
+   window is still filling after a reset, and lost when it falls below ``lock_off_db``
+   (hysteresis).  A band whose dominant tone lies outside the band is not locked: the check
+   uses the coarse, unambiguous lag-1 estimate ``omega_c + arg(R1) fs/D``,
+   ``R1[m] = lambda R1[m-1] + z[m] conj(z[m-1])`` (``lambda = exp(-D/(fs window))``; the
+   lag-``L`` phase may wrap for out-of-band tones), beyond ``[lo, hi]`` by more than
+   ``ACQ_TOL_PLAIN`` (2 %) of the band width (``ACQ_TOL``, 5 %, with ``cancel=True``): that
+   is a neighbour's leakage through the channel skirt (an absent mode next to a strong one),
+   not a mode of this band.  With the neighbour cancellation on (``cancel=True``; with it
+   off, steps 1-4 stay exactly as :mod:`flv_ros.core.batch` reproduces them) two more
+   rules hold: a locked band keeps its lock up to ``KEEP_TOL`` (10 %) of the width
+   outside, and acquires up to 5 % outside (a mode at the band edge next to a neighbour
+   reads a few percent of the width outside), and the first ``settle_b`` products after a
+   reset (the decimated samples holding 99.9 % of the channel's impulse-response energy)
+   are left out of the sums (zero products, and the fill count starts after them): the
+   filters start from rest, and their start-up transient is not a tone.  Adaptation of
+   ``omega_hat`` is frozen while unlocked: before the first lock the band's nominal value
+   is output; after a loss of lock the last locked estimate is held (when the vibration
+   control suppresses a mode, its frequency must not jump back).
 """
 
 from __future__ import annotations
 
 import math
 
-__all__ = ["ACQ_TOL", "FILL_PENALTY_DB", "KEEP_TOL", "LockMixin", "snr_db_of"]
+__all__ = ["ACQ_TOL", "ACQ_TOL_PLAIN", "FILL_PENALTY_DB", "KEEP_TOL", "LockMixin",
+           "snr_db_of"]
 
 FILL_PENALTY_DB = 20.0
 """Raise of the lock threshold per decade of missing lock-window fill, dB (the noise-only
-band SNR of a window of k products falls ~25 dB per decade of k, measured)."""
+band SNR of a window of k products falls by about as much per decade of k)."""
 
 KEEP_TOL = 0.1
 """Edge tolerance of the coarse in-band test for a band that is already locked, relative to
-the band width (5 % to acquire): a mode at the band edge next to a neighbour reads up to
-3.7 % of the width outside (measured 73.3-74.1 rad/s for a mode at 75 with one at 60)."""
+the band width (``ACQ_TOL`` to acquire): a mode at the band edge next to a neighbour reads
+a few percent of the width outside (docs/estimator.md)."""
 
 ACQ_TOL = 0.05
 """Edge tolerance of the coarse in-band test to acquire lock, relative to the band width,
-with the neighbour cancellation on (``cancel=False``: 2 %, what core.batch reproduces):
-a mode at 75 rad/s next to one at 60 reads 73.3-74.1 rad/s (3.7 % of the width below
-the band; phases (2, 3, 0) never locked band 3 with 2 %)."""
+with the neighbour cancellation on: a mode at a band edge next to a neighbour reads a few
+percent of the width outside, more than ``ACQ_TOL_PLAIN`` (docs/estimator.md)."""
+ACQ_TOL_PLAIN = 0.02
+"""The same tolerance with the neighbour cancellation off (``cancel=False``, the setting
+core.batch reproduces)."""
 
 
 SNR_FLOOR_DB = -30.0

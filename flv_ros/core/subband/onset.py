@@ -6,10 +6,10 @@ short window is clear.
 6. **Fast onset path.**  After a mode switches on, the main channel of its band rings
    (the order-4 Butterworth low-pass of step 2, excited by the mode's own onset and by
    its neighbours', plus the high-pass of step 1) for ~0.9 s in the narrowest band, and
-   the short window then needs ``M + L`` decimated samples of clean data: mode 1 settled
-   0.67-1.18 s after a 20 dB onset.  The fast path is a second, finite-memory channel
-   per band, used from an acquisition that follows an onset until the main short window
-   is clear.  (``fast=False`` or ``cancel=False``: off, the estimator is steps 1-5.)
+   the short window then needs ``M + L`` decimated samples of clean data.  The fast path is
+   a second, finite-memory channel per band, used from an acquisition that follows an onset
+   until the main short window is clear.  (``fast=False`` or ``cancel=False``: off, the
+   estimator is steps 1-5.)
 
    *Channel.*  Block sums of the *raw* rate over each decimation interval (no IIR
    high-pass: its own onset transient would last ~0.5 s), then two boxcars of ``K_b``
@@ -34,7 +34,8 @@ short window is clear.
        G_bc(w) = H_b(w - omega_c,b) (1 - exp(-j w C_b D/fs))^2
        H_b(d) = sum_i h_b[i] exp(-j d i/fs)
 
-   (tabulated over band ``c``, 257 points; the images, <= -30 dB, are neglected).  With
+   (tabulated over band ``c`` on ``LEAKAGE_GRID`` points, :mod:`~flv_ros.core.subband.
+   fast_design`; the images, <= -30 dB, are neglected).  With
    ``g_b`` the row ``b`` of ``G^-1`` at the current column frequencies ``w_c``, the
    separated band signal is ``a_b[m] = W_N^{k_b n_m} g_b . v[m]``.  Its lagged products
    are quadratic forms of the sliding cross-sums ``S_l[m] = sum_{i=m-M_f+1}^{m} v[i]
@@ -59,7 +60,7 @@ short window is clear.
    constant ``fast_floor``) of ``|a_b|^2`` delayed by ``fast_delay``, updated only while
    the band is unlocked; a *rise* is ``P_b >= M_f 10^(fast_jump_db/10) F_b`` (after
    ``fast_floor/4`` of floor history).  Noise cannot rise 15 dB over its own mean, which
-   the lag coherence of a short window alone cannot exclude (step 4: 22 dB in noise), so
+   the lag coherence of a short window alone cannot exclude, so
    ``ok AND rise AND s_f >= fast_on_db`` acquires lock at once.
 
    *Fast period.*  An acquisition (either test) while a rise is on starts a fast period
@@ -84,9 +85,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from flv_ros.core.subband.config import EstimatorConfig
+from flv_ros.core.subband.fast_design import LEAKAGE_GRID, design_fast
 from flv_ros.core.subband.linalg import inverse, qform
 from flv_ros.core.subband.lock import SNR_FLOOR_DB, snr_db_of
 
@@ -101,79 +101,20 @@ class FastOnsetMixin:
     """Fast onset path of :class:`~flv_ros.core.subband.estimator.SubbandEstimator` (step 6)."""
 
     def _init_fast(self, cfg: EstimatorConfig) -> None:
-        """Constants of the fast path (module docstring; validated by the config)."""
-        tw, window, jump_db, on_db = cfg.fast_tw, cfg.fast_window, cfg.fast_jump_db, cfg.fast_on_db
-        use_db, delay, floor = cfg.fast_use_db, cfg.fast_delay, cfg.fast_floor
-        max_phase = cfg.max_phase
-        comb, agree, agree_tol = cfg.fast_comb, cfg.fast_agree, cfg.fast_agree_tol
-        self.fast_agree_n = max(1, int(round(agree * self.fs / self.decimation)))
-        self.fast_agree_tol = float(agree_tol)
-        fs, d, nb = self.fs, self.decimation, self.n_modes
-        fs_d = fs / d
-        # rigid-body removal: comb 1 - q^-K per channel (a zero at 0 rad/s), its peak
-        # pi fs_d / K near the band centre, its next zero 2 pi fs_d / K at least
-        # 1.2 hi_b (above the band), K D / fs <= comb
-        self.fast_comb_n = tuple(
-            max(1, min(int(round(math.pi * fs_d / c)), int(round(comb * fs_d)),
-                       int(2.0 * math.pi * fs_d / (1.2 * b.hi))))
-            for b, c in zip(self.bands, self.centres, strict=True))
-        self.fast_jump = 10.0 ** (0.1 * float(jump_db))
-        self.fast_on_db = float(on_db)
-        self.fast_use_db = float(use_db)
-        self.fast_window_n = max(3, int(round(window * fs_d)))
-        mf = self.fast_window_n
-        n_delay = max(1, int(round(delay * fs_d)))
-        self._fast_n_floor = max(2, int(round(floor * fs_d)))
-        boxes, lags, rhos, spans, norms, taps = [], [], [], [], [], []
-        for j in range(nb):
-            k = max(1, int(round(tw / self.half_width[j] * fs_d)))
-            h = np.zeros((2 * k - 1) * d)
-            for i in range(k):  # boxcar of k blocks (k D samples) times a comb of k blocks
-                h[i * d:(i + k) * d] += 1.0
-            norm = 1.0 / float(h.sum())
-            h *= norm
-            max_lag = max(1, int(max_phase / (self.half_width[j] * d / fs)))
-            lag = min(max_lag, 2 * k - 1)
-            rho = float(np.dot(h[:-lag * d], h[lag * d:]) / np.dot(h, h)) if lag * d < h.size \
-                else 0.0
-            boxes.append(k)
-            lags.append(lag)
-            rhos.append(abs(rho))
-            spans.append(2 * k - 1)
-            norms.append(norm)
-            taps.append(h)
-        self.fast_box = tuple(boxes)
-        self.fast_lags = tuple(lags)
-        self.fast_rho = tuple(rhos)
-        self.fast_tau = tuple(lag * d / fs for lag in lags)
-        self._fast_norm = tuple(norms)
-        self._fast_npw = tuple(n_delay for _ in lags)
-        # distinct lags of the products: 0 (power), 1 (coarse) and each band's lag
-        self._fast_lagset = tuple(sorted({0, 1, *lags}))
-        self._fast_lagi = tuple(self._fast_lagset.index(lag) for lag in lags)
-        self._fast_nv = max(lags) + 1
-        self._fast_ns0 = max(lags) + 1
-        # e^{-j c_b tau}: the own demodulation over the lag (the products are in the
-        # common frame), and over one decimated sample for the coarse estimate
-        self._fast_rot = tuple(
-            complex(np.exp(-1j * self.centres[j] * lags[j] * d / fs)) for j in range(nb))
-        self._fast_rot1 = tuple(complex(np.exp(-1j * self.centres[j] * d / fs))
-                                for j in range(nb))
-        self._fast_dirty_n = tuple(sp + lag + mf + 2 * k for sp, lag, k in
-                                   zip(spans, lags, self.fast_comb_n, strict=True))
-        # leakage matrix: v_b = sum_c G_bc(w_c) p_c, tabulated over band c
-        ng = 257
-        self._fast_ng = ng
-        self._fast_g: list[list[list[complex]]] = []
-        for b in range(nb):
-            n = np.arange(taps[b].size)
-            rows = []
-            for c in range(nb):
-                grid_c = np.linspace(self.bands[c].lo, self.bands[c].hi, ng)
-                e = np.exp(-1j * np.outer(grid_c - self.centres[b], n) / fs) @ taps[b]
-                e = e * (1.0 - np.exp(-1j * grid_c * self.fast_comb_n[b] * d / fs)) ** 2
-                rows.append([complex(v) for v in e])
-            self._fast_g.append(rows)
+        """Constants of the fast path (:mod:`~flv_ros.core.subband.fast_design`)."""
+        fd = design_fast(self.bands, self.centres, self.half_width, self.fs, self.decimation,
+                         cfg)
+        self.fast_agree_n, self.fast_agree_tol = fd.agree_n, float(cfg.fast_agree_tol)
+        self.fast_comb_n, self.fast_jump = fd.comb_n, fd.jump
+        self.fast_on_db, self.fast_use_db = float(cfg.fast_on_db), float(cfg.fast_use_db)
+        self.fast_window_n, self._fast_n_floor = fd.window_n, fd.n_floor
+        self.fast_box, self.fast_lags, self.fast_rho, self.fast_tau = (fd.box, fd.lags,
+                                                                       fd.rho, fd.tau)
+        self._fast_norm, self._fast_npw = fd.norm, fd.n_delay
+        self._fast_lagset, self._fast_lagi = fd.lagset, fd.lag_index
+        self._fast_nv = self._fast_ns0 = fd.n_ring
+        self._fast_rot, self._fast_rot1 = fd.rot, fd.rot1
+        self._fast_dirty_n, self._fast_g = fd.dirty_n, fd.leakage
 
     def _resume_fast(self) -> None:
         """Clear the fast path's filters and sums after it idled (its floor is kept)."""
@@ -295,7 +236,7 @@ class FastOnsetMixin:
             fn += 1
             self._fn = fn
         # separation with the current columns (quadratic forms of the sums)
-        ng = self._fast_ng
+        ng = LEAKAGE_GRID
         g = [[0j] * nb for _ in range(nb)]
         for c in range(nb):
             band = self.bands[c]

@@ -57,7 +57,8 @@ r"""Per-band one-pole predictor with variable window levels (steps 3 and 3b of
        (omega_short - omega_level)^2 > change_sigma^2 (var_short + var_level) + (2e-3 omega_c)^2
 
    (``change_sigma`` = 4.5: with the neighbours cancelled the band SNR is higher and the
-   variance model tighter, 4 gave false changes at 6-10 dB); all long levels then
+   variance model tighter, and a 4-sigma bound gives false changes at 6-10 dB band SNR);
+   all long levels then
    restart and the output falls back to the short window, which re-settles a step in
    < 1 s.  Under a linear drift ``wdot`` the long level lags the short one by
    ``wdot (delay_l - delay_short)``; the detector restarts it

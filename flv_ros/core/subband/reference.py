@@ -6,14 +6,14 @@ predicted standard deviation.
 7. **Input-output (actuator-referenced) estimate** (``reference="arx"``;
    off by default, and then ``delta`` is ignored and steps 1-6 are unchanged bit for
    bit).  Why: in closed loop the oscillation in ``q`` is at the *closed-loop* pole, moved
-   by the autopilot's feedback (default scenario, mode none: -1.6 / +2.0 / -1.1 % from the
-   plant's omega_j), and steps 1-6 measure that pole.  The command ``u`` (``delta``) is run
-   through the same high-pass, heterodyne channel, decimation and neighbour combination
-   (step 2b, the same ratios) as ``q``; the channel is linear and the plant LTI over the
-   window, so the channel outputs obey the plant's frequency-shifted dynamics.  Near the
-   band the mode is one complex pole ``a = exp((-zeta omega + j(omega_d - omega_c)) T)``
-   (``T = D/fs``) and the rest of the plant (servo, delay, rigid body, the other modes'
-   skirts) a short FIR, so per band::
+   by the autopilot's feedback (1-2 % from the plant's omega_j on the default scenario in
+   mode none: docs/estimator.md, "Closed loop"), and steps 1-6 measure that pole.  The
+   command ``u`` (``delta``) is run through the same high-pass, heterodyne channel,
+   decimation and neighbour combination (step 2b, the same ratios) as ``q``; the channel is
+   linear and the plant LTI over the window, so the channel outputs obey the plant's
+   frequency-shifted dynamics.  Near the band the mode is one complex pole
+   ``a = exp((-zeta omega + j(omega_d - omega_c)) T)`` (``T = D/fs``) and the rest of the
+   plant (servo, delay, rigid body, the other modes' skirts) a short FIR, so per band::
 
        z[m] = a z[m-1] + sum_{k=1}^{n_b} b_k u_b[m - d - k + 1] + e[m]
        phi[m] = [z[m-1], u_b[m-d], ..., u_b[m-d-n_b+1]]^T,   theta = [a, b_1..b_n_b]^T

@@ -44,7 +44,7 @@ import numpy as np
 
 from flv_ros.core.autopilot import AutopilotGains
 from flv_ros.core.filters import butter_highpass2
-from flv_ros.core.vehicle import PlaneModel, Servo
+from flv_ros.core.vehicle import DEFAULT_CROSSOVER_RAD_S, PlaneModel, Servo
 from flv_ros.core.vibration.design import DEFAULT_DESIGN, N_MODES, ProposedDesign
 from flv_ros.core.vibration.first_lock import refine_buffer_len, refine_first_lock
 from flv_ros.core.vibration.gains import GainCache, ModelArrays, cached_gains, gain_stages
@@ -109,7 +109,7 @@ class ProposedPlane:
     """Streaming proposed vibration control of one plane (module docstring)."""
 
     def __init__(self, rate_hz: float, design: ProposedDesign = DEFAULT_DESIGN,
-                 crossover_rad_s: float = 2.5):
+                 crossover_rad_s: float = DEFAULT_CROSSOVER_RAD_S):
         self.omega_c = float(crossover_rad_s)
         self.dt = 1.0 / rate_hz
         self.design = design
