@@ -34,18 +34,10 @@ import numpy as np
 
 from flv_ros.core.errors import InputError
 from flv_ros.core.subband.bands import Band
-from flv_ros.core.subband.bank import (
-    FilterBankMixin,
-    neighbour_tables,
-)
+from flv_ros.core.subband.bank import FilterBankMixin, neighbour_tables
 from flv_ros.core.subband.config import DEFAULT_CONFIG, EstimatorConfig
 from flv_ros.core.subband.design import check_bands, design_channels
-from flv_ros.core.subband.lock import (
-    KEEP_TOL,
-    SNR_FLOOR_DB,
-    LockMixin,
-    snr_db_of,
-)
+from flv_ros.core.subband.lock import KEEP_TOL, SNR_FLOOR_DB, LockMixin, snr_db_of
 from flv_ros.core.subband.onset import FastOnsetMixin
 from flv_ros.core.subband.output import EstimatorOutput
 from flv_ros.core.subband.predictor import (
