@@ -69,12 +69,17 @@ def _parse_bound(text: str) -> list[float]:
     return bound * 3 if len(bound) == 1 else bound
 
 
-def run(args: argparse.Namespace) -> int:
+def check_plane_and_rate(args: argparse.Namespace) -> None:
+    """InputError naming ``--plane`` or ``--rate`` (Hz, in [50, 5000]) when invalid."""
     if args.plane not in PLANES:
         raise InputError(f"must be one of {', '.join(PLANES)}, got {args.plane!r}",
                          source="--plane")
     if not (math.isfinite(args.rate) and 50.0 <= args.rate <= 5000.0):
         raise InputError(f"must be in [50, 5000] Hz, got {args.rate}", source="--rate")
+
+
+def run(args: argparse.Namespace) -> int:
+    check_plane_and_rate(args)
     if args.bound is not None and args.bound_file is not None:
         raise InputError("give --bound or --bound-file, not both", source="--bound")
     bound = _parse_bound(args.bound) if args.bound is not None else load_bound(args.bound_file)

@@ -21,7 +21,8 @@ from flv_ros.core.linear_loop import LINEAR_MODES
 from flv_ros.core.robustness import robustness
 from flv_ros.core.robustness.box import UncertaintyBox
 from flv_ros.core.scenario import DEFAULT_RATE_HZ
-from flv_ros.core.vehicle import PLANES, load_vehicle
+from flv_ros.core.vehicle import load_vehicle
+from flv_ros.tools.analyze_cmd import check_plane_and_rate, json_clean
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,22 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-mu", action="store_true", help="skip the μ upper bound")
 
 
-def _clean(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None if math.isnan(x) else ("inf" if x > 0 else "-inf")
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_clean(v) for v in x]
-    return x
-
-
 def run(args: argparse.Namespace) -> int:
-    if args.plane not in PLANES:
-        raise InputError(f"must be one of {', '.join(PLANES)}, got {args.plane!r}",
-                         source="--plane")
-    if not (math.isfinite(args.rate) and 50.0 <= args.rate <= 5000.0):
-        raise InputError(f"must be in [50, 5000] Hz, got {args.rate}", source="--rate")
+    check_plane_and_rate(args)
     designs = args.design or list(LINEAR_MODES)
     for d in designs:
         if d not in LINEAR_MODES:
@@ -74,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
         records = robustness(vehicle, designs=designs, times=times, plane=args.plane,
                              rate_hz=args.rate, quick=args.quick, bound=bound,
                              with_mu=not args.no_mu)
-    records = [_clean(r) for r in records]
+    records = [json_clean(r) for r in records]
     if args.json:
         json.dump(records, sys.stdout, indent=1)
         print()

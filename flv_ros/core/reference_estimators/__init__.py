@@ -8,7 +8,10 @@ bands, so the comparison is on the estimation principle:
 * :class:`ANFCascadeEstimator` -- adaptive-notch-filter cascade, :mod:`.anf`;
 * :class:`ESPRITEstimator` -- sliding-window subspace (ESPRIT), :mod:`.esprit`;
 * :class:`FFTPeakTracker` -- windowed-FFT peak tracker of the PX4 / ArduPilot kind,
-  :mod:`.fft_tracker`.
+  :mod:`.fft_tracker`;
+
+and what they share (input checks, high-pass, output state, the Hann-window buffer) is in
+:mod:`.common`.
 """
 
 from flv_ros.core.reference_estimators.anf import ANFCascadeEstimator

@@ -24,12 +24,17 @@ import math
 from collections.abc import Sequence
 
 from flv_ros.core.estimator import Band, EstimatorOutput
-from flv_ros.core.reference_estimators.classic import _Biquads, _check, _freeze, _hp_sos
+from flv_ros.core.reference_estimators.common import (
+    Biquads,
+    StreamingOutput,
+    check_bands,
+    highpass_sos,
+)
 
 __all__ = ["ANFCascadeEstimator"]
 
 
-class ANFCascadeEstimator:
+class ANFCascadeEstimator(StreamingOutput):
     """Cascade of band-bounded adaptive notches (module docstring).
 
     Parameters
@@ -50,7 +55,7 @@ class ANFCascadeEstimator:
     def __init__(self, bands: Sequence[Band], fs: float = 500.0, *, mu: float = 0.004,
                  width: float = 0.08, memory: float = 0.5, lock_db: float = 6.0,
                  highpass: float | None = None) -> None:
-        self.bands = _check(bands, fs)
+        self.bands = check_bands(bands, fs)
         self.fs = float(fs)
         self.dt = 1.0 / self.fs
         self.mu = float(mu)
@@ -59,7 +64,7 @@ class ANFCascadeEstimator:
         self.lock_db = float(lock_db)
         self._a_lim = [(-2.0 * math.cos(b.lo * self.dt), -2.0 * math.cos(b.hi * self.dt))
                        for b in self.bands]
-        self._filt = _Biquads(_hp_sos(self.bands, fs, highpass))
+        self._filt = Biquads(highpass_sos(self.bands, fs, highpass))
         self.reset()
 
     def reset(self) -> None:
@@ -70,21 +75,15 @@ class ANFCascadeEstimator:
         self._R = [1e-12] * p
         self._px = [0.0] * p
         self._pe = [0.0] * p
-        self._omega = [b.nominal for b in self.bands]
-        self._lock = [False] * p
-        self._snr = [0.0] * p
-        self._rejected = 0
         self._n = 0
-        self._out = _freeze(self._omega, [0.0] * p, self._lock, self._snr, 0)
+        self._reset_output()
 
     def update(self, q: float, delta: float | None = None) -> EstimatorOutput:
         """Process one sample (non-finite samples are rejected)."""
         x = float(q)
         p = len(self.bands)
         if not math.isfinite(x):
-            self._rejected += 1
-            self._out = _freeze(self._omega, [0.0] * p, self._lock, self._snr, self._rejected)
-            return self._out
+            return self._reject()
         x = self._filt(x)
         lam = self.lam
         for j in range(p):
@@ -110,5 +109,5 @@ class ANFCascadeEstimator:
                 self._lock[j] = self._snr[j] >= self.lock_db
                 if self._lock[j]:
                     self._omega[j] = math.acos(max(-1.0, min(1.0, -self._a[j] / 2.0))) * self.fs
-            self._out = _freeze(self._omega, [0.0] * p, self._lock, self._snr, self._rejected)
+            self._publish()
         return self._out

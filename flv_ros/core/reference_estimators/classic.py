@@ -43,52 +43,18 @@ from scipy import signal
 
 from flv_ros.core.errors import InputError
 from flv_ros.core.estimator import Band, EstimatorOutput
-from flv_ros.core.subband.bank import cascade
+from flv_ros.core.reference_estimators.common import (
+    Biquads,
+    HannWindowEstimator,
+    StreamingOutput,
+    check_bands,
+    highpass_sos,
+)
 
 __all__ = ["FullbandRLSEstimator", "IpDFTEstimator", "hann_three_bin_delta"]
 
 
-def _hp_sos(bands: Sequence[Band], fs: float, highpass: float | None) -> np.ndarray | None:
-    hp = 0.5 * min(b.lo for b in bands) if highpass is None else float(highpass)
-    if hp <= 0:
-        return None
-    return signal.butter(2, hp / (math.pi * fs), btype="highpass", output="sos")
-
-
-def _check(bands: Sequence[Band], fs: float) -> tuple[Band, ...]:
-    bands = tuple(bands)
-    if not bands or not all(isinstance(b, Band) for b in bands):
-        raise InputError("need a non-empty sequence of Band", source="bands")
-    if not fs > 0:
-        raise InputError("fs must be positive", source="fs")
-    return bands
-
-
-class _Biquads:
-    """Streaming real SOS filter (DF-II transposed), deterministic Python floats."""
-
-    def __init__(self, sos: np.ndarray | None):
-        self.sec = [] if sos is None else [
-            (float(s[0]), float(s[1]), float(s[2]), float(s[4]), float(s[5])) for s in sos
-        ]
-        self.reset()
-
-    def reset(self) -> None:
-        self.st = [0.0] * (2 * len(self.sec))
-
-    def __call__(self, x: float) -> float:
-        return cascade(self.sec, self.st, x)  # the same DF-II loop, on real data
-
-
-def _freeze(omega, amp, lock, snr, rejected) -> EstimatorOutput:
-    arrays = (np.array(omega, dtype=float), np.array(amp, dtype=float),
-              np.array(lock, dtype=bool), np.array(snr, dtype=float))
-    for a in arrays:
-        a.flags.writeable = False
-    return EstimatorOutput(*arrays, rejected=rejected)
-
-
-class FullbandRLSEstimator:
+class FullbandRLSEstimator(StreamingOutput):
     """Full-band high-order AR (RLS) estimator of ``len(bands)`` frequencies.
 
     Parameters
@@ -123,7 +89,7 @@ class FullbandRLSEstimator:
         delta0: float = 1e4,
         lock_db: float = 10.0,
     ) -> None:
-        self.bands = _check(bands, fs)
+        self.bands = check_bands(bands, fs)
         self.fs = float(fs)
         self.p = len(self.bands)
         self.order = int(order)
@@ -138,36 +104,28 @@ class FullbandRLSEstimator:
         self.roots_every = int(roots_every)
         self.delta0 = float(delta0)
         self.lock_db = float(lock_db)
-        sos_hp = _hp_sos(self.bands, fs, highpass)
+        sos_hp = highpass_sos(self.bands, fs, highpass)
         sos_lp = signal.butter(4, min(1.3 * top / (math.pi * fs), 0.95), output="sos")
         sos = sos_lp if sos_hp is None else np.vstack([sos_hp, sos_lp])
-        self._filt = _Biquads(sos)
+        self._filt = Biquads(sos)
         self._grid = np.exp(-1j * np.outer(np.linspace(0.0, math.pi, 256),
                                            np.arange(self.order + 1)))
         self.reset()
 
     def reset(self) -> None:
-        p = self.p
         self._filt.reset()
         self._x = np.zeros(self.order)  # x[m-1], ..., x[m-P]
         self._a = np.zeros(self.order)
         self._P = self.delta0 * np.eye(self.order)
-        self._omega = [b.nominal for b in self.bands]
-        self._lock = [False] * p
-        self._snr = [0.0] * p
         self._n = 0
         self._m = 0
-        self._rejected = 0
-        self._out = _freeze(self._omega, [0.0] * p, self._lock, self._snr, 0)
+        self._reset_output()
 
     def update(self, q: float, delta: float | None = None) -> EstimatorOutput:
         """Process one sample (non-finite samples are rejected, as in the sub-band one)."""
         x = float(q)
         if not math.isfinite(x):
-            self._rejected += 1
-            self._out = _freeze(self._omega, [0.0] * self.p, self._lock, self._snr,
-                                self._rejected)
-            return self._out
+            return self._reject()
         y = self._filt(x)
         self._n += 1
         if self._n % self.decimation:
@@ -181,8 +139,7 @@ class FullbandRLSEstimator:
         self._m += 1
         if self._m % self.roots_every == 0 and self._m > self.order:
             self._frequencies()
-            self._out = _freeze(self._omega, [0.0] * self.p, self._lock, self._snr,
-                                self._rejected)
+            self._publish()
         return self._out
 
     def _frequencies(self) -> None:
@@ -215,7 +172,7 @@ def hann_three_bin_delta(xm1: complex, x0: complex, xp1: complex) -> float:
     return float(2.0 * ((xm1 - xp1) / den).real)
 
 
-class IpDFTEstimator:
+class IpDFTEstimator(HannWindowEstimator):
     """Windowed interpolated-DFT estimator, Hann window, three-bin Jacobsen/Candan form.
 
     Parameters
@@ -241,48 +198,14 @@ class IpDFTEstimator:
         lock_db: float = 15.0,
         highpass: float | None = None,
     ) -> None:
-        self.bands = _check(bands, fs)
-        self.fs = float(fs)
-        self.n_win = int(round(window * fs))
-        self.n_hop = max(1, int(round(hop * fs)))
+        self._init_window(bands, fs, window, hop, highpass)
         self.lock_db = float(lock_db)
-        self._filt = _Biquads(_hp_sos(self.bands, fs, highpass))
-        self._hann = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(self.n_win) / self.n_win)
-        bin_w = 2.0 * math.pi * fs / self.n_win
-        self.bin_w = bin_w
+        bin_w = self.bin_w
         self._kranges = [
             (max(1, int(math.floor(b.lo / bin_w))), int(math.ceil(b.hi / bin_w)))
             for b in self.bands
         ]
         self.reset()
-
-    def reset(self) -> None:
-        p = len(self.bands)
-        self._filt.reset()
-        self._buf = np.zeros(self.n_win)
-        self._pos = 0
-        self._count = 0
-        self._rejected = 0
-        self._omega = [b.nominal for b in self.bands]
-        self._amp = [0.0] * p
-        self._lock = [False] * p
-        self._snr = [0.0] * p
-        self._out = _freeze(self._omega, self._amp, self._lock, self._snr, 0)
-
-    def update(self, q: float, delta: float | None = None) -> EstimatorOutput:
-        """Process one sample (non-finite samples are rejected)."""
-        x = float(q)
-        if not math.isfinite(x):
-            self._rejected += 1
-            self._out = _freeze(self._omega, self._amp, self._lock, self._snr, self._rejected)
-            return self._out
-        self._buf[self._pos] = self._filt(x)
-        self._pos = (self._pos + 1) % self.n_win
-        self._count += 1
-        if self._count >= self.n_win and self._count % self.n_hop == 0:
-            self._analyse()
-            self._out = _freeze(self._omega, self._amp, self._lock, self._snr, self._rejected)
-        return self._out
 
     def _analyse(self) -> None:
         seg = np.roll(self._buf, -self._pos) * self._hann

@@ -27,7 +27,12 @@ import numpy as np
 from scipy import signal
 
 from flv_ros.core.estimator import Band, EstimatorOutput
-from flv_ros.core.reference_estimators.classic import _Biquads, _check, _freeze, _hp_sos
+from flv_ros.core.reference_estimators.common import (
+    Biquads,
+    StreamingOutput,
+    check_bands,
+    highpass_sos,
+)
 
 __all__ = ["ESPRITEstimator", "esprit_poles"]
 
@@ -50,7 +55,7 @@ def esprit_poles(x: np.ndarray, r: int, m: int, *,
     return np.linalg.eigvals(Psi), ev[order]
 
 
-class ESPRITEstimator:
+class ESPRITEstimator(StreamingOutput):
     """Sliding-window ESPRIT estimator (module docstring).
 
     Parameters
@@ -69,7 +74,7 @@ class ESPRITEstimator:
     def __init__(self, bands: Sequence[Band], fs: float = 500.0, *, window: float = 2.0,
                  hop: float = 0.1, rows: int = 40, lock_db: float = 3.0,
                  decimation: int | None = None, highpass: float | None = None) -> None:
-        self.bands = _check(bands, fs)
+        self.bands = check_bands(bands, fs)
         self.fs = float(fs)
         top = max(b.hi for b in self.bands)
         if decimation is None:
@@ -81,31 +86,23 @@ class ESPRITEstimator:
         self.rows = int(rows)
         self.r = 2 * len(self.bands)
         self.lock_db = float(lock_db)
-        sos_hp = _hp_sos(self.bands, fs, highpass)
+        sos_hp = highpass_sos(self.bands, fs, highpass)
         sos_lp = signal.butter(4, min(1.3 * top / (math.pi * fs), 0.95), output="sos")
-        self._filt = _Biquads(sos_lp if sos_hp is None else np.vstack([sos_hp, sos_lp]))
+        self._filt = Biquads(sos_lp if sos_hp is None else np.vstack([sos_hp, sos_lp]))
         self.reset()
 
     def reset(self) -> None:
-        p = len(self.bands)
         self._filt.reset()
         self._buf: list[float] = []
         self._n = 0
         self._m = 0
-        self._rejected = 0
-        self._omega = [b.nominal for b in self.bands]
-        self._amp = [0.0] * p
-        self._lock = [False] * p
-        self._snr = [0.0] * p
-        self._out = _freeze(self._omega, self._amp, self._lock, self._snr, 0)
+        self._reset_output()
 
     def update(self, q: float, delta: float | None = None) -> EstimatorOutput:
         """Process one sample (non-finite samples are rejected)."""
         x = float(q)
         if not math.isfinite(x):
-            self._rejected += 1
-            self._out = _freeze(self._omega, self._amp, self._lock, self._snr, self._rejected)
-            return self._out
+            return self._reject()
         y = self._filt(x)
         self._n += 1
         if self._n % self.decimation:
@@ -116,7 +113,7 @@ class ESPRITEstimator:
         self._m += 1
         if len(self._buf) == self.n_win and self._m % self.n_hop == 0:
             self._analyse(np.array(self._buf))
-            self._out = _freeze(self._omega, self._amp, self._lock, self._snr, self._rejected)
+            self._publish()
         return self._out
 
     def _analyse(self, x: np.ndarray) -> None:

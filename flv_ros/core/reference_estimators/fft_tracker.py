@@ -20,24 +20,18 @@ argmax per band, one threshold), the peaks are found in the whole spectrum first
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 
-from flv_ros.core.estimator import Band, EstimatorOutput
-from flv_ros.core.reference_estimators.classic import (
-    _Biquads,
-    _check,
-    _freeze,
-    _hp_sos,
-    hann_three_bin_delta,
-)
+from flv_ros.core.estimator import Band
+from flv_ros.core.reference_estimators.classic import hann_three_bin_delta
+from flv_ros.core.reference_estimators.common import HannWindowEstimator
 
 __all__ = ["FFTPeakTracker"]
 
 
-class FFTPeakTracker:
+class FFTPeakTracker(HannWindowEstimator):
     """PX4/ArduPilot-style FFT peak tracker (module docstring).
 
     Parameters
@@ -54,44 +48,13 @@ class FFTPeakTracker:
     def __init__(self, bands: Sequence[Band], fs: float = 500.0, *, window: float = 2.048,
                  hop: float = 0.064, acquire_db: float = 15.0, keep_db: float = 5.0,
                  highpass: float | None = None) -> None:
-        self.bands = _check(bands, fs)
-        self.fs = float(fs)
-        self.n_win = int(round(window * fs))
-        self.n_hop = max(1, int(round(hop * fs)))
+        self._init_window(bands, fs, window, hop, highpass)
         self.acquire_db, self.keep_db = float(acquire_db), float(keep_db)
-        self._filt = _Biquads(_hp_sos(self.bands, fs, highpass))
-        self._hann = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(self.n_win) / self.n_win)
-        self.bin_w = 2.0 * math.pi * fs / self.n_win
         self.reset()
 
     def reset(self) -> None:
-        p = len(self.bands)
-        self._filt.reset()
-        self._buf = np.zeros(self.n_win)
-        self._pos = 0
-        self._count = 0
-        self._rejected = 0
-        self._hist: list[list[float]] = [[] for _ in range(p)]
-        self._omega = [b.nominal for b in self.bands]
-        self._amp = [0.0] * p
-        self._lock = [False] * p
-        self._snr = [0.0] * p
-        self._out = _freeze(self._omega, self._amp, self._lock, self._snr, 0)
-
-    def update(self, q: float, delta: float | None = None) -> EstimatorOutput:
-        """Process one sample (non-finite samples are rejected)."""
-        x = float(q)
-        if not math.isfinite(x):
-            self._rejected += 1
-            self._out = _freeze(self._omega, self._amp, self._lock, self._snr, self._rejected)
-            return self._out
-        self._buf[self._pos] = self._filt(x)
-        self._pos = (self._pos + 1) % self.n_win
-        self._count += 1
-        if self._count >= self.n_win and self._count % self.n_hop == 0:
-            self._analyse()
-            self._out = _freeze(self._omega, self._amp, self._lock, self._snr, self._rejected)
-        return self._out
+        super().reset()
+        self._hist: list[list[float]] = [[] for _ in self.bands]
 
     def _analyse(self) -> None:
         spec = np.fft.rfft(np.roll(self._buf, -self._pos) * self._hann)
