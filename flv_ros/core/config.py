@@ -8,14 +8,15 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
 
 from flv_ros.core.errors import InputError
 
+T = TypeVar("T")
 _FLOAT_RE = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
@@ -37,6 +38,21 @@ def load_yaml_mapping(path: str | Path) -> tuple[dict[str, Any], str]:
     if not isinstance(data, Mapping):
         raise InputError("top level must be a mapping of keys", source=source)
     return dict(data), source
+
+
+def load_checked(path: str | Path, parse: Callable[[dict[str, Any], str], T], what: str) -> T:
+    """``parse(data, source)`` of the YAML mapping at ``path``; every failure an InputError.
+
+    A ``TypeError`` or ``ValueError`` that the parser's own checks did not catch is reported
+    as ``invalid <what> data (...)`` naming the file, never as a traceback.
+    """
+    data, source = load_yaml_mapping(path)
+    try:
+        return parse(data, source)
+    except InputError:
+        raise
+    except (TypeError, ValueError) as exc:  # defensive: report, never crash
+        raise InputError(f"invalid {what} data ({exc})", source=source) from None
 
 
 class Reader:

@@ -29,8 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from flv_ros.core.config import Reader, check_number, load_yaml_mapping
-from flv_ros.core.errors import InputError
+from flv_ros.core.config import Reader, check_number, load_checked
 
 STABILISATION = ("gain", "phase", "either")
 N_MODES = 3
@@ -138,13 +137,9 @@ def load_requirements(path: str | Path | None = None) -> Requirements:
     InputError
         Naming the file and the key path of the first problem found.
     """
-    data, source = load_yaml_mapping(default_requirements_path() if path is None else path)
-    try:
-        return parse_requirements(data, source=source)
-    except InputError:
-        raise
-    except (TypeError, ValueError) as exc:  # defensive: report, never crash
-        raise InputError(f"invalid requirements data ({exc})", source=source) from None
+    return load_checked(default_requirements_path() if path is None else path,
+                        lambda data, source: parse_requirements(data, source=source),
+                        "requirements")
 
 
 def flex_meets(req: FlexRequirement, margin: dict[str, Any]) -> bool:

@@ -42,8 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flv_ros.core.config import Reader, load_yaml_mapping
-from flv_ros.core.errors import InputError
+from flv_ros.core.config import Reader, load_checked
 
 PLANES = ("pitch", "yaw")
 DEFAULT_CROSSOVER_RAD_S = 2.5  # the autopilot design crossover when the file gives none
@@ -297,10 +296,5 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
     InputError
         Naming the file and the key path of the first problem found.
     """
-    data, source = load_yaml_mapping(default_vehicle_path() if path is None else path)
-    try:
-        return Vehicle(data, source=source)
-    except InputError:
-        raise
-    except (TypeError, ValueError) as exc:  # defensive: report, never crash
-        raise InputError(f"invalid vehicle data ({exc})", source=source) from None
+    return load_checked(default_vehicle_path() if path is None else path,
+                        lambda data, source: Vehicle(data, source=source), "vehicle")
