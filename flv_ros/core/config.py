@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable, Mapping, Sequence
+from importlib import resources
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -18,6 +19,11 @@ from flv_ros.core.errors import InputError
 
 T = TypeVar("T")
 _FLOAT_RE = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
+def packaged_data(name: str) -> Path:
+    """Path of the file ``name`` shipped in the package's ``data/`` folder."""
+    return Path(str(resources.files("flv_ros") / "data" / name))
 
 
 def load_yaml_mapping(path: str | Path) -> tuple[dict[str, Any], str]:

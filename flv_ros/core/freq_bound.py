@@ -27,12 +27,11 @@ re-measure it (``flv-ros bound --seeds 20 --write FILE``) when either changes.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from flv_ros.core.config import Reader, load_yaml_mapping
+from flv_ros.core.config import Reader, load_yaml_mapping, packaged_data
 
 MARGIN_ABOVE_MAX = 0.004  # L is at least 0.4 percentage points above the measured max
 ROUND_TO = 0.005  # ... rounded up to the next half percent
@@ -99,7 +98,7 @@ class FrequencyErrorBound:
 
 
 def default_bound_path() -> Path:
-    return Path(str(resources.files("flv_ros") / "data" / "freq_error_bound.yaml"))
+    return packaged_data("freq_error_bound.yaml")
 
 
 def _rel_list(r: Reader, name: str) -> np.ndarray:

@@ -23,13 +23,12 @@ margins are positive and that a source is given.  The requirements:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from flv_ros.core.config import Reader, check_number, load_checked
+from flv_ros.core.config import Reader, check_number, load_checked, packaged_data
 
 STABILISATION = ("gain", "phase", "either")
 N_MODES = 3
@@ -37,7 +36,7 @@ N_MODES = 3
 
 def default_requirements_path() -> Path:
     """Path of the requirements file shipped with the package."""
-    return Path(str(resources.files("flv_ros") / "data" / "requirements_default.yaml"))
+    return packaged_data("requirements_default.yaml")
 
 
 @dataclass(frozen=True)

@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from flv_ros.core.config import Reader, load_yaml_mapping
+from flv_ros.core.config import Reader, load_yaml_mapping, packaged_data
 from flv_ros.core.errors import InputError
 from flv_ros.core.faults import Fault, parse_faults
 from flv_ros.core.vehicle import PLANES, Vehicle
@@ -24,7 +23,7 @@ DEFAULT_RATE_HZ = 500.0  # loop rate when a scenario gives none; default of the 
 
 def default_scenario_path() -> Path:
     """Path of the scenario file shipped with the package."""
-    return Path(str(resources.files("flv_ros") / "data" / "scenario_default.yaml"))
+    return packaged_data("scenario_default.yaml")
 
 
 @dataclass(frozen=True)

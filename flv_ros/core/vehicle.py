@@ -37,12 +37,11 @@ from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from flv_ros.core.config import Reader, load_checked
+from flv_ros.core.config import Reader, load_checked, packaged_data
 
 PLANES = ("pitch", "yaw")
 DEFAULT_CROSSOVER_RAD_S = 2.5  # the autopilot design crossover when the file gives none
@@ -57,7 +56,7 @@ MODE_KEYS = ("omega", "zeta", "sigma", "f", "K")
 
 def default_vehicle_path() -> Path:
     """Path of the vehicle file shipped with the package."""
-    return Path(str(resources.files("flv_ros") / "data" / "vehicle_default.yaml"))
+    return packaged_data("vehicle_default.yaml")
 
 
 @dataclass(frozen=True)
