@@ -23,14 +23,12 @@ margins are positive and that a source is given.  The requirements:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from flv_ros.core.config import Reader, check_number, load_yaml_mapping
-from flv_ros.core.errors import InputError
+from flv_ros.core.config import Reader, check_number, load_checked, packaged_data
 
 STABILISATION = ("gain", "phase", "either")
 N_MODES = 3
@@ -38,7 +36,7 @@ N_MODES = 3
 
 def default_requirements_path() -> Path:
     """Path of the requirements file shipped with the package."""
-    return Path(str(resources.files("flv_ros") / "data" / "requirements_default.yaml"))
+    return packaged_data("requirements_default.yaml")
 
 
 @dataclass(frozen=True)
@@ -138,13 +136,9 @@ def load_requirements(path: str | Path | None = None) -> Requirements:
     InputError
         Naming the file and the key path of the first problem found.
     """
-    data, source = load_yaml_mapping(default_requirements_path() if path is None else path)
-    try:
-        return parse_requirements(data, source=source)
-    except InputError:
-        raise
-    except (TypeError, ValueError) as exc:  # defensive: report, never crash
-        raise InputError(f"invalid requirements data ({exc})", source=source) from None
+    return load_checked(default_requirements_path() if path is None else path,
+                        lambda data, source: parse_requirements(data, source=source),
+                        "requirements")
 
 
 def flex_meets(req: FlexRequirement, margin: dict[str, Any]) -> bool:

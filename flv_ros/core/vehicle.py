@@ -37,15 +37,14 @@ from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from flv_ros.core.config import Reader, load_yaml_mapping
-from flv_ros.core.errors import InputError
+from flv_ros.core.config import Reader, load_checked, packaged_data
 
 PLANES = ("pitch", "yaw")
+DEFAULT_CROSSOVER_RAD_S = 2.5  # the autopilot design crossover when the file gives none
 N_MODES = 3
 RIGID_KEYS = (
     "rho", "U0", "S", "D", "T", "m", "Iy", "Iz", "Cz_alpha", "Cx0", "Cz_q", "Cm_q",
@@ -57,7 +56,7 @@ MODE_KEYS = ("omega", "zeta", "sigma", "f", "K")
 
 def default_vehicle_path() -> Path:
     """Path of the vehicle file shipped with the package."""
-    return Path(str(resources.files("flv_ros") / "data" / "vehicle_default.yaml"))
+    return packaged_data("vehicle_default.yaml")
 
 
 @dataclass(frozen=True)
@@ -195,7 +194,8 @@ class Vehicle:
             delay_s=s.number("delay_s", minimum=0.0, maximum=1.0),
         )
         ap = top.child("autopilot", {})
-        self.crossover_rad_s = ap.number("crossover_rad_s", 2.5, positive=True)
+        self.crossover_rad_s = ap.number("crossover_rad_s", DEFAULT_CROSSOVER_RAD_S,
+                                           positive=True)
         self.phase_margin_deg = ap.number("phase_margin_deg", 40.0, minimum=5.0, maximum=85.0)
         # every tabulated column side by side: at() interpolates them in one vectorized step
         # (it runs at each model refresh of the plant and the controller)
@@ -295,10 +295,5 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
     InputError
         Naming the file and the key path of the first problem found.
     """
-    data, source = load_yaml_mapping(default_vehicle_path() if path is None else path)
-    try:
-        return Vehicle(data, source=source)
-    except InputError:
-        raise
-    except (TypeError, ValueError) as exc:  # defensive: report, never crash
-        raise InputError(f"invalid vehicle data ({exc})", source=source) from None
+    return load_checked(default_vehicle_path() if path is None else path,
+                        lambda data, source: Vehicle(data, source=source), "vehicle")
