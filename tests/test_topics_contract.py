@@ -382,7 +382,8 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
         for f in ("rigid", "g", "g_dot", "omega", "sigma", "delta", "delta_rate", "wind"):
             assert np.array_equal(getattr(back, f), getattr(truth, f)), f
         outs = [e.update(float(truth.rigid[i, 1])) for i, e in enumerate(ests)]
-        msg = deserialize_message(m.estimate_cdr(truth.t, outs), Float64MultiArray)
+        raw = m.estimate_cdr_of(m.estimate_values(truth.t, outs))
+        msg = deserialize_message(raw, Float64MultiArray)
         assert np.asarray(msg.data).tobytes() == m.estimate_values(truth.t, outs).tobytes()
         assert msg.layout == msgs.estimate_message(truth.t, outs).layout
     for dims, n in [([], 0), ([("x", 3, 3)], 3), ([("ab", 2, 4), ("cde", 2, 2)], 5)]:

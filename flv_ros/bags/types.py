@@ -76,8 +76,3 @@ def message_class(msgtype: str) -> Any:
 def deserialize(data: bytes | memoryview, msgtype: str) -> Any:
     """A rosbags message object from CDR bytes."""
     return typestore().deserialize_cdr(bytes(data), normalize_type(msgtype))
-
-
-def serialize(msg: Any, msgtype: str) -> bytes:
-    """CDR bytes of a rosbags message object."""
-    return bytes(typestore().serialize_cdr(msg, normalize_type(msgtype)))

@@ -159,8 +159,7 @@ class ControllerNode(FlvNode):
         v = dict(self.counters)
         for r in ("missing", *REASONS):
             v[f"rejected_{r}"] = int(c.guard.rejected.get(r, 0))
-        for r, n in self.inputs.foreign.items():
-            v[f"foreign_{r}"] = n
+        v.update(self.inputs.health_values())
         v["degraded"] = c.degraded
         v["degraded_ticks"] = c.stale_ticks
         v["fade"] = round(c.fade, 6)

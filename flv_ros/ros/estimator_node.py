@@ -94,8 +94,7 @@ class EstimatorNode(FlvNode):
         rej = self.stage.counters
         for r in ("missing", *REASONS):
             v[f"rejected_{r}"] = int(rej.get(r, 0))
-        for r, n in self.inputs.foreign.items():
-            v[f"foreign_{r}"] = n
+        v.update(self.inputs.health_values())
         for i, p in enumerate(m.PLANES):
             v[f"locked_{p}"] = int(np.count_nonzero(self._locked[i]))
         v.update(self.overruns.values())

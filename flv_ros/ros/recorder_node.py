@@ -94,7 +94,7 @@ def default_topics() -> dict[str, str]:
 class RecorderNode(Node):
     """The recorder (see the module docstring)."""
 
-    def __init__(self, args_parameters: Sequence[Parameter] = ()) -> None:
+    def __init__(self) -> None:
         super().__init__(NODE_NAME)
         self.params: dict[str, Any] = {}
         self.writer: BagWriter | None = None

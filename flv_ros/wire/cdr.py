@@ -33,7 +33,6 @@ from flv_ros.wire.layouts import (
     TRUTH_LAYOUT,
     TRUTH_SIZE,
     ArrayLayout,
-    estimate_values,
     frequency_in_use_values,
     truth_values,
 )
@@ -181,11 +180,6 @@ COMMAND_MARKER_CODEC = ArrayCodec(COMMAND_MARKER_LAYOUT, TICK_MARKER_SIZE, "<i8"
 def truth_cdr(truth) -> bytes:
     """Serialized ``/flv/plant/truth`` message of one tick."""
     return TRUTH_CODEC.encode(truth_values(truth))
-
-
-def estimate_cdr(sample_t: float, outs) -> bytes:
-    """Serialized ``/flv/estimator/modes`` message of the tick of time ``sample_t``."""
-    return ESTIMATE_CODEC.encode(estimate_values(sample_t, outs))
 
 
 def estimate_cdr_of(values: np.ndarray) -> bytes:

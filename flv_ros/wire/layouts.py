@@ -53,11 +53,6 @@ def array_data(msg: Any) -> np.ndarray:
     return np.asarray(d, dtype=float)
 
 
-def array_tick(msg: Any) -> int:
-    """Tick ``k`` of a sample array message (data[1])."""
-    return int(msg.data[1])
-
-
 def array_problem(msg: Any, size: int) -> str:
     """Why a sample array (a message or its data) is unusable: ``shape`` (wrong length),
     ``nonfinite`` (NaN/Inf in the header or the values), or ``""`` when well formed."""

@@ -110,9 +110,15 @@ class TickInputs:
         self.last_tick = -1  # newest tick emitted
         self._resolved = -1  # newest tick whose inputs were taken (or given up)
         self.foreign: dict[str, int] = {r: 0 for r in FOREIGN_REASONS}
-        self.overflow = 0
-        self.lost = 0
+        self.overflow = 0  # samples pushed out of a full queue
+        self.lost = 0  # ticks produced without a sample or estimate that never came
         self._horizon = int(self.rate_hz)  # one second of ticks
+
+    def health_values(self) -> dict[str, int]:
+        """The join's counters for the node's diagnostics: ``foreign_<reason>``,
+        ``inputs_overflow`` and ``inputs_lost``."""
+        return {**{f"foreign_{r}": n for r, n in self.foreign.items()},
+                "inputs_overflow": self.overflow, "inputs_lost": self.lost}
 
     def _reject(self, reason: str, n: int = 1) -> None:
         self.foreign[reason] += n
