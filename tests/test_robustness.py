@@ -24,7 +24,7 @@ def vehicle():
     return load_vehicle()
 
 
-@pytest.mark.parametrize("design", ["none", "notch", "proposed"])
+@pytest.mark.parametrize("design", ["none", "notch", "proposed", "oracle", "classical", "robust"])
 def test_nominal_point_matches_the_analysis(vehicle, design):
     ev = LoopEvaluator(vehicle, 72.0, design, UncertaintyBox(eps_bound=(0.05, 0.05, 0.05)))
     u0 = nominal_point(ev)

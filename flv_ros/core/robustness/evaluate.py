@@ -140,9 +140,11 @@ class LoopEvaluator:
         key = tuple(np.round(np.asarray(omega_hat, dtype=float), 12))
         if key not in self._ctrl:
             fl = self.nominal
+            # classical / robust: the synthesised controller of the nominal loop (designed on
+            # the nominal plant, it does not depend on omega_hat)
             self._ctrl[key] = controller_ss(self.design, fl.model, fl.servo, fl.gains, fl.dt,
                                             omega_hat=np.asarray(omega_hat, dtype=float),
-                                            omega_c=fl.omega_c)
+                                            omega_c=fl.omega_c, fixed=fl.ctrl)
         return self._ctrl[key]
 
     def closed_parts(self, u: Sequence[float]) -> tuple[StateSpace, StateSpace]:
