@@ -129,3 +129,72 @@ def test_batch_run_equals_scalar_run_to_1e12(setup, monkeypatch, seed):
         if r.lock is not None:
             assert np.array_equal(r.lock, br.lock[0, i]), m
             np.testing.assert_allclose(br.omega_hat[0, i], r.omega_hat, rtol=EQ_TOL)
+
+
+BASELINES = ("oracle", "classical", "robust")
+# classical: the batch and the scalar differ first at tick ~20 by the plant's rounding
+# (1e-15, as for `none`); in the classical loop the difference then grows with run length
+# (measured, seeds 3/12 from 71.2 s: delta 1.4e-12 / 1.0e-12 of its peak at 1.5 s,
+# 1.8e-12 / 2.0e-12 at 2.5 s, 1.2e-11 / 4.7e-12 at 4 s), while its filter kernel is bit
+# for bit the scalar StreamingFilter (test below): rounding amplified by the loop.
+BASELINE_TOL = {"oracle": EQ_TOL, "robust": EQ_TOL, "classical": 1e-11}
+
+
+def test_filter_kernel_is_the_streaming_filter_bit_for_bit():
+    from flv_ros.core.batch.designs import LinearFilterKernel
+    from flv_ros.core.designs.classical import StreamingFilter, classical_design
+    from flv_ros.core.designs.robust import robust_table
+
+    v = load_vehicle()
+    e = robust_table(v, "pitch")[4]
+    for abcd in (classical_design(v).discrete(0.002), (e["A"], e["B"], e["C"], e["D"])):
+        g = np.random.default_rng(4)
+        u = g.standard_normal((400, 3, 2, 2))
+        kern = LinearFilterKernel.of([abcd, abcd], (3, 2, 2))
+        ref = [StreamingFilter(*(np.array(m) for m in abcd)) for _ in range(12)]
+        for k in range(400):
+            y = kern.step(u[k]).ravel()
+            assert np.array_equal(y, [f.step(x) for f, x in zip(ref, u[k].ravel(), strict=True)])
+
+
+@pytest.mark.parametrize("seed", [3, 12])
+def test_baselines_batch_equals_scalar_to_1e12(setup, seed):
+    """The baseline kernels (oracle, classical, robust) reproduce ``simulate`` to 1e-12 of
+    each signal's peak (classical: BASELINE_TOL); the run crosses the table point at 72 s,
+    where robust's blend moves on to the next pair of controllers."""
+    v, sc, raw, bands = setup
+    dur = 1.5
+    assert 72.0 in v.times
+    scs = sc.with_overrides(seed=seed, flight_time_start_s=71.2)
+    br = simulate_batch(BatchVehicle(v, 1, raw=raw), v, [scs], modes=BASELINES, duration=dur,
+                        record_full=True)
+    assert br.modes == BASELINES
+    for i, m in enumerate(br.modes):
+        r = closed_loop.simulate(v, scs, mode=m, duration=dur)
+        for a, b in ((r.ins_rate, br.ins_rate[0, i]), (r.q_T, br.rate_truth[0, i]),
+                     (r.delta, br.delta[0, i]), (r.rigid, br.rigid[0, i])):
+            assert _rel(a, b) < BASELINE_TOL[m], m
+
+
+def test_dispersed_baselines_equal_scalar(setup, monkeypatch):
+    """On a dispersed plant: oracle fed the dispersed plant's frequencies (the scalar's
+    truth patched to the dispersed vehicle), classical and robust on the nominal model."""
+    from flv_ros.core import controller
+    from flv_ros.core.designs.oracle import true_estimates
+    from flv_ros.core.montecarlo import run_scenario
+
+    v, sc, raw, bands = setup
+    dur = 1.5
+    dr = draw(11, 3, Dispersion())
+    bv = batch_vehicle(v, [dr], raw=raw)
+    scr = run_scenario(sc, dr)
+    dispersed = bv.vehicle(0)
+    monkeypatch.setattr(closed_loop, "Plant", lambda veh, s: Plant(dispersed, s))
+    monkeypatch.setattr(controller, "true_estimates",
+                        lambda st, s, t: true_estimates(dispersed.at(st.t), s, t))
+    br = simulate_batch(bv, v, [scr], modes=BASELINES, duration=dur, record_full=True)
+    for i, m in enumerate(br.modes):
+        r = closed_loop.simulate(v, scr, mode=m, duration=dur)
+        for a, b in ((r.q_T, br.rate_truth[0, i]), (r.delta, br.delta[0, i])):
+            assert _rel(a, b) < BASELINE_TOL[m], m
+    assert not np.allclose(dr["omega"], 1.0)

@@ -131,3 +131,12 @@ def test_progress_bar_on_a_terminal():
     p.close()
     out = buf.getvalue()
     assert "montecarlo" in out and "6/10" in out and "run/s" in out, out
+
+
+def test_baseline_designs_selectable_default_unchanged(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("designs: [robust, oracle, classical, proposed]\n")
+    assert from_args(_args(campaign=f)).campaign.modes == (
+        "none", "proposed", "oracle", "classical", "robust")
+    assert from_args(_args(modes="classical")).campaign.modes == ("none", "classical")
+    assert from_args(_args()).campaign.modes == ("none", "notch", "adaptive-notch", "proposed")

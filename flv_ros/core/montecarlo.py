@@ -102,7 +102,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy import signal
 
-from flv_ros.core.batch import MODES, BatchVehicle, simulate_batch
+from flv_ros.core.batch import DEFAULT_MODES, BatchVehicle, simulate_batch
 from flv_ros.core.estimator import bands_from_table
 from flv_ros.core.mc_stats import failure_record
 from flv_ros.core.metrics import band_pass
@@ -141,7 +141,7 @@ class Campaign:
     seed: int = 1
     duration_s: float = 30.0
     flight_time_start_s: float = 60.0
-    modes: tuple[str, ...] = MODES
+    modes: tuple[str, ...] = DEFAULT_MODES
     dispersion: Dispersion = field(default_factory=Dispersion)
     band_margin: float = 0.30
     chunk: int = 250  # runs per batch (task): per-tick Python overhead is shared by more runs

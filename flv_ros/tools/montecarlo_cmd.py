@@ -44,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, help="run length, s (default 30)")
     parser.add_argument("--start", type=float, help="flight time at start, s (default 60)")
     parser.add_argument("--modes", help=f"comma-separated designs from {', '.join(MODES)} "
-                        "(none is always included; default all)")
+                        "(none is always included; default none, notch, adaptive-notch, proposed)")
     parser.add_argument("--chunk", "--task-size", dest="chunk", type=int,
                         help="runs per task, the batch width (default min(250, runs / 8))")
     parser.add_argument("--target-failure", type=float,

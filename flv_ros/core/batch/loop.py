@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flv_ros.core.autopilot import design_gains
+from flv_ros.core.batch.designs import ClassicalKernel, RobustKernel, oracle_estimate
 from flv_ros.core.batch.estimator import BatchEstimator
 from flv_ros.core.batch.kernels import (
     AdaptiveCentresKernel,
@@ -41,6 +42,7 @@ from flv_ros.core.batch.kernels import (
 )
 from flv_ros.core.batch.vehicle import BatchPlant, BatchVehicle
 from flv_ros.core.closed_loop import DIVERGED_RATE
+from flv_ros.core.designs.oracle import ORACLE_DESIGN
 from flv_ros.core.estimator import Band
 from flv_ros.core.filters import notch_coefficients
 from flv_ros.core.notch import ADAPTIVE_NOTCH, FIXED_NOTCH
@@ -48,8 +50,11 @@ from flv_ros.core.scenario import Scenario
 from flv_ros.core.vehicle import PLANES, Servo, Vehicle
 from flv_ros.core.vibration import DEFAULT_DESIGN, ModelArrays, ProposedDesign
 
-MODES = ("none", "notch", "adaptive-notch", "proposed")
+DEFAULT_MODES = ("none", "notch", "adaptive-notch", "proposed")  # a campaign's default
+MODES = DEFAULT_MODES + ("oracle", "classical", "robust")
 ESTIMATOR_MODES = ("adaptive-notch", "proposed")
+PROPOSED_MODES = {"proposed": DEFAULT_DESIGN, "oracle": ORACLE_DESIGN}
+FILTER_MODES = {"classical": ClassicalKernel, "robust": RobustKernel}
 
 
 @dataclass
@@ -109,21 +114,23 @@ class _Schedule:
 
 
 def _schedule(model: Vehicle, t_f: float, dt: float, servo: Servo,
-              proposed: ProposedKernel | None) -> _Schedule:
+              proposed: Sequence[ProposedKernel], filtered: Sequence) -> _Schedule:
     st = model.at(t_f)
     models = [st.plane(p) for p in PLANES]
     gains = [design_gains(m, st.servo, crossover_rad_s=model.crossover_rad_s,
                           phase_margin_deg=model.phase_margin_deg) for m in models]
     nom = np.array([m.omega for m in models])  # (2, 3)
-    if proposed is not None:
-        proposed.state.set_model(servo, ModelArrays.of(models, gains), nom)
+    for kern in proposed:
+        kern.state.set_model(servo, ModelArrays.of(models, gains), nom)
+    for kern in filtered:
+        kern.update_model(st, gains)
     return _Schedule(np.array([g.k_theta for g in gains]), np.array([g.k_q for g in gains]),
                      nom, notch_coefficients(nom, FIXED_NOTCH.zeta_z, FIXED_NOTCH.zeta_p, dt))
 
 
 def simulate_batch(
     bv: BatchVehicle, model: Vehicle, scenarios: Sequence[Scenario], *,
-    modes: Sequence[str] = MODES, bands: Sequence[Sequence[Band]] | None = None,
+    modes: Sequence[str] = DEFAULT_MODES, bands: Sequence[Sequence[Band]] | None = None,
     duration: float | None = None, record_full: bool = False, substeps: int = 2,
     design: ProposedDesign = DEFAULT_DESIGN, progress: Callable[[float], None] | None = None,
 ) -> BatchResult:
@@ -160,8 +167,9 @@ def simulate_batch(
     est = {m: BatchEstimator(bands, rate, R, n * dt) for m in est_modes}
     notches = {m: NotchKernel((R, 2)) for m in ("notch", "adaptive-notch") if m in modes}
     centres = AdaptiveCentresKernel((R, 2))
-    proposed = (ProposedKernel(design, dt, model.crossover_rad_s, (R, 2))
-                if "proposed" in modes else None)
+    proposed = {m: ProposedKernel(design if m == "proposed" else d, dt, model.crossover_rad_s,
+                                  (R, 2)) for m, d in PROPOSED_MODES.items() if m in modes}
+    filtered = {m: k(model, rate, R) for m, k in FILTER_MODES.items() if m in modes}
 
     stable = np.ones((R, M), dtype=bool)
     diverged_at = np.full((R, M), -1)
@@ -181,7 +189,8 @@ def simulate_batch(
     every = max(1, n // 100)
     for k in range(n):
         if k % update_every == 0:
-            sched = _schedule(model, sc0.flight_time(k * dt), dt, bv.base.servo, proposed)
+            sched = _schedule(model, sc0.flight_time(k * dt), dt, bv.base.servo,
+                              list(proposed.values()), list(filtered.values()))
         bi = noise.at(k)
         x = plant.x
         q_t, y_rate, y_angle = ins.measure(x, plant.sigma, noise.ins[bi])
@@ -213,8 +222,14 @@ def simulate_batch(
                 coef = notch_coefficients(cen, ADAPTIVE_NOTCH.zeta_z, ADAPTIVE_NOTCH.zeta_p, dt)
                 rf, af = notches[m].step(coef, rate_i, ang_i)
                 u[:, i] = (kth + 0.0) * (theta_c - af) - (kq + 0.0) * rf + 0.0
-            else:  # proposed
-                comp, dkt, dkq = proposed.step(rate_i, w_hat, lock, e.snr_db())
+            elif m in filtered:
+                f = filtered[m]
+                rf, af = f.feedback(rate_i, ang_i, theta_c)
+                u[:, i] = (kth + f.dk_theta) * (theta_c - af) - (kq + f.dk_q) * rf + 0.0
+            else:  # proposed, oracle
+                w, lk, snr = (oracle_estimate(plant.omega) if m == "oracle"
+                              else (w_hat, lock, e.snr_db()))
+                comp, dkt, dkq = proposed[m].step(rate_i, w, lk, snr)
                 u[:, i] = (kth + dkt) * (theta_c - ang_i) - (kq + dkq) * rate_i + comp
         # --- divergence (as simulate: on the truth of tick k)
         bad = ~((np.abs(x[..., 0, 1]) < DIVERGED_RATE) & (np.abs(x[..., 1, 1]) < DIVERGED_RATE))
