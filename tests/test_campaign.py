@@ -68,6 +68,7 @@ def test_whole_flight_window(tmp_path):
     ("dispersion: {omegaa: 0.1}\n", "dispersion.omegaa"),
     ("vehicle: nowhere.yaml\n", "vehicle"),
     ("target_failure: 2\n", "target_failure"),
+    ("dispersions: wobbly\n", "dispersions"),
 ])
 def test_bad_campaign_file_one_line_exit_2_nothing_written(tmp_path, capsys, text, key):
     f = tmp_path / "c.yaml"

@@ -8,7 +8,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from flv_ros.core.montecarlo import Campaign, draw, run_campaign, summarize_campaign
+from flv_ros.core.mc_summary import summarize_campaign
+from flv_ros.core.montecarlo import Campaign, draw, run_campaign
 from flv_ros.tools.cli import main as cli_main
 
 SHORT = Campaign(n_runs=4, duration_s=8.0, chunk=2)

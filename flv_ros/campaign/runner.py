@@ -33,7 +33,7 @@ from flv_ros.campaign.progress import Progress
 from flv_ros.campaign.spec import CampaignSpec
 from flv_ros.campaign.store import Store
 from flv_ros.core.errors import InputError
-from flv_ros.core.montecarlo import RESULT_KEYS, Campaign, draw, run_chunk
+from flv_ros.core.montecarlo import Campaign, draw, result_keys, run_chunk
 
 BLAS_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 # A worker's event-loop thread wakes for the statistical profiler (every 10 ms) and the
@@ -64,7 +64,7 @@ def campaign_task(c: Campaign, runs: list[int], vehicle: bytes | None,
     """One task, on a worker: the per-run results of ``runs`` (``run_chunk``)."""
     part = run_chunk(c, runs, _materialize(vehicle, "vehicle"),
                      scenario_path=_materialize(scenario, "scenario"))
-    return {"runs": list(runs), **{k: part[k] for k in RESULT_KEYS}}
+    return {"runs": list(runs), **{k: part[k] for k in result_keys(part)}}
 
 
 @contextmanager

@@ -8,6 +8,7 @@ The file (every key optional; paths relative to the file)::
     window: {start_s: 60, duration_s: 30}        # or: window: whole (the vehicle's table)
     dispersion: {omega: 0.30, zeta_log2: 1.0, sigma: 0.20, f: 0.20, aero: 0.20,
                  noise_log2: 1.0}                # half-ranges (flv_ros.core.montecarlo)
+    dispersions: joint-box                       # add the joint box (flv_ros.core.mc_joint)
     vehicle: vehicle.yaml
     scenario: scenario.yaml
     task_size: 125                               # runs per task (default min(250, runs/8))
@@ -28,12 +29,14 @@ from pathlib import Path
 from flv_ros.core.batch import MODES
 from flv_ros.core.config import Reader, load_yaml_mapping
 from flv_ros.core.errors import InputError
+from flv_ros.core.mc_joint import JointBox
 from flv_ros.core.montecarlo import Campaign, Dispersion, campaign_scenario
 from flv_ros.core.scenario import check_window
 from flv_ros.core.vehicle import load_vehicle
 
-TOP_KEYS = ("designs", "runs", "seed", "window", "dispersion", "vehicle", "scenario",
-            "task_size", "band_margin", "target_failure")
+TOP_KEYS = ("designs", "runs", "seed", "window", "dispersion", "dispersions", "vehicle",
+            "scenario", "task_size", "band_margin", "target_failure")
+DISPERSION_SETS = ("monte-carlo", "joint-box")  # values of `dispersions` (default the first)
 TASK_SIZE_MAX = 250  # runs per task by default: at most, and n_runs / 8 when smaller
 
 
@@ -57,6 +60,8 @@ class CampaignSpec:
         c = asdict(self.campaign)
         c["modes"] = list(c["modes"])
         del c["target_failure"]  # a reporting setting: a resume may change it
+        if c["joint"] is None:  # stores written before the joint box existed resume
+            del c["joint"]
         return {"campaign": c, "vehicle_sha256": _sha(self.vehicle_path),
                 "scenario_sha256": _sha(self.scenario_path)}
 
@@ -126,6 +131,12 @@ def read_file(path: str) -> dict:
         for k in ("omega", "sigma", "f", "aero"):
             if getattr(out["dispersion"], k) >= 1.0:
                 raise d.error(k, "must be < 1 (a factor 1 +- x must stay positive)")
+    if r.has("dispersions"):
+        v = r.raw("dispersions")
+        if v not in DISPERSION_SETS:
+            raise r.error("dispersions", f"must be one of {', '.join(DISPERSION_SETS)}")
+        if v == "joint-box":
+            out["joint"] = JointBox()
     for k in ("vehicle", "scenario"):
         if r.has(k):
             p = (base / r.string(k)).resolve()

@@ -11,7 +11,7 @@ A task file is written to a temporary name in the same directory and renamed
 file name is the task's run range (the tasks are fixed by the campaign), so a task
 written twice replaces itself: no run is counted twice.  Columns: ``run`` and
 ``noise_seed`` (int64) and one per result array of
-:data:`flv_ros.core.montecarlo.RESULT_KEYS`, a fixed-size list of the run's values
+:func:`flv_ros.core.montecarlo.result_keys`, a fixed-size list of the run's values
 flattened in C order (their shapes in the schema metadata ``flv_shapes``); float64
 values round-trip bit for bit.
 """
@@ -28,7 +28,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from flv_ros.core.errors import InputError
-from flv_ros.core.montecarlo import RESULT_KEYS, concat_parts
+from flv_ros.core.montecarlo import concat_parts, result_keys
 
 MANIFEST = "campaign.json"
 
@@ -54,7 +54,7 @@ def to_table(part: dict, noise_seeds: Sequence[int]) -> pa.Table:
     runs = np.asarray(part["runs"], dtype=np.int64)
     cols = {"run": pa.array(runs), "noise_seed": pa.array(np.asarray(noise_seeds, np.int64))}
     shapes = {}
-    for k in RESULT_KEYS:
+    for k in result_keys(part):
         a = np.ascontiguousarray(part[k])
         shapes[k] = [str(a.dtype), list(a.shape[1:])]
         width = int(np.prod(a.shape[1:], dtype=np.int64))
@@ -69,8 +69,7 @@ def from_table(table: pa.Table) -> dict:
     n = table.num_rows
     out = {"runs": table.column("run").to_numpy().tolist(),
            "noise_seed": table.column("noise_seed").to_numpy()}
-    for k in RESULT_KEYS:
-        dtype, shape = shapes[k]
+    for k, (dtype, shape) in shapes.items():
         flat = table.column(k).combine_chunks().flatten().to_numpy(zero_copy_only=False)
         out[k] = np.asarray(flat, dtype=dtype).reshape(n, *shape)
     return out

@@ -80,15 +80,24 @@ def simulate(
     duration: float | None = None,
     with_estimator: bool | None = None,
     progress: Callable[[float], None] | None = None,
+    plant_vehicle: Vehicle | None = None,
+    estimators: list | None = None,
 ) -> SimResult:
-    """Run the offline closed loop for ``duration`` s (default: the scenario's)."""
+    """Run the offline closed loop for ``duration`` s (default: the scenario's).
+
+    ``plant_vehicle``: the plant's vehicle when it is not the controller's ``vehicle`` (a
+    dispersed run); ``estimators``: the two planes' estimators when not the default ones
+    (both for a campaign replay, :mod:`flv_ros.core.mc_replay`)."""
     rate = scenario.rate_hz
     n = int(round((duration or scenario.duration_s) * rate))
-    plant = Plant(vehicle, scenario)
+    plant = Plant(vehicle if plant_vehicle is None else plant_vehicle, scenario)
     ins = Ins(scenario.sensor, seed=scenario.seed, faults=scenario.faults)
     ctrl = Controller(vehicle, scenario, mode=mode)
     use_est = ctrl.needs_estimator if with_estimator is None else with_estimator
-    stage = EstimationStage(vehicle, rate) if use_est else None
+    stage = None
+    if use_est:
+        stage = (EstimationStage(vehicle, rate) if estimators is None
+                 else EstimationStage(vehicle, rate, estimators))
 
     # recorded into preallocated arrays, a whole row per tick; the named series are sliced
     # out afterwards.  The plant state is read as the snapshot of each tick, the INS takes

@@ -28,10 +28,14 @@ class EstimationStage:
         Gives the bands (modal frequency table, widened by the default margin).
     rate_hz:
         Sample rate (Hz).
+    estimators:
+        The two planes' estimators, when not the default ones (a campaign replay flies
+        the Monte Carlo's, :mod:`flv_ros.core.mc_replay`).
     """
 
-    def __init__(self, vehicle: Vehicle, rate_hz: float):
-        self.estimators = [
+    def __init__(self, vehicle: Vehicle, rate_hz: float,
+                 estimators: list[SubbandEstimator] | None = None):
+        self.estimators = estimators if estimators is not None else [
             SubbandEstimator(bands_from_table(vehicle.times, vehicle.modal_omega(p)), fs=rate_hz)
             for p in PLANES
         ]

@@ -93,7 +93,6 @@ The failure fraction of each design comes with its Clopper-Pearson interval
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -104,7 +103,15 @@ from scipy import signal
 
 from flv_ros.core.batch import DEFAULT_MODES, BatchVehicle, simulate_batch
 from flv_ros.core.estimator import bands_from_table
-from flv_ros.core.mc_stats import failure_record
+from flv_ros.core.mc_joint import (
+    JOINT_KEYS,
+    JointBox,
+    draw_joint,
+    factors,
+    flight_points,
+    joint_scenario,
+    linear_damping,
+)
 from flv_ros.core.metrics import band_pass
 from flv_ros.core.scenario import Scenario, load_scenario
 from flv_ros.core.vehicle import PLANES, Vehicle, load_vehicle
@@ -116,6 +123,7 @@ GROWTH_WINDOW_S = 10.0  # s: the two windows compared for growth (module docstri
 DAMPING_MIN = 0.001  # a mode whose estimated damping is below this fails a run
 DAMPING_LAG_S = 1.0  # s: lag of the envelope's AR(1) fit (module docstring)
 DAMPING_TRIM_S = 0.5  # s: cut at both ends of the post-settle window (edge effects)
+SEGMENT_S = 30.0  # s: longer runs are scored for damping in windows of this length
 AERO_KEYS = ("Cz_alpha", "Cx0", "Cz_q", "Cm_q", "Cy_beta", "Cy_r", "Cn_r")
 MC_TAG = 0x4D43
 # per-run result arrays of run_chunk (first axis: run), in the order the store keeps them
@@ -146,6 +154,7 @@ class Campaign:
     band_margin: float = 0.30
     chunk: int = 250  # runs per batch (task): per-tick Python overhead is shared by more runs
     target_failure: float | None = None  # bound on the failure probability (mc_stats)
+    joint: JointBox | None = None  # the joint-box dispersions (flv_ros.core.mc_joint)
 
     def tasks(self) -> list[list[int]]:
         """The runs of each task: consecutive ranges of ``chunk`` runs (fixed by the
@@ -168,19 +177,28 @@ def draw(seed: int, r: int, d: Dispersion) -> dict:
     }
 
 
-def batch_vehicle(base: Vehicle, draws: Sequence[dict], raw: dict | None = None) -> BatchVehicle:
+def batch_vehicle(base: Vehicle, draws: Sequence[dict], raw: dict | None = None,
+                  joint: Sequence[dict] | None = None) -> BatchVehicle:
+    """The runs' dispersed vehicles (``joint``: with the joint-box factors)."""
     R = len(draws)
     rigid = {k: np.array([dr["aero"][k] for dr in draws]) for k in AERO_KEYS}
     modes = {p: {k: np.array([dr[k] for dr in draws]) for k in ("omega", "zeta", "sigma", "f")}
              for p in PLANES}
-    return BatchVehicle(base, R, rigid_scale=rigid, mode_scale=modes, raw=raw)
+    if joint is None:
+        return BatchVehicle(base, R, rigid_scale=rigid, mode_scale=modes, raw=raw)
+    f = factors(joint)
+    rigid["x_ac"] = f[:, 2]
+    return BatchVehicle(base, R, rigid_scale=rigid, mode_scale=modes, raw=raw,
+                        servo_scale=f[:, 0], extra_delay_s=f[:, 1])
 
 
-def run_scenario(base: Scenario, dr: dict) -> Scenario:
+def run_scenario(base: Scenario, dr: dict, joint: dict | None = None) -> Scenario:
+    """The run's scenario: its noise seed and sensor noise (``joint``: and buffet level)."""
     s = base.sensor
     sensor = replace(s, rate_noise_rad_s=s.rate_noise_rad_s * dr["noise"],
                      angle_noise_rad=s.angle_noise_rad * dr["noise"])
-    return base.with_overrides(seed=dr["seed"], sensor=sensor)
+    sc = base.with_overrides(seed=dr["seed"], sensor=sensor)
+    return sc if joint is None else joint_scenario(sc, joint)
 
 
 def campaign_scenario(c: Campaign, vehicle: Vehicle, scenario_path: str | None = None
@@ -209,11 +227,14 @@ def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
     vehicle = load_vehicle(vehicle_path)
     draws = [draw(c.seed, r, c.dispersion) for r in runs]
     base = campaign_scenario(c, vehicle, scenario_path)
-    scs = [run_scenario(base, dr) for dr in draws]
-    bands = window_bands(vehicle, c.flight_time_start_s,
-                         c.flight_time_start_s + c.duration_s, c.band_margin)
-    res = simulate_batch(batch_vehicle(vehicle, draws), vehicle, scs, modes=c.modes,
-                         bands=bands, progress=progress)
+    joint = (None if c.joint is None else
+             [draw_joint(c.seed, r, c.joint, base.rate_hz) for r in runs])
+    scs = [run_scenario(base, dr, None if joint is None else joint[i])
+           for i, dr in enumerate(draws)]
+    t1 = c.flight_time_start_s + c.duration_s
+    bands = window_bands(vehicle, c.flight_time_start_s, t1, c.band_margin)
+    bv = batch_vehicle(vehicle, draws, joint=joint)
+    res = simulate_batch(bv, vehicle, scs, modes=c.modes, bands=bands, progress=progress)
     R, M = len(runs), len(c.modes)
     fs = res.rate_hz
     n = res.rate_truth.shape[2]
@@ -242,16 +263,52 @@ def run_chunk(c: Campaign, runs: Sequence[int], vehicle_path: str | None = None,
         yq = y[:, :, 0]  # (3, modes, n)
         growth[r, ok] = window_growth_db(yq, start, wg).T
         growth5[r, ok] = window_growth_db(yq, start, w5).T
-        means = np.mean(om[start:], axis=0)
-        damping[r, ok] = envelope_damping(yq, means[:, None], start=start, fs=fs,
-                                          omega_true=om.T[:, None, :]).T
+        if n <= int(round(SEGMENT_S * fs)):
+            means = np.mean(om[start:], axis=0)
+            damping[r, ok] = envelope_damping(yq, means[:, None], start=start, fs=fs,
+                                              omega_true=om.T[:, None, :]).T
+        else:
+            damping[r, ok] = segmented_damping(x[:, 0], om, start=start, fs=fs).T
     negative = np.any(damping < DAMPING_MIN, axis=2)
     strict = res.stable & ~negative & ~limit_late
-    return {"runs": list(runs), "stable": strict, "bounded": res.stable,
-            "limit_late": limit_late, "clamps": res.servo_clamps,
-            "content": content, "growth_db": growth, "growth_5s_db": growth5,
-            "damping": damping,
-            "omega_factor": np.array([dr["omega"] for dr in draws])}
+    out = {"runs": list(runs), "stable": strict, "bounded": res.stable,
+           "limit_late": limit_late, "clamps": res.servo_clamps,
+           "content": content, "growth_db": growth, "growth_5s_db": growth5,
+           "damping": damping, "omega_factor": np.array([dr["omega"] for dr in draws])}
+    if joint is not None:
+        zeta, radius = linear_damping(bv, vehicle, c.modes,
+                                      flight_points(vehicle, c.flight_time_start_s, t1),
+                                      rate_hz=fs)
+        out.update(lin_damping=zeta, lin_radius=radius, joint_factors=factors(joint))
+    return out
+
+
+def segments(n: int, start: int, seg: int) -> list[int]:
+    """First samples of the windows of ``seg`` samples that tile ``[start, n)`` after a
+    pre-roll of ``start`` samples each: 0, seg - start, ..., the last ending at n."""
+    step = seg - start
+    firsts = list(range(0, n - seg + 1, step))
+    if firsts[-1] + seg < n:
+        firsts.append(n - seg)
+    return firsts
+
+
+def segmented_damping(q: np.ndarray, om: np.ndarray, *, start: int, fs: float
+                      ) -> np.ndarray:
+    """zeta_hat (3, modes) of a run longer than ``SEGMENT_S``: the smallest over windows
+    of ``SEGMENT_S`` (:func:`segments`), each scored as one Monte Carlo run of that
+    length (band-pass around the window's mean true omega_j, the first ``start``
+    samples its settle time), so the band follows the flight's frequency drift.
+    ``q`` (modes, n) is the plant-truth pitch q_T, ``om`` (n, 3) the true omega."""
+    seg = int(round(SEGMENT_S * fs))
+    out = np.full((3, q.shape[0]), np.nan)
+    for a in segments(q.shape[-1], start, seg):
+        o = om[a:a + seg]
+        y = band_passed(q[:, a:a + seg], o, fs=fs, start_index=start)  # (3, modes, seg)
+        means = np.mean(o[start:], axis=0)
+        z = envelope_damping(y, means[:, None], start=start, fs=fs, omega_true=o.T[:, None, :])
+        out = np.fmin(out, z)
+    return out
 
 
 def band_passed(x: np.ndarray, omega_true: np.ndarray, *, fs: float, start_index: int
@@ -328,73 +385,14 @@ def run_campaign(c: Campaign, *, workers: int = 1, vehicle_path: str | None = No
     return concat_parts(parts)
 
 
+def result_keys(part: dict) -> tuple[str, ...]:
+    """The result arrays of a chunk: :data:`RESULT_KEYS`, then the joint box's if present
+    (:data:`flv_ros.core.mc_joint.JOINT_KEYS`)."""
+    return RESULT_KEYS + tuple(k for k in JOINT_KEYS if k in part)
+
+
 def concat_parts(parts: Sequence[dict]) -> dict:
     """Chunk results joined in the order given (``runs``: the run indices)."""
-    cat = {k: np.concatenate([p[k] for p in parts]) for k in RESULT_KEYS}
+    cat = {k: np.concatenate([p[k] for p in parts]) for k in result_keys(parts[0])}
     cat["runs"] = [int(r) for p in parts for r in p["runs"]]
     return cat
-
-
-def _dist(x: np.ndarray) -> dict:
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return {"n": 0}
-    q = np.percentile(x, [0, 5, 50, 95, 100])
-    return {"n": int(x.size), "min": float(q[0]), "p5": float(q[1]), "median": float(q[2]),
-            "p95": float(q[3]), "max": float(q[4]), "mean": float(np.mean(x))}
-
-
-def summarize_campaign(c: Campaign, res: dict) -> dict:
-    """Stable fractions, failure intervals and suppression distributions per control mode
-    over the runs of ``res`` (JSON-able)."""
-    modes = list(c.modes)
-    i0 = modes.index("none") if "none" in modes else None
-    out = {"n_runs": len(res["runs"]), "seed": c.seed, "duration_s": c.duration_s,
-           "flight_time_start_s": c.flight_time_start_s, "dispersion": vars(c.dispersion),
-           "band_margin": c.band_margin, "modes": {}}
-    content = res["content"]
-    for m, name in enumerate(modes):
-        st = res["stable"][:, m]
-        rec = {"stable_fraction": float(np.mean(st)), "n_unstable": int(np.sum(~st)),
-               "failure": failure_record(st, c.target_failure),
-               "bounded_fraction": float(np.mean(res["bounded"][:, m])),
-               "servo_limit_late_fraction": float(np.mean(res["limit_late"][:, m])),
-               "unstable_runs": [int(res["runs"][i]) for i in np.flatnonzero(~st)][:50],
-               "no_servo_limit_fraction": float(np.mean(res["clamps"][:, m] == 0)),
-               "growing_fraction": [float(np.mean(res["growth_db"][:, m, j] > GROWTH_DB))
-                                    for j in range(3)],
-               "growing_fraction_5s": [float(np.mean(res["growth_5s_db"][:, m, j] > GROWTH_DB))
-                                       for j in range(3)],
-               "negative_damping_fraction": [
-                   float(np.mean(res["damping"][:, m, j] < DAMPING_MIN)) for j in range(3)],
-               "damping_estimate": [_dist(res["damping"][:, m, j]) for j in range(3)]}
-        if i0 is not None and name != "none":
-            with np.errstate(divide="ignore", invalid="ignore"):
-                s = 20.0 * np.log10(content[:, m] / content[:, i0])
-            rec["suppression_q_T_db"] = [_dist(s[:, 0, j]) for j in range(3)]
-            rec["suppression_delta_db"] = [_dist(s[:, 1, j]) for j in range(3)]
-        rec["bending_rms_q_T"] = [_dist(content[:, m, 0, j]) for j in range(3)]
-        out["modes"][name] = rec
-    return out
-
-
-def fmt_table(summary: dict) -> str:
-    """Markdown table of a campaign summary."""
-    lines = [f"| mode | stable | ζ̂ < {DAMPING_MIN:g} (modes 1/2/3) | servo limit in last 10 s | "
-             "q_T supp. median [p95] dB (modes 1/2/3) | δ supp. median [p95] dB |",
-             "|---|---|---|---|---|---|"]
-    for name, rec in summary["modes"].items():
-        def col(key: str, rec: dict = rec) -> str:
-            if key not in rec:
-                return "–"
-            return " / ".join(f"{d['median']:.1f} [{d['p95']:.1f}]" if d.get("n") else "–"
-                              for d in rec[key])
-        neg = " / ".join(f"{100 * x:.1f}" for x in rec.get("negative_damping_fraction", []))
-        lines.append(f"| {name} | {100 * rec['stable_fraction']:.1f} % | {neg} % | "
-                     f"{100 * rec['servo_limit_late_fraction']:.1f} % | "
-                     f"{col('suppression_q_T_db')} | {col('suppression_delta_db')} |")
-    return "\n".join(lines)
-
-
-def runs_per_second(n_runs: int, n_modes: int, wall: float) -> float:
-    return n_runs / wall if wall > 0 else math.inf

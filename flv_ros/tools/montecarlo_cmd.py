@@ -26,8 +26,12 @@ from flv_ros.campaign.spec import CampaignSpec, from_args
 from flv_ros.campaign.store import Store
 from flv_ros.core.batch import MODES
 from flv_ros.core.errors import InputError
+from flv_ros.core.mc_replay import FAILED_DIR, write_dispersion_files
 from flv_ros.core.mc_stats import fmt_failures
-from flv_ros.core.montecarlo import fmt_table, summarize_campaign
+from flv_ros.core.mc_summary import failed_runs, fmt_criteria, fmt_table, summarize_campaign
+from flv_ros.core.montecarlo import campaign_scenario
+from flv_ros.core.requirements import load_requirements
+from flv_ros.core.vehicle import load_vehicle
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -66,17 +70,31 @@ def report(spec: CampaignSpec, store: Store, extra: dict) -> tuple[dict, str] | 
                     "vehicle": spec.vehicle_path, "scenario": spec.scenario_path,
                     "failed_tasks": failures, **extra})
     summary["failed_runs"] = sum(len(f["runs"]) for f in failures)
+    failed = failed_runs(c, res)
+    vehicle = load_vehicle(spec.vehicle_path)
+    rate = campaign_scenario(c, vehicle, spec.scenario_path).rate_hz
+    files = write_dispersion_files(store.root, c, sorted({r for v in failed.values() for r in v}),
+                                   rate)
+    summary["replay"] = {"failed_runs": failed, "dispersion_files": len(files),
+                         "command": "flv-ros sim --mode M --dispersion-file "
+                                    f"{store.root}/{FAILED_DIR}/run-NNNNNN.json --out OUT"}
     md = [f"# Monte Carlo: {summary['n_runs']} of {c.n_runs} runs of {c.duration_s:g} s from "
           f"t = {c.flight_time_start_s:g} s, seed {c.seed}", "",
           fmt_table(summary), "", "Failure (not stable) per design:", "", fmt_failures(summary)]
+    if fmt_criteria(summary):
+        md += ["", f"Joint box: failures per criterion (linearised: closed-loop ζ < "
+               f"{load_requirements().modal_damping_min:g} or unstable at a table point):",
+               "", fmt_criteria(summary)]
     if failures:
         md += ["", f"{len(failures)} task(s) failed; their runs are not in the statistics:", ""]
         md += [f"- runs {f['runs'][0]}-{f['runs'][-1]} (campaign seed {f['campaign_seed']}, "
                f"noise seeds {f['noise_seeds'][:3]}...): {f['error']}" for f in failures]
     if "wall_s" in extra:
         md += ["", f"this invocation: {extra['computed_runs']} runs computed in "
-               f"{extra['wall_s']:.1f} s ({extra['runs_per_s']:.2f} runs/s) on "
-               f"{extra['cluster']}"]
+               f"{extra['wall_s']:.1f} s ({extra['runs_per_s']:.2f} runs/s"
+               + (f", {extra['runs_per_core_s']:.3f} runs per core-second"
+                  if extra.get("runs_per_core_s") else "")
+               + f") on {extra['cluster']}"]
     return summary, "\n".join(md) + "\n"
 
 
@@ -104,6 +122,8 @@ def run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - t0
     extra = {"wall_s": wall, "computed_runs": out["computed_runs"], "stored_before": before,
              "runs_per_s": out["computed_runs"] / wall, "cluster": cluster,
+             "runs_per_core_s": (None if args.scheduler
+                                 else out["computed_runs"] / (wall * args.workers)),
              "tasks_per_worker": out["tasks_per_worker"],
              "workers": None if args.scheduler else args.workers}
     made = report(spec, store, extra)
@@ -116,8 +136,12 @@ def run(args: argparse.Namespace) -> int:
     Path(args.out, "montecarlo.md").write_text(md)
     print(fmt_table(summary))
     print(fmt_failures(summary))
+    if fmt_criteria(summary):
+        print(fmt_criteria(summary))
+    per_core = (f", {extra['runs_per_core_s']:.3f} runs per core-second"
+                if extra["runs_per_core_s"] else "")
     print(f"{out['computed_runs']} runs computed in {wall:.1f} s "
-          f"({extra['runs_per_s']:.2f} runs/s), {summary['n_runs']} of "
+          f"({extra['runs_per_s']:.2f} runs/s{per_core}), {summary['n_runs']} of "
           f"{spec.campaign.n_runs} in the store; wrote {args.out}/montecarlo.json")
     if out["failed"] or store.failures():
         print(f"{summary['failed_runs']} runs failed (see montecarlo.md)", file=sys.stderr)

@@ -30,6 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="vibration control: none, notch, oracle, classical, robust, "
                         "adaptive-notch, proposed (those that exist)")
     parser.add_argument("--duration", type=float, help="run length in s (default: scenario's)")
+    parser.add_argument("--dispersion-file", help="replay one campaign run: its dispersion "
+                        "file (DIR/failed/run-N.json of flv-ros montecarlo); the window, "
+                        "noise and plant are the run's")
+    parser.add_argument("--seed", type=int, help="noise seed (default: the scenario's, or the "
+                        "dispersion file's)")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress output")
@@ -86,7 +91,23 @@ def run(args: argparse.Namespace) -> int:
             f"{', '.join(VIBRATION_MODES)}", source="--mode")
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"must be > 0, got {args.duration}", source="--duration")
-    vehicle, scenario = load_inputs(args.vehicle, args.scenario)
+    if args.seed is not None and args.seed < 0:
+        raise InputError(f"must be >= 0, got {args.seed}", source="--seed")
+    replay: dict = {}
+    if args.dispersion_file:
+        from flv_ros.core.mc_replay import load_dispersion_file, replay_inputs
+
+        if args.mode == "oracle":
+            raise InputError("oracle takes its truth from the controller's vehicle: a "
+                             "dispersed run is not replayable", source="--mode")
+        rec = load_dispersion_file(args.dispersion_file)
+        vehicle, plant, scenario, est = replay_inputs(rec, args.vehicle, args.scenario,
+                                                      args.seed)
+        replay = {"plant_vehicle": plant, "estimators": est}
+    else:
+        vehicle, scenario = load_inputs(args.vehicle, args.scenario)
+        if args.seed is not None:
+            scenario = scenario.with_overrides(seed=args.seed)
     if args.duration is not None:
         scenario = scenario.with_overrides(duration_s=float(args.duration))
         from flv_ros.core.scenario import check_window
@@ -94,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         check_window(scenario, vehicle)
     out = check_out_dir(args.out)
     show = None if args.quiet else progress_printer(f"sim {args.mode}")
-    result = simulate(vehicle, scenario, mode=args.mode, progress=show)
+    result = simulate(vehicle, scenario, mode=args.mode, progress=show, **replay)
     if show is not None:
         print(file=sys.stderr)
     summary = summarize(result, scenario)

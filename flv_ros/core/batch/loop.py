@@ -163,7 +163,7 @@ def simulate_batch(
     has_buffet = np.array([bool(np.any(sc.modal_excitation > 0.0)) for sc in scenarios])
     ins = InsKernel.of(scenarios)
     wind = WindKernel(sc0, np.array([sc.turbulence_rad for sc in scenarios]), dt)
-    plant = BatchPlant(bv.base.servo, (R, M), dt, substeps, nd)
+    plant = BatchPlant(bv.base.servo, (R, M), dt, substeps, nd, bv.extra_delay_ticks(dt))
     est = {m: BatchEstimator(bands, rate, R, n * dt) for m in est_modes}
     notches = {m: NotchKernel((R, 2)) for m in ("notch", "adaptive-notch") if m in modes}
     centres = AdaptiveCentresKernel((R, 2))

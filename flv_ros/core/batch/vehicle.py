@@ -15,13 +15,16 @@ refreshed for all runs by one batched ``scipy.linalg.expm``; after each sub-step
 limits as ``Plant._clamp_servo``: the increment of delta limited to rate_max h, delta'
 clamped to the rate limit, delta to the deflection limit (delta' zeroed when pushing
 outward).  Commands are clamped to the deflection limit before the delay line (a whole
-number of ticks: a fractional transport delay is not batched).
+number of ticks: a fractional transport delay is not batched).  Per run (the joint-box
+dispersion, :mod:`flv_ros.core.mc_joint`): the servo natural frequency
+omega_n,r = omega_n s_r and an extra delay of e_r whole ticks, u[k - n - e_r] read from a
+delay line of n + max(e) + 2 commands.
 """
 
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.linalg import expm
@@ -41,8 +44,12 @@ class BatchVehicle:
     """
 
     def __init__(self, base: Vehicle, n_runs: int, *, rigid_scale: dict | None = None,
-                 mode_scale: dict | None = None, raw: dict | None = None):
+                 mode_scale: dict | None = None, raw: dict | None = None,
+                 servo_scale: np.ndarray | None = None,
+                 extra_delay_s: np.ndarray | None = None):
         self.base = base
+        self.servo_scale = None if servo_scale is None else np.asarray(servo_scale, float)
+        self.extra_delay_s = None if extra_delay_s is None else np.asarray(extra_delay_s, float)
         self.n = int(n_runs)
         self.times = base.times
         self.raw = raw
@@ -93,12 +100,36 @@ class BatchVehicle:
             for j in range(3):
                 for k in ("omega", "zeta", "sigma", "f", "K"):
                     data["modes"][plane][j][k] = [float(v) for v in self.modes[plane][k][r, :, j]]
+        sv = data["servo"]
+        if self.servo_scale is not None:
+            sv["omega_n"] = float(sv["omega_n"]) * float(self.servo_scale[r])
+        if self.extra_delay_s is not None:
+            sv["delay_s"] = self.servo(r).delay_s
         return Vehicle(data, source=f"<run {r}>")
 
+    def servo(self, r: int) -> Servo:
+        """The servo of run r (natural frequency and delay dispersed)."""
+        sv = self.base.servo
+        wn = sv.omega_n * (1.0 if self.servo_scale is None else float(self.servo_scale[r]))
+        e = 0.0 if self.extra_delay_s is None else float(self.extra_delay_s[r])
+        return replace(sv, omega_n=wn, delay_s=sv.delay_s + e)
 
-def augmented_matrices(pa: dict, servo: Servo) -> np.ndarray:
-    """Batched ``plane_matrices`` in augmented form: (R, 16, 16) = [[A, b_u, E], 0]."""
+    def extra_delay_ticks(self, dt: float) -> np.ndarray | None:
+        """The extra delay of each run in ticks of ``dt`` (R,) (None: no extra delay)."""
+        if self.extra_delay_s is None:
+            return None
+        ticks = np.rint(self.extra_delay_s / dt)
+        if np.any(np.abs(ticks * dt - self.extra_delay_s) > 1e-12):
+            raise NotImplementedError("a fractional extra delay is not batched")
+        return ticks.astype(np.int64)
+
+
+def augmented_matrices(pa: dict, servo: Servo, omega_n: np.ndarray | None = None
+                       ) -> np.ndarray:
+    """Batched ``plane_matrices`` in augmented form: (R, 16, 16) = [[A, b_u, E], 0], the
+    servo natural frequency ``omega_n`` (R,) per run (None: the servo's)."""
     R = pa["A"].shape[0]
+    wn = servo.omega_n if omega_n is None else omega_n
     n_in = 1 + NW
     M = np.zeros((R, NX + n_in, NX + n_in))
     M[:, 0:2, 0:2] = pa["A"]
@@ -111,9 +142,9 @@ def augmented_matrices(pa: dict, servo: Servo) -> np.ndarray:
         M[:, 6 + j, 9] = pa["kf"][:, j]
         M[:, 6 + j, NX + 1 + 1 + j] = 1.0
     M[:, 9, 10] = 1.0
-    M[:, 10, 9] = -servo.omega_n**2
-    M[:, 10, 10] = -2.0 * servo.zeta * servo.omega_n
-    M[:, 10, NX] = servo.omega_n**2
+    M[:, 10, 9] = -wn**2
+    M[:, 10, 10] = -2.0 * servo.zeta * wn
+    M[:, 10, NX] = wn**2
     M[:, 0:2, NX + 1] = pa["E"]
     return M
 
@@ -127,6 +158,7 @@ class BatchPlant:
     dt: float
     substeps: int
     delay_ticks: int
+    extra_ticks: np.ndarray | None = None  # (R,) whole ticks added per run
     xv: np.ndarray = field(init=False)  # (R, M, 2, NV) states and held inputs
     ring: np.ndarray = field(init=False)  # (R, M, 2, n + 2) delay line of the commands
     ring_pos: int = field(init=False)  # index of the oldest element
@@ -137,7 +169,11 @@ class BatchPlant:
     def __post_init__(self) -> None:
         R, M = self.lead
         self.xv = np.zeros((R, M, 2, NV))
-        self.ring = np.zeros((R, M, 2, self.delay_ticks + 2))
+        e_max = 0 if self.extra_ticks is None else int(self.extra_ticks.max())
+        self.ring = np.zeros((R, M, 2, self.delay_ticks + e_max + 2))
+        # read offset of each run from the oldest slot (module docstring)
+        self.offset = (None if self.extra_ticks is None
+                       else (e_max - self.extra_ticks)[:, None, None, None])
         self.ring_pos = 0
         self.step_mat = self.sigma = self.omega = None
 
@@ -153,7 +189,8 @@ class BatchPlant:
         blocks, sig, om = [], [], []
         for plane in PLANES:
             pa = bv.plane_arrays(t_f, plane)
-            E = expm(augmented_matrices(pa, self.servo) * h)  # (R, 16, 16)
+            wn = None if bv.servo_scale is None else self.servo.omega_n * bv.servo_scale
+            E = expm(augmented_matrices(pa, self.servo, wn) * h)  # (R, 16, 16)
             mat = np.zeros((R, NX, NV))
             mat[:, :, :NX] = E[:, :NX, :NX]
             mat[:, :, NX + 1] = E[:, :NX, NX]  # u_new (delay_frac = 0: old input unused)
@@ -180,8 +217,13 @@ class BatchPlant:
         nr = self.ring.shape[-1]
         self.ring[..., self.ring_pos] = u
         self.ring_pos = (self.ring_pos + 1) % nr
-        xv[..., NX] = self.ring[..., self.ring_pos]  # oldest: u[k-n-1]
-        xv[..., NX + 1] = self.ring[..., (self.ring_pos + 1) % nr]  # u[k-n]
+        if self.offset is None:
+            xv[..., NX] = self.ring[..., self.ring_pos]  # oldest: u[k-n-1]
+            xv[..., NX + 1] = self.ring[..., (self.ring_pos + 1) % nr]  # u[k-n]
+        else:  # u[k-n-e_r-1], u[k-n-e_r]
+            i = (self.ring_pos + self.offset) % nr
+            xv[..., NX] = np.take_along_axis(self.ring, i, axis=-1)[..., 0]
+            xv[..., NX + 1] = np.take_along_axis(self.ring, (i + 1) % nr, axis=-1)[..., 0]
         xv[..., NX + 2] = wind[:, None, :]
         xv[..., 0, NX + 3:] = buffet[:, None, 0:3]
         xv[..., 1, NX + 3:] = buffet[:, None, 3:6]
