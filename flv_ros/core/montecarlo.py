@@ -80,7 +80,9 @@ DESIGN §7 band-pass content after the settle time; q_T from plant truth, q_r - 
 
 Also reported: the fraction of runs whose servo never hit a limit, per mode the
 fraction of runs whose bending content grew by more than 6 dB, the fraction with
-zeta_hat < ``DAMPING_MIN`` and the distribution of zeta_hat.
+zeta_hat < ``DAMPING_MIN`` and the distribution of zeta_hat.  Runs longer than 30 s are
+scored for damping in 30 s windows (:func:`segmented_damping`); ``Campaign.joint``: the
+joint-box draws and linearised score of :mod:`flv_ros.core.mc_joint`.
 
 The loop is :func:`flv_ros.core.batch.simulate_batch` (validated against ``simulate``);
 a chunk of runs (:func:`run_chunk`) is the unit of work.  :func:`run_campaign` sends the
