@@ -68,6 +68,7 @@ def test_whole_flight_window(tmp_path):
     ("dispersion: {omegaa: 0.1}\n", "dispersion.omegaa"),
     ("vehicle: nowhere.yaml\n", "vehicle"),
     ("target_failure: 2\n", "target_failure"),
+    ("dispersions: wobbly\n", "dispersions"),
 ])
 def test_bad_campaign_file_one_line_exit_2_nothing_written(tmp_path, capsys, text, key):
     f = tmp_path / "c.yaml"
@@ -131,3 +132,12 @@ def test_progress_bar_on_a_terminal():
     p.close()
     out = buf.getvalue()
     assert "montecarlo" in out and "6/10" in out and "run/s" in out, out
+
+
+def test_baseline_designs_selectable_default_unchanged(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("designs: [robust, oracle, classical, proposed]\n")
+    assert from_args(_args(campaign=f)).campaign.modes == (
+        "none", "proposed", "oracle", "classical", "robust")
+    assert from_args(_args(modes="classical")).campaign.modes == ("none", "classical")
+    assert from_args(_args()).campaign.modes == ("none", "notch", "adaptive-notch", "proposed")
