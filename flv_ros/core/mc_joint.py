@@ -48,7 +48,6 @@ JOINT_TAG = 0x4A42
 ESTIMATE_DRIVEN = ("adaptive-notch", "proposed", "oracle")
 # per-run result arrays added by the joint box (first axis: run), after RESULT_KEYS
 JOINT_KEYS = ("lin_damping", "lin_radius", "joint_factors")
-FACTOR_NAMES = ("servo_omega_scale", "extra_delay_s", "x_ac_scale", "buffet_scale")
 
 
 @dataclass(frozen=True)
@@ -72,7 +71,8 @@ def draw_joint(seed: int, r: int, jb: JointBox, rate_hz: float) -> dict:
 
 
 def factors(joint: Sequence[dict]) -> np.ndarray:
-    """(R, 4) array of the joint factors, columns :data:`FACTOR_NAMES`."""
+    """(R, 4) array of the joint factors, columns servo_omega_scale, extra_delay_s,
+    x_ac_scale, buffet_scale."""
     return np.array([[j["servo"], j["delay_s"], j["x_ac"], j["buffet"]] for j in joint])
 
 
