@@ -40,8 +40,14 @@ BLAS_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREAD
 # tick monitor (20 ms); each wake takes the GIL from the task's thread, which then can wait
 # for the OS to run the other thread (long on a loaded machine).  The embedded cluster turns the
 # profiler off and ticks once a second (docs/campaigns.md: the same for `dask worker`).
+# Dask's nanny also exports MALLOC_TRIM_THRESHOLD_=65536 to its workers; a fixed threshold
+# turns off glibc's dynamic mmap threshold, so every batch-sized temporary array (> 128 kB)
+# is mmap-ed and page-faulted afresh (+40 % CPU per run, measured in `scripts/bench
+# montecarlo`).  The embedded cluster spawns its workers without it.
+PRE_SPAWN_ENV = {k: 1 for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
 WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
-                 "distributed.admin.tick.interval": "1s"}
+                 "distributed.admin.tick.interval": "1s",
+                 "distributed.nanny.pre-spawn-environ": PRE_SPAWN_ENV}
 CONNECT_TIMEOUT_S = 30
 
 
