@@ -32,7 +32,7 @@ import numpy as np
 
 from flv_ros.core.autopilot import AutopilotGains
 from flv_ros.core.designs.classical import classical_design, resolved_gains
-from flv_ros.core.designs.robust import bracket, robust_table
+from flv_ros.core.designs.robust import bracket, next_pair, robust_table
 from flv_ros.core.vehicle import PLANES, Vehicle, VehicleState
 
 
@@ -112,13 +112,8 @@ class RobustKernel(ClassicalKernel):
         """The classical dK, and the bracket of the flight time (``BlendedController``)."""
         super().update_model(state, gains)
         i, self.lam = bracket(self.model.times, state.t)
-        if i == self.i:
-            return
-        if i == self.i + 1 and self.pair:  # moving on: the next one keeps running
-            self.pair = [self.pair[1], self._filter(i + 1)]
-        else:
-            self.pair = [self._filter(i), self._filter(i + 1)]
-        self.i = i
+        if i != self.i:
+            self.pair, self.i = next_pair(self.pair, self.i, i, self._filter), i
 
     def feedback(self, rate: np.ndarray, angle: np.ndarray, theta_c: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:

@@ -38,6 +38,8 @@ from __future__ import annotations
 
 import bisect
 import warnings
+from collections.abc import Callable
+from typing import TypeVar
 
 import control as ct
 import numpy as np
@@ -55,6 +57,8 @@ from flv_ros.core.linear_loop import StateSpace, gain, parallel, select, series
 from flv_ros.core.plant import I_THETA, plane_matrices
 from flv_ros.core.scenario import DEFAULT_RATE_HZ
 from flv_ros.core.vehicle import PlaneModel, Servo, Vehicle
+
+T = TypeVar("T")
 
 VERSION = 1
 PADE_ORDER = 3
@@ -151,6 +155,14 @@ def bracket(times: np.ndarray, t: float) -> tuple[int, float]:
     return i, (t - ts[i]) / (ts[i + 1] - ts[i])
 
 
+def next_pair(pair: list[T], i_old: int, i: int, make: Callable[[int], T]) -> list[T]:
+    """The two controllers bracketing interval ``i`` of the table, from those of ``i_old``:
+    moving on by one, the later one keeps running (its state carries over)."""
+    if i == i_old + 1 and pair:
+        return [pair[1], make(i + 1)]
+    return [make(i), make(i + 1)]
+
+
 def _entry_ss(e: dict, dt: float, weight: float = 1.0) -> StateSpace:
     return StateSpace(np.array(e["A"]), np.array(e["B"]), weight * np.array(e["C"]),
                       weight * np.array(e["D"]), dt)
@@ -190,13 +202,8 @@ class BlendedController:
 
     def schedule(self, t: float) -> None:
         i, self.lam = bracket(self.times, t)
-        if i == self.i:
-            return
-        if i == self.i + 1 and self.pair:  # moving on: the next one keeps running
-            self.pair = [self.pair[1], self._filter(i + 1)]
-        else:
-            self.pair = [self._filter(i), self._filter(i + 1)]
-        self.i = i
+        if i != self.i:
+            self.pair, self.i = next_pair(self.pair, self.i, i, self._filter), i
 
     def step(self, x: float) -> float:
         a, b = self.pair
