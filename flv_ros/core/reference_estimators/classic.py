@@ -123,12 +123,8 @@ class FullbandRLSEstimator(StreamingOutput):
 
     def update(self, q: float, delta: float | None = None) -> EstimatorOutput:
         """Process one sample (non-finite samples are rejected, as in the sub-band one)."""
-        x = float(q)
-        if not math.isfinite(x):
-            return self._reject()
-        y = self._filt(x)
-        self._n += 1
-        if self._n % self.decimation:
+        y = self._decimated(q)
+        if y is None:
             return self._out
         phi = -self._x
         Pphi = self._P @ phi

@@ -95,6 +95,18 @@ class StreamingOutput:
         self._rejected += 1
         return self._publish()
 
+    def _decimated(self, q: float) -> float | None:
+        """The band-filtered ``q`` (``self._filt``) when it completes a step of
+        ``self.decimation`` samples (counted in ``self._n``), else None; a non-finite
+        sample is rejected (counted) and gives None."""
+        x = float(q)
+        if not math.isfinite(x):
+            self._reject()
+            return None
+        y = self._filt(x)
+        self._n += 1
+        return None if self._n % self.decimation else y
+
 
 class HannWindowEstimator(StreamingOutput):
     """A Hann-windowed ring buffer of the high-passed rate, analysed every ``hop``.

@@ -100,12 +100,8 @@ class ESPRITEstimator(StreamingOutput):
 
     def update(self, q: float, delta: float | None = None) -> EstimatorOutput:
         """Process one sample (non-finite samples are rejected)."""
-        x = float(q)
-        if not math.isfinite(x):
-            return self._reject()
-        y = self._filt(x)
-        self._n += 1
-        if self._n % self.decimation:
+        y = self._decimated(q)
+        if y is None:
             return self._out
         self._buf.append(y)
         if len(self._buf) > self.n_win:
