@@ -113,13 +113,10 @@ class FullbandRLSEstimator(StreamingOutput):
         self.reset()
 
     def reset(self) -> None:
-        self._filt.reset()
         self._x = np.zeros(self.order)  # x[m-1], ..., x[m-P]
         self._a = np.zeros(self.order)
         self._P = self.delta0 * np.eye(self.order)
-        self._n = 0
-        self._m = 0
-        self._reset_output()
+        self._reset_stream()
 
     def update(self, q: float, delta: float | None = None) -> EstimatorOutput:
         """Process one sample (non-finite samples are rejected, as in the sub-band one)."""

@@ -95,6 +95,14 @@ class StreamingOutput:
         self._rejected += 1
         return self._publish()
 
+    def _reset_stream(self) -> None:
+        """The input filter, the sample counters (``_n`` input, ``_m`` decimated) and the
+        output back to rest."""
+        self._filt.reset()
+        self._n = 0
+        self._m = 0
+        self._reset_output()
+
     def _decimated(self, q: float) -> float | None:
         """The band-filtered ``q`` (``self._filt``) when it completes a step of
         ``self.decimation`` samples (counted in ``self._n``), else None; a non-finite

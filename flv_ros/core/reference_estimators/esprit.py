@@ -92,11 +92,8 @@ class ESPRITEstimator(StreamingOutput):
         self.reset()
 
     def reset(self) -> None:
-        self._filt.reset()
         self._buf: list[float] = []
-        self._n = 0
-        self._m = 0
-        self._reset_output()
+        self._reset_stream()
 
     def update(self, q: float, delta: float | None = None) -> EstimatorOutput:
         """Process one sample (non-finite samples are rejected)."""
