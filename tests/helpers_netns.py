@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+from collections.abc import Iterator
 
 
 def ip_unavailable() -> str:
@@ -52,3 +53,18 @@ def remove_namespaces(*names: str) -> None:
     """Delete the namespaces (their veth pair goes with them)."""
     for ns in names:
         subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+
+
+def namespace_pair_or_skip(prefix: str, subnet: str) -> Iterator[tuple[str, str]]:
+    """Fixture body: a namespace pair (removed afterwards), or a skip naming why not."""
+    import pytest
+
+    why = ip_unavailable()
+    if why:
+        pytest.skip(why)
+    try:
+        a, b = make_namespace_pair(prefix, subnet)
+    except (subprocess.CalledProcessError, OSError) as exc:
+        pytest.skip(f"cannot create network namespaces here: {exc}")
+    yield a, b
+    remove_namespaces(a, b)

@@ -23,22 +23,14 @@ from tests.helpers_campaign import (
     start_worker,
     stop,
 )
-from tests.helpers_netns import ip_unavailable, make_namespace_pair, remove_namespaces
+from tests.helpers_netns import namespace_pair_or_skip
 
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture
 def namespaces():
-    why = ip_unavailable()
-    if why:
-        pytest.skip(why)
-    try:
-        a, b = make_namespace_pair("fmc", "10.78.0")
-    except (subprocess.CalledProcessError, OSError) as exc:
-        pytest.skip(f"cannot create network namespaces here: {exc}")
-    yield a, b
-    remove_namespaces(a, b)
+    yield from namespace_pair_or_skip("fmc", "10.78.0")
 
 
 def _in(ns: str) -> tuple[str, ...]:

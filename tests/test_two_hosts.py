@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.helpers_netns import ip_unavailable, make_namespace_pair, remove_namespaces
+from tests.helpers_netns import namespace_pair_or_skip
 
 pytest.importorskip("rclpy")
 
@@ -27,15 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture
 def two_namespaces(ros_domain):
-    why = ip_unavailable()
-    if why:
-        pytest.skip(why)
-    try:
-        a, b = make_namespace_pair("flv", "10.77.0")
-    except (subprocess.CalledProcessError, OSError) as exc:
-        pytest.skip(f"cannot create network namespaces here: {exc}")
-    yield a, b
-    remove_namespaces(a, b)
+    yield from namespace_pair_or_skip("flv", "10.77.0")
 
 
 def test_lockstep_across_two_namespaces_equals_one_host(two_namespaces, tmp_path, ros_domain):
