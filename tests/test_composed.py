@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -153,6 +155,62 @@ def test_composed_lockstep_equals_offline(ros_domain):
         assert np.array_equal(x, r), f"{name}: composed != offline (max {np.max(np.abs(x - r))})"
     if mode == "proposed":
         assert np.array_equal(a.omega_used, ref.omega_used, equal_nan=True)
+
+
+@pytest.mark.graph
+def test_composed_outside_reader_sees_every_message_and_nothing_is_counted_foreign(ros_domain):
+    """The in-process bus writes to DDS for a reader outside the process (a monitor here,
+    as ``ros2 topic echo``, in the start handshake): it gets every tick, equal to
+    ``flv-ros sim``, and the loop nodes' own DDS copies are dropped, not counted foreign."""
+    pytest.importorskip("rclpy")
+    import rclpy
+
+    from flv_ros import wire as m
+    from flv_ros.core.closed_loop import simulate
+    from flv_ros.core.scenario import load_scenario
+    from flv_ros.core.vehicle import load_vehicle
+    from flv_ros.ros.bringup import Graph
+    from flv_ros.ros.capture import Capture, spin_in_thread
+
+    duration = 2.0
+    rclpy.init(args=["test-monitor"])
+    mon = Capture("monitor", topics=[m.TOPIC_INS_RATE, m.TOPIC_COMMAND])
+    th, stop, _ex = spin_in_thread(mon)
+    try:
+        # the monitor is in the plant's start handshake: it must see every tick
+        graph = Graph(timing="lockstep", duration_s=duration, vibration_control="proposed",
+                      wait_for_extra=["monitor"], compose=True)
+        graph.start()
+        try:
+            graph.wait_up(60.0)
+            assert graph.wait_done(None, stop=threading.Event())
+        finally:
+            codes = graph.stop()
+        assert codes == {"graph": 0}, codes
+        t_end = time.monotonic() + 2.0  # the nodes' final /diagnostics reports
+        while time.monotonic() < t_end and len(mon.health) < 5:
+            time.sleep(0.05)
+        health = {k: dict(v) for k, v in mon.health.items()}
+        got = {t: (mon.stamps_ns(t), mon.pairs(t)) for t in (m.TOPIC_INS_RATE, m.TOPIC_COMMAND)}
+    finally:
+        stop.set()
+        th.join(2.0)
+        mon.destroy_node()
+        rclpy.try_shutdown()
+    n = int(duration * RATE)
+    v = load_vehicle()
+    ref = simulate(v, load_scenario(vehicle=v), mode="proposed", duration=duration)
+    for topic in (m.TOPIC_INS_RATE, m.TOPIC_COMMAND):
+        ticks = np.array([m.stamp_ns_to_tick(int(x), RATE) for x in got[topic][0]])
+        assert ticks.size == n, f"{topic}: {ticks.size} messages of {n}"
+        assert np.array_equal(ticks, np.arange(ticks[0], ticks[0] + n)), topic
+    # a command is stamped with the tick it answers: equal to the offline loop's
+    assert np.array_equal(got[m.TOPIC_COMMAND][1], ref.command)
+    assert health, "no /diagnostics report seen"
+    for node, vals in health.items():
+        bad = {k: x for k, x in vals.items()
+               if (k.startswith("foreign_") or k.startswith("rejected_")) and x not in ("0",)}
+        assert not bad, f"{node}: {bad}"
 
 
 @pytest.mark.graph

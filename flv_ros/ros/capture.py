@@ -68,7 +68,7 @@ class Capture(FlvNode):
             self.data[topic] = []
             self.arrival[topic] = []
             subs.append(self.create_subscription(
-                kind, topic, self._make_cb(topic, kind), loop_qos(qos_depth)))
+                kind, topic, self._make_cb(topic, kind), loop_qos(qos_depth), raw=True))
         self.track_inputs(subs)
         self.health: dict[str, dict[str, str]] = {}  # latest report per node
         self.health_log: dict[str, list[dict[str, str]]] = {}  # every report, in order
@@ -87,20 +87,27 @@ class Capture(FlvNode):
         pass
 
     def _make_cb(self, topic: str, kind: type):
+        """Raw callback of ``topic``: decoded by the wire codecs (cheaper than rclpy's
+        deserialization, and a local reader of the composed graph's in-process bus);
+        a message that is not of the topic's type is not kept."""
         data, arrival = self.data[topic], self.arrival[topic]
         clock = time.perf_counter
         if kind in (Float64MultiArray, Int64MultiArray):
-            dtype = float if kind is Float64MultiArray else np.int64
+            decode = m.f64_from_cdr if kind is Float64MultiArray else m.i64_from_cdr
 
-            def cb(msg: Any) -> None:
-                arrival.append(clock())
-                data.append(np.asarray(msg.data, dtype=dtype))
+            def cb(raw: bytes) -> None:
+                t = clock()
+                d = decode(raw)
+                if d is not None:
+                    arrival.append(t)
+                    data.append(np.array(d))
         else:
-            def cb(msg: Vector3Stamped) -> None:
-                arrival.append(clock())
-                s = msg.header.stamp
-                v = msg.vector
-                data.append((s.sec * 1_000_000_000 + s.nanosec, v.y, v.z, v.x))
+            def cb(raw: bytes) -> None:
+                t = clock()
+                v = m.v3_from_cdr(raw)
+                if v is not None:
+                    arrival.append(t)
+                    data.append((v.ns, v.y, v.z, v.x))
         return cb
 
     def counts(self) -> dict[str, int]:

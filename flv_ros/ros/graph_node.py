@@ -8,7 +8,10 @@ EventsExecutor where this rclpy has it, else the SingleThreadedExecutor; both ar
 spun with ``spin_until_future_complete(plant.done_future, timeout)``, never a bare
 ``spin()``, so a signal is seen within ``SPIN_CHECK_S``).  The nodes' messages then go
 through one DDS participant, without a process hop per message: a lockstep tick is
-four callbacks in one thread instead of four context switches.
+four callbacks in one thread instead of four context switches.  With the plant's
+``intra_process`` parameter (default true) the loop messages between the process's nodes
+do not cross DDS at all (:mod:`flv_ros.ros.intra_process`): they are handed over
+directly and written to DDS only while a reader outside the process is matched.
 
 Parameters come from the usual ``--ros-args``: ``--params-file`` sections per node name
 (``plant:``, ``ins:``, ...) and ``-p`` for every node.  The process runs until the plant
@@ -39,6 +42,7 @@ from typing import Any
 import rclpy
 
 from flv_ros.core.errors import InputError
+from flv_ros.ros.intra_process import IntraProcessBus
 from flv_ros.ros.runner import SPIN_CHECK_S, make_executor
 from flv_ros.wire.nodes import START_ORDER
 from flv_ros.wire.nodes import node as node_spec
@@ -95,6 +99,7 @@ class ComposedGraph:
         self.nodes: list[Any] = []
         self.extra = list(extra)
         self.executor = None
+        self.bus: IntraProcessBus | None = None
         try:
             for name in LOOP_NODES:
                 node = _node_class(name)()
@@ -108,11 +113,16 @@ class ComposedGraph:
         self.executor = make_executor(self.plant.params.get("executor", "events"))
         for node in self.nodes + self.extra:
             self.executor.add_node(node)
+        if self.plant.params.get("intra_process", True):
+            self.bus = IntraProcessBus(self.executor)
+            self.bus.add_nodes(self.nodes + self.extra)
 
     def add(self, node: Any) -> None:
         """Spin an extra node (not destroyed here) with the loop."""
         self.extra.append(node)
         self.executor.add_node(node)
+        if self.bus is not None:
+            self.bus.add_node(node)
 
     def failed(self) -> list[str]:
         """Loop nodes that finished with a non-zero status."""
@@ -142,6 +152,9 @@ class ComposedGraph:
             if rclpy.ok() and hasattr(node, "publish_final_health"):
                 with contextlib.suppress(Exception):
                     node.publish_final_health()
+        if self.bus is not None:
+            self.bus.close()
+            self.bus = None
         if self.executor is not None:
             for node in self.nodes + self.extra:
                 with contextlib.suppress(Exception):

@@ -115,6 +115,9 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
               "messages", minimum=10, maximum=100000),
     ParamSpec("executor", "events", "rclpy executor: events (EventsExecutor, cheaper) or "
               "single (SingleThreadedExecutor)", choices=EXECUTORS),
+    ParamSpec("intra_process", True, "composed graph: hand the loop messages between the "
+              "process's nodes directly, writing them to DDS only for readers outside it "
+              "(false: every message through DDS)"),
 )
 
 

@@ -1,0 +1,162 @@
+"""In-process delivery for the composed graph: rclcpp's intra-process idea, in rclpy.
+
+In one process the loop's messages need not cross DDS.  A serialized message that one of
+the composed nodes publishes is handed straight to the *local* readers of its topic (the
+raw subscriptions of the composed nodes), in publish order, and written to DDS only when
+a reader outside them is matched::
+
+    outside(topic) = publisher.get_subscription_count() - len(local readers of topic)
+    publish(raw):  deliver raw to every local reader;  DDS write  iff  outside > 0
+
+so ``ros2 topic echo``, a recorder, a capture or a monitor in another process see every
+message as before, and the graph's endpoints are the same DDS endpoints (``ros2 topic info``
+and the readiness handshake, which counts matched endpoints, are unchanged).  Messages
+published as message objects (``/diagnostics``) and messages from other processes (a
+foreign publisher, a restarted node) take the DDS path as before.
+
+Two rules keep the delivery exact:
+
+* **No duplicates.**  When a DDS write happens (an outside reader exists), the local
+  readers, being matched DDS readers too, also get a DDS copy.  Each local reader
+  remembers the bytes written to DDS since its local delivery (at most
+  ``MAX_PENDING_COPIES``, oldest forgotten first) and drops exactly one DDS copy per
+  write; every other DDS message reaches its callback as before (so foreign messages are
+  still checked and counted).
+* **No recursion, no starvation.**  A publish inside a delivered callback only queues;
+  the outermost publish drains the queue (FIFO) for at most ``DRAIN_SLICE_S`` and then
+  hands the rest to the executor as a task, so the nodes' timers, the parameter services
+  and the spin loop's signal check keep running in a lockstep run that never waits.
+
+What it saves (``scripts/bench graph``): per message, the DDS write and read and the
+executor's dispatch, about 15-30 us each on this machine, for the eleven loop messages of
+a tick.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Iterable
+from time import perf_counter
+from typing import Any
+
+DRAIN_SLICE_S = 0.005  # longest stretch of local deliveries before yielding to the executor
+MAX_PENDING_COPIES = 4096  # DDS copies a local reader waits for at most (then forgets)
+
+
+class _LocalReader:
+    """A raw subscription of a composed node: local deliveries in, its DDS copies out."""
+
+    def __init__(self, subscription: Any) -> None:
+        self.subscription = subscription
+        self.deliver: Callable[[bytes], None] = subscription.callback
+        self.pending: dict[bytes, int] = {}  # bytes written to DDS -> copies to drop
+        subscription.callback = self._from_dds
+
+    def expect_copy(self, raw: bytes) -> None:
+        pending = self.pending
+        pending[raw] = pending.get(raw, 0) + 1
+        if len(pending) > MAX_PENDING_COPIES:  # a copy DDS never delivered: forget it
+            del pending[next(iter(pending))]
+
+    def _from_dds(self, raw: bytes) -> None:
+        n = self.pending.get(raw)
+        if n is None:
+            self.deliver(raw)  # not ours: a foreign or restarted publisher's message
+        elif n > 1:
+            self.pending[raw] = n - 1
+        else:
+            del self.pending[raw]
+
+    def restore(self) -> None:
+        self.subscription.callback = self.deliver
+
+
+class IntraProcessBus:
+    """Local delivery between the nodes of one process (see the module docstring).
+
+    Parameters
+    ----------
+    executor : rclpy executor
+        The executor spinning the nodes (takes the rest of a long drain as a task).
+    """
+
+    def __init__(self, executor: Any) -> None:
+        self.executor = executor
+        self.readers: dict[str, list[_LocalReader]] = {}
+        self._queue: deque[tuple[Callable[[bytes], None], bytes]] = deque()
+        self._draining = False
+        self._scheduled = False
+        self._wrapped: list[Any] = []
+        self.local_deliveries = 0  # messages handed to a local reader
+        self.dds_writes = 0  # serialized loop messages also written to DDS
+
+    def add_node(self, node: Any) -> None:
+        """Make ``node``'s raw subscriptions local readers and its publishers local-first."""
+        for sub in node.subscriptions:
+            if getattr(sub, "raw", False):
+                self.readers.setdefault(sub.topic_name, []).append(_LocalReader(sub))
+        for pub in node.publishers:
+            self._wrap(pub)
+
+    def add_nodes(self, nodes: Iterable[Any]) -> None:
+        for node in nodes:
+            self.add_node(node)
+
+    def _wrap(self, pub: Any) -> None:
+        readers = self.readers.setdefault(pub.topic_name, [])
+        dds_publish = pub.publish
+        queue = self._queue
+        drain = self.drain
+
+        def publish(msg: Any) -> None:
+            if not isinstance(msg, bytes) or not readers:
+                dds_publish(msg)
+                return
+            if pub.get_subscription_count() > len(readers):  # a reader outside the process
+                dds_publish(msg)
+                self.dds_writes += 1
+                for r in readers:
+                    r.expect_copy(msg)
+            for r in readers:
+                queue.append((r.deliver, msg))
+            drain()
+
+        pub.publish = publish  # the node's own publisher object, local-first
+        self._wrapped.append(pub)
+
+    def drain(self) -> None:
+        """Run the queued local deliveries (FIFO); the outermost call only."""
+        if self._draining:
+            return
+        self._draining = True
+        queue = self._queue
+        end = perf_counter() + DRAIN_SLICE_S
+        try:
+            while queue:
+                deliver, raw = queue.popleft()
+                self.local_deliveries += 1
+                deliver(raw)
+                if queue and perf_counter() > end:
+                    self._yield()
+                    break
+        finally:
+            self._draining = False
+
+    def _yield(self) -> None:
+        if not self._scheduled:
+            self._scheduled = True
+            self.executor.create_task(self._resume)
+
+    def _resume(self) -> None:
+        self._scheduled = False
+        self.drain()
+
+    def close(self) -> None:
+        """Back to plain DDS endpoints (queued deliveries are dropped)."""
+        self._queue.clear()
+        for pub in self._wrapped:
+            pub.__dict__.pop("publish", None)
+        for readers in self.readers.values():
+            for r in readers:
+                r.restore()
+        self._wrapped, self.readers = [], {}
