@@ -6,6 +6,7 @@ raw subscriptions of the composed nodes), in publish order, and written to DDS o
 a reader outside them is matched::
 
     outside(topic) = publisher.get_subscription_count() - len(local readers of topic)
+                     (asked at most every MATCHED_REFRESH_S)
     publish(raw):  deliver raw to every local reader;  DDS write  iff  outside > 0
 
 so ``ros2 topic echo``, a recorder, a capture or a monitor in another process see every
@@ -41,6 +42,10 @@ from typing import Any
 
 DRAIN_SLICE_S = 0.005  # longest stretch of local deliveries before yielding to the executor
 MAX_PENDING_COPIES = 4096  # DDS copies a local reader waits for at most (then forgets)
+# how old the matched-reader count may be (asking DDS on every publish costs more than
+# the rest of the local delivery; a reader that appears is seen within this, well inside
+# the time DDS discovery itself takes)
+MATCHED_REFRESH_S = 0.02
 
 
 class _LocalReader:
@@ -107,12 +112,16 @@ class IntraProcessBus:
         dds_publish = pub.publish
         queue = self._queue
         drain = self.drain
+        matched = [0, -1.0]  # readers matched on DDS, when last asked (perf_counter s)
 
         def publish(msg: Any) -> None:
             if not isinstance(msg, bytes) or not readers:
                 dds_publish(msg)
                 return
-            if pub.get_subscription_count() > len(readers):  # a reader outside the process
+            now = perf_counter()
+            if now - matched[1] > MATCHED_REFRESH_S:
+                matched[0], matched[1] = pub.get_subscription_count(), now
+            if matched[0] > len(readers):  # a reader outside the process
                 dds_publish(msg)
                 self.dds_writes += 1
                 for r in readers:
