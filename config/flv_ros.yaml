@@ -12,6 +12,7 @@
     scenario_file: ""       # empty: the packaged default scenario
     qos_depth: 1000         # queue depth of the loop topics [10, 100000]
     executor: events        # events | single
+    intra_process: true     # composed graph: loop messages handed over in the process
 plant:
   ros__parameters:
     duration_s: 0.0         # simulated run length, s; 0: the scenario's

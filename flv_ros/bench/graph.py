@@ -15,7 +15,8 @@ each for the four node processes and for the composed graph (one process) in one
    ``proposed`` when registered) next to a bare-message loop of the four-process shape
    (the same message types, counts and QoS per tick, the three tick markers included, no
    numerics) measured in the same run; targets: composed >= 3x real time and >= 5x the
-   4-process rate.
+   4-process rate; and the composed graph once more with every message through DDS
+   (plant parameter ``intra_process:=false``), the in-process bus's share.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import argparse
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -92,8 +94,8 @@ def real_time(duration: float, compose: bool = False) -> dict:
             "overruns": plant.get("overruns"), "ticks": plant.get("tick")}
 
 
-def lockstep_graph(duration: float, mode: str,
-                   compose: bool = False) -> tuple[float, dict[str, float]]:
+def lockstep_graph(duration: float, mode: str, compose: bool = False,
+                   params: str | None = None) -> tuple[float, dict[str, float]]:
     """(ticks/s, CPU per node per tick in us) of a lockstep run: the CPU is read from
     /proc from the moment the graph is up until each node process exits."""
     import threading
@@ -121,13 +123,27 @@ def lockstep_graph(duration: float, mode: str,
         threading.Thread(target=poll, daemon=True).start()
 
     res = launch(timing="lockstep", duration=duration, vibration_control=mode, echo=False,
-                 on_up=on_up, compose=compose)
+                 on_up=on_up, compose=compose, params=params)
     if res["status"] != 0:
         raise RuntimeError(res.get("error"))
     time.sleep(0.1)
     n = duration * RATE
     per_tick = {k: 1e6 * (cpu["end"][k] - v) / n for k, v in cpu.get("start", {}).items()}
     return duration * RATE / res["run_wall_s"], per_tick
+
+
+def without_intra_process(folder: Path) -> str:
+    """A params file: the default one with the composed graph's in-process bus off."""
+    import yaml
+
+    from flv_ros.ros.bringup import default_params_file
+
+    src = default_params_file()
+    doc = yaml.safe_load(src.read_text()) if src is not None else {}
+    doc.setdefault("/**", {}).setdefault("ros__parameters", {})["intra_process"] = False
+    path = folder / "no_intra_process.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return str(path)
 
 
 def offline_rate(duration: float, mode: str) -> float:
@@ -381,6 +397,11 @@ def main(argv: list[str] | None = None) -> int:
             print("  lockstep CPU per tick (us, incl. shutdown): " + ", ".join(
                 f"{k} {c:.0f}" for k, c in cpu_tick.items())
                 + f"; total {sum(cpu_tick.values()):.0f}")
+        with tempfile.TemporaryDirectory() as tmp:
+            dds, _cpu = lockstep_graph(args.lockstep_duration, m_, True,
+                                       without_intra_process(Path(tmp)))
+        print(f"lockstep, composed, every message through DDS (intra_process:=false, {m_}): "
+              f"{dds:.0f} ticks/s; the in-process bus gives {rates[True] / dds:.2f}x")
         print(f"lockstep ({m_}): composed / 4-process {rates[True] / rates[False]:.2f}x "
               f"(target >= 5); composed {rates[True] / RATE:.2f}x real time (target >= 3)")
     return 0 if status == 0 else 1
