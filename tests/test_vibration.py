@@ -343,3 +343,51 @@ def test_fll_pulls_the_held_frequency_onto_the_tone():
         plane.step(float(q), Est())
         Est.lock = np.array([False, False, False])
     assert plane.omega_used[0] == pytest.approx(w_true, rel=5e-3)
+
+
+def test_two_plane_kernel_equals_each_plane_alone_bit_for_bit():
+    """The controller runs pitch and yaw as one ProposedKernel over the plane axis; each
+    plane of it equals a ProposedPlane run alone on the same inputs, bit for bit, through
+    first locks (default design: periodogram refinement, FLL), lock losses and a model
+    update."""
+    from flv_ros.core.vibration import DEFAULT_DESIGN, ModelArrays, ProposedPlane
+    from flv_ros.core.vibration.planes import ProposedKernel
+
+    v = load_vehicle()
+    rng = np.random.default_rng(7)
+    planes = [ProposedPlane(FS), ProposedPlane(FS)]
+    kern = ProposedKernel(DEFAULT_DESIGN, DT, v.crossover_rad_s, lead=(2,))
+
+    def update(t: float) -> None:
+        st = v.at(t)
+        models = [st.pitch, st.yaw]
+        gains = [design_gains(m, st.servo, crossover_rad_s=v.crossover_rad_s,
+                              phase_margin_deg=v.phase_margin_deg) for m in models]
+        for p in (0, 1):
+            planes[p].update_model(models[p], st.servo, gains[p])
+        kern.state.set_model(st.servo, ModelArrays.of(models, gains),
+                             np.array([m.omega for m in models], dtype=float))
+
+    class Est:
+        def __init__(self, w, lock, snr):
+            self.omega_hat, self.lock, self.snr_db = w, lock, snr
+
+    update(60.0)
+    n = 6000
+    t = np.arange(n) * DT
+    w0 = np.array([v.at(60.0).pitch.omega, v.at(60.0).yaw.omega])
+    tones = np.sin(w0[:, :, None] * 1.03 * t).sum(axis=1)  # (2, n): a line per mode
+    rate = (1e-3 * tones + 2e-4 * rng.standard_normal((2, n))).T
+    for k in range(n):
+        if k == 3000:
+            update(61.0)
+        w = w0 * (1.0 + 0.02 * np.sin(0.3 * t[k]))
+        lock = np.array([[k > 200, k > 900, 1500 < k < 4000], [k > 400, k > 100, k > 2500]])
+        snr = 10.0 + 5.0 * rng.standard_normal((2, 3))
+        u, dkt, dkq = kern.step(rate[k], w, lock, snr)
+        for p in (0, 1):
+            assert planes[p].step(float(rate[k, p]), Est(w[p], lock[p], snr[p])) == u[p]
+            assert planes[p].gain_correction == (dkt[p], dkq[p])
+            assert np.array_equal(planes[p].omega_used, kern.state.omega_used[p],
+                                  equal_nan=True)
+    assert np.all(np.isfinite(kern.state.ratio))  # every mode went through a first lock

@@ -1,6 +1,7 @@
 """Flight controller: the scheduled rigid autopilot plus a vibration-control slot.
 
-Per plane p and tick k::
+Per tick k ``V.prepare((rate_T pitch, rate_T yaw), est)`` (a mode that handles both
+planes at once, as ``proposed`` does, computes here), then per plane p::
 
     V.observe(p, est_p)                                             # estimator output
     (rate_fb, angle_fb) = V.feedback(p, rate_T, angle_T)          # notch modes filter here
@@ -43,7 +44,8 @@ from flv_ros.core.ins import InsSample
 from flv_ros.core.notch import ADAPTIVE_NOTCH, FIXED_NOTCH, AdaptiveCentres, NotchPlane
 from flv_ros.core.scenario import Scenario
 from flv_ros.core.vehicle import PLANES, Vehicle, VehicleState
-from flv_ros.core.vibration import DEFAULT_DESIGN, ProposedDesign, ProposedPlane
+from flv_ros.core.vibration import DEFAULT_DESIGN, ModelArrays, ProposedDesign
+from flv_ros.core.vibration.planes import ProposedKernel
 
 STALE_TIMEOUT_S = 0.02  # s without an accepted sample before the controller degrades
 FADE_S = 0.2  # s to fade the vibration components out (degraded) or back in
@@ -63,8 +65,13 @@ class VibrationControl:
     def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
         """Called at each schedule refresh with the frozen-time vehicle and gains."""
 
+    def prepare(self, rates: tuple[float, float], estimates: Sequence[Any | None] | None
+                ) -> None:
+        """Called first at each tick with both planes' INS rates (rad/s) and
+        EstimatorOutputs (or None)."""
+
     def observe(self, plane: int, estimate: Any | None) -> None:
-        """Called first at each tick with the plane's EstimatorOutput (or None)."""
+        """Called at each tick, per plane, with the plane's EstimatorOutput (or None)."""
 
     def feedback(self, plane: int, rate: float, angle: float) -> tuple[float, float]:
         """Measurement fed to the rigid law (a notch would filter here)."""
@@ -124,7 +131,11 @@ class AdaptiveNotchControl(NotchControl):
 
 
 class ProposedControl(VibrationControl):
-    """``proposed``: model-based components at omega_hat, no filter in the feedback path."""
+    """``proposed``: model-based components at omega_hat, no filter in the feedback path.
+
+    Both planes run as one :class:`~flv_ros.core.vibration.planes.ProposedKernel` over
+    the plane axis (the Monte Carlo's kernel): the arithmetic of one plane at a time,
+    with half the array operations per tick."""
 
     name = "proposed"
     needs_estimator = True
@@ -132,24 +143,50 @@ class ProposedControl(VibrationControl):
 
     def __init__(self, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float):
         super().__init__(vehicle, scenario, rate_hz=rate_hz)
-        self.planes = [ProposedPlane(rate_hz, self.design, vehicle.crossover_rad_s)
-                       for _ in range(2)]
+        self.kernel = ProposedKernel(self.design, 1.0 / rate_hz, vehicle.crossover_rad_s,
+                                     lead=(len(PLANES),))
+        self._u = np.zeros(2)
+        self._dk = (np.zeros(2), np.zeros(2))
 
     def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
-        for p, name in enumerate(PLANES):
-            self.planes[p].update_model(state.plane(name), state.servo, gains[p])
+        models = [state.plane(name) for name in PLANES]
+        self.kernel.state.set_model(state.servo, ModelArrays.of(models, gains),
+                                    np.array([m.omega for m in models], dtype=float))
+
+    def prepare(self, rates: tuple[float, float], estimates: Sequence[Any | None] | None
+                ) -> None:
+        """Both planes' components; a tick without both planes' estimates (or before the
+        first model) only runs the high-pass and the first-lock record."""
+        rate = np.array(rates, dtype=float)
+        if (estimates is None or any(e is None for e in estimates)
+                or self.kernel.state.ma is None):
+            self.kernel.record(rate)
+            self._u = np.zeros(2)
+            self._dk = (np.zeros(2), np.zeros(2))
+            return
+        w_hat = np.array([e.omega_hat for e in estimates], dtype=float)
+        lock = np.array([e.lock for e in estimates], dtype=bool)
+        snr = np.array([_snr_db(e) for e in estimates], dtype=float)
+        self._u, dk_theta, dk_q = self.kernel.step(rate, w_hat, lock, snr)
+        self._dk = (dk_theta, dk_q)
 
     def component(self, plane: int, rate: float, estimate: Any | None) -> float:
-        return self.planes[plane].step(rate, estimate)
+        return float(self._u[plane])
 
     def frequency_in_use(self, plane: int) -> np.ndarray:
         """omega_used of each mode whose component is on (alpha > 0), NaN otherwise: the
         frequency whose error the L1 check bounds (:mod:`flv_ros.core.analysis`)."""
-        pl = self.planes[plane]
-        return np.where(pl.state.alpha > 0.0, pl.omega_used, np.nan)
+        st = self.kernel.state
+        return np.where(st.alpha[plane] > 0.0, st.omega_used[plane], np.nan)
 
     def gain_correction(self, plane: int) -> tuple[float, float]:
-        return self.planes[plane].gain_correction
+        return float(self._dk[0][plane]), float(self._dk[1][plane])
+
+
+def _snr_db(estimate: Any) -> np.ndarray:
+    """The estimate's band SNR (dB); absent: +inf, every locked sample passes the gate."""
+    snr = getattr(estimate, "snr_db", None)
+    return np.full(3, np.inf) if snr is None else np.asarray(snr, dtype=float)
 
 
 class OracleControl(ProposedControl):
@@ -168,11 +205,11 @@ class OracleControl(ProposedControl):
         super().update_model(state, gains)
         self._state = state
 
-    def component(self, plane: int, rate: float, estimate: Any | None) -> float:
-        if plane == 0:
-            self._truth = true_estimates(self._state, self.scenario, self._ticks / self.rate_hz)
-            self._ticks += 1
-        return self.planes[plane].step(rate, self._truth[plane])
+    def prepare(self, rates: tuple[float, float], estimates: Sequence[Any | None] | None
+                ) -> None:
+        self._truth = true_estimates(self._state, self.scenario, self._ticks / self.rate_hz)
+        self._ticks += 1
+        super().prepare(rates, self._truth)
 
 
 class ClassicalControl(VibrationControl):
@@ -369,6 +406,7 @@ class Controller:
         out = np.empty(2)
         vib = self.vibration
         fade = self.fade
+        vib.prepare((r0, r1), estimates)
         for p in (0, 1):
             rate, angle = (r0, a0) if p == 0 else (r1, a1)
             g = self.gains[p]

@@ -16,8 +16,10 @@ term, so a run equals its scalar run to rounding (vectorized libm, summation ord
   (:mod:`flv_ros.core.notch`), coefficients from :func:`flv_ros.core.filters.notch_coefficients`;
 * :class:`AdaptiveCentresKernel` -- the adaptive notch's centres: omega_hat while locked,
   else the held ratio times the nominal schedule, the nominal before a first lock;
-* :class:`ProposedKernel` -- the high-pass and :func:`flv_ros.core.vibration.proposed_tick`
-  on a :class:`~flv_ros.core.vibration.ProposedState` with leading axes.
+* :class:`~flv_ros.core.vibration.planes.ProposedKernel` -- the high-pass and
+  :func:`flv_ros.core.vibration.proposed_tick` on a
+  :class:`~flv_ros.core.vibration.ProposedState` with leading axes (the scalar
+  controller runs the same kernel over its two planes).
 """
 
 from __future__ import annotations
@@ -28,11 +30,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flv_ros.core.filters import Biquad, butter_highpass2
+from flv_ros.core.filters import Biquad
 from flv_ros.core.metrics import plant_rate
 from flv_ros.core.noise import NOISE_BLOCK
 from flv_ros.core.scenario import Scenario
-from flv_ros.core.vibration import ProposedDesign, ProposedState, proposed_tick
 
 
 @dataclass
@@ -181,32 +182,3 @@ class AdaptiveCentresKernel:
         self.held = np.where(lock, w_hat / nominal, self.held)
         return np.where(lock, w_hat, np.where(np.isnan(self.held), nominal,
                                               self.held * nominal))
-
-
-@dataclass
-class ProposedKernel:
-    """High-pass state (2, R, planes) and the proposed control's state."""
-
-    design: ProposedDesign
-    dt: float
-    omega_c: float
-    lead: tuple[int, int]
-    hp: Biquad = field(init=False)
-    h: np.ndarray = field(init=False)
-    state: ProposedState = field(init=False)
-
-    def __post_init__(self) -> None:
-        self.hp = butter_highpass2(self.design.highpass_rad_s, self.dt)
-        self.h = np.zeros((2,) + self.lead)
-        self.state = ProposedState(self.design, self.dt, self.omega_c, lead=self.lead)
-
-    def step(self, rate: np.ndarray, w_hat: np.ndarray, lock: np.ndarray, snr: np.ndarray
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(vibration command, dK_theta, dK_q) answering the INS rate (R, planes)."""
-        b0, b1, b2, a1, a2 = self.hp
-        h1, h2 = self.h
-        x = b0 * rate + h1
-        self.h[0] = b1 * rate - a1 * x + h2
-        self.h[1] = b2 * rate - a2 * x
-        total, dk_theta, dk_q, _ = proposed_tick(self.state, x, w_hat, lock, snr)
-        return total, dk_theta, dk_q

@@ -37,7 +37,6 @@ from flv_ros.core.batch.kernels import (
     InsKernel,
     NoiseBlocks,
     NotchKernel,
-    ProposedKernel,
     WindKernel,
 )
 from flv_ros.core.batch.vehicle import BatchPlant, BatchVehicle
@@ -49,6 +48,7 @@ from flv_ros.core.notch import ADAPTIVE_NOTCH, FIXED_NOTCH
 from flv_ros.core.scenario import Scenario
 from flv_ros.core.vehicle import PLANES, Servo, Vehicle
 from flv_ros.core.vibration import DEFAULT_DESIGN, ModelArrays, ProposedDesign
+from flv_ros.core.vibration.planes import ProposedKernel
 
 DEFAULT_MODES = ("none", "notch", "adaptive-notch", "proposed")  # a campaign's default
 MODES = DEFAULT_MODES + ("oracle", "classical", "robust")
