@@ -90,9 +90,10 @@ def test_segments_tile_the_flight_after_each_settle():
     assert segments(seg, start, seg) == [0]
 
 
-@pytest.mark.parametrize("mode", ["proposed", "classical"])
+@pytest.mark.parametrize("mode", ["proposed", "classical", "oracle"])
 def test_replay_of_a_run_equals_the_batch_run(tmp_path, mode):
-    """flv-ros sim --dispersion-file flies the batch run (plant, noise, estimator) again."""
+    """flv-ros sim --dispersion-file flies the batch run (plant, noise, estimator) again;
+    the oracle's truth is the dispersed plant's, as in the batch."""
     c, r = JOINT, 2
     v = load_vehicle()
     raw, _ = load_yaml_mapping(default_vehicle_path())
@@ -106,7 +107,7 @@ def test_replay_of_a_run_equals_the_batch_run(tmp_path, mode):
     f.write_text(json.dumps(dispersion_record(c, r, 500.0)))
     vehicle, plant, sc, est = replay_inputs(load_dispersion_file(str(f)), None, SCENARIO)
     res = closed_loop.simulate(vehicle, sc, mode=mode, plant_vehicle=plant, estimators=est)
-    tol = 1e-12 if mode == "proposed" else 1e-11  # classical: tests/test_batch.py
+    tol = 1e-11 if mode == "classical" else 1e-12  # classical: tests/test_batch.py
     for a, b in ((res.q_T, br.rate_truth[0, 0]), (res.delta, br.delta[0, 0])):
         assert np.max(np.abs(a - b)) / np.max(np.abs(a)) < tol
     out = tmp_path / "sim"

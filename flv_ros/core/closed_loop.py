@@ -92,7 +92,7 @@ def simulate(
     n = int(round((duration or scenario.duration_s) * rate))
     plant = Plant(vehicle if plant_vehicle is None else plant_vehicle, scenario)
     ins = Ins(scenario.sensor, seed=scenario.seed, faults=scenario.faults)
-    ctrl = Controller(vehicle, scenario, mode=mode)
+    ctrl = Controller(vehicle, scenario, mode=mode, plant_vehicle=plant_vehicle)
     use_est = ctrl.needs_estimator if with_estimator is None else with_estimator
     stage = None
     if use_est:

@@ -65,6 +65,9 @@ class VibrationControl:
     def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
         """Called at each schedule refresh with the frozen-time vehicle and gains."""
 
+    def set_plant_vehicle(self, vehicle: Vehicle) -> None:
+        """The plant's vehicle, when it differs from the model (a dispersed run)."""
+
     def prepare(self, rates: tuple[float, float], estimates: Sequence[Any | None] | None
                 ) -> None:
         """Called first at each tick with both planes' INS rates (rad/s) and
@@ -198,12 +201,18 @@ class OracleControl(ProposedControl):
 
     def __init__(self, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float):
         super().__init__(vehicle, scenario, rate_hz=rate_hz)
-        self._ticks = 0  # ticks with a command (plane 0 calls), the scenario time
+        self._ticks = 0  # ticks with a command, the scenario time
         self._truth = ()
+        self._plant_vehicle: Vehicle | None = None
+
+    def set_plant_vehicle(self, vehicle: Vehicle) -> None:
+        """Take the truth from the plant's (dispersed) vehicle, as the batch oracle does."""
+        self._plant_vehicle = vehicle
 
     def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
         super().update_model(state, gains)
-        self._state = state
+        pv = self._plant_vehicle
+        self._state = state if pv is None else pv.at(state.t)
 
     def prepare(self, rates: tuple[float, float], estimates: Sequence[Any | None] | None
                 ) -> None:
@@ -307,14 +316,18 @@ class Controller:
 
     def __init__(
         self, vehicle: Vehicle, scenario: Scenario, *, mode: str = "none",
-        rate_hz: float | None = None,
+        rate_hz: float | None = None, plant_vehicle: Vehicle | None = None,
     ):
+        """``plant_vehicle``: the plant's vehicle when it is not the model ``vehicle`` (a
+        dispersed run); only the ``oracle`` reads it (its truth is the plant's)."""
         self.vehicle = vehicle
         self.scenario = scenario
         self.rate_hz = float(rate_hz or scenario.rate_hz)
         self.dt = 1.0 / self.rate_hz
         self.update_every = max(1, int(round(scenario.model_update_s * self.rate_hz)))
         self.vibration = make_vibration_control(mode, vehicle, scenario, rate_hz=self.rate_hz)
+        if plant_vehicle is not None:
+            self.vibration.set_plant_vehicle(plant_vehicle)
         self.mode = mode
         self.gains: tuple[AutopilotGains, AutopilotGains] | None = None
         self._gain_floats: tuple[tuple[float, float], ...] = ()  # (K_theta, K_q) per plane

@@ -14,8 +14,8 @@ then flies that run in :func:`flv_ros.core.closed_loop.simulate` (:func:`replay_
 * the Monte Carlo's estimator (:func:`flv_ros.core.batch.short_window_estimator` on the
   window's bands, :func:`flv_ros.core.montecarlo.window_bands`).
 
-So the replay is the batch run to rounding (tests/test_montecarlo.py).  Not replayable:
-``oracle``, whose scalar control takes its truth from the controller's (nominal) vehicle.
+So the replay is the batch run to rounding (tests/test_campaign_joint.py), every design
+(the ``oracle`` takes its truth from the plant's dispersed vehicle, as in the batch).
 """
 
 from __future__ import annotations

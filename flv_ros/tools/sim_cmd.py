@@ -97,9 +97,6 @@ def run(args: argparse.Namespace) -> int:
     if args.dispersion_file:
         from flv_ros.core.mc_replay import load_dispersion_file, replay_inputs
 
-        if args.mode == "oracle":
-            raise InputError("oracle takes its truth from the controller's vehicle: a "
-                             "dispersed run is not replayable", source="--mode")
         rec = load_dispersion_file(args.dispersion_file)
         vehicle, plant, scenario, est = replay_inputs(rec, args.vehicle, args.scenario,
                                                       args.seed)
