@@ -13,10 +13,12 @@
 #     bind a message to its producer's tick and values) travel on the tick-marker topics
 #     (std_msgs/Int64MultiArray, one dimension labelled with the entries' names):
 #     /flv/ins/tick, /flv/estimator/tick, /flv/controller/tick.
-#   * Version 2 (this file): markers as labelled Int64MultiArray, estimate labelled and
-#     physical only.  Bags of version 1 (digests inside the physical fields) are read by
-#     flv_ros.wire.legacy (scoring, replay).
-version: 2
+#   * Version 3 (this file): markers as labelled Int64MultiArray, estimate labelled and
+#     physical only, its omega_hat the estimator's tracked frequency (the one the proposed
+#     control acts at) with the sub-band estimate and the acquired flag beside it.  Bags of
+#     version 2 (the estimate's 4 quantities, omega_hat the sub-band's) and 1 (digests
+#     inside the physical fields) are read by flv_ros.wire.legacy (scoring, replay).
+version: 3
 rate_hz: 500.0            # parameter rate_hz of every node
 frame_id: flv_body
 qos:
@@ -141,30 +143,40 @@ topics:
       tick k, the first estimate whose digest the estimator's marker /flv/estimator/tick
       of tick k carries, so a foreign estimate stamped with a pending tick is never used
       in place of the estimator's (foreign_unverified).  The count of rejected samples is
-      on /diagnostics (estimator rejected_*).  Bags of layout version 1 have 29 values
-      (header t, k, digest; a 13th field "rejected" per plane), version 0 28 (no digest);
-      the bag scoring and the replay read both.
+      on /diagnostics (estimator rejected_*).  omega_hat is the estimator's tracked
+      frequency (flv_ros.core.subband.tracker: first-lock periodogram, held ratio on the
+      model's schedule, ratio filter, frequency-locked loop), omega_subband the sub-band
+      estimate under it.  Bags of layout version 2 have 25 values (omega_hat, amplitude,
+      snr_db, lock per plane, omega_hat the sub-band's), version 1 29 (header t, k,
+      digest; a 13th field "rejected" per plane), version 0 28 (no digest); the bag
+      scoring and the replay read all three.
     layout:
       data_offset: 1
       header:
         - {index: 0, name: t, units: s, meaning: "t_k of the tick the estimate is for"}
       dims:
-        - {label: "plane [pitch, yaw] (data[0] = t_k, s)", size: 2, stride: 24}
-        - {label: "quantity [omega_hat rad/s, amplitude rad/s, snr_db dB, lock 1/0]", size: 4, stride: 12}
+        - {label: "plane [pitch, yaw] (data[0] = t_k, s)", size: 2, stride: 36}
+        - {label: "quantity [omega_hat rad/s (tracked), omega_subband rad/s, amplitude rad/s, snr_db dB, lock 1/0, acquired 1/0]", size: 6, stride: 18}
         - {label: "mode [1, 2, 3]", size: 3, stride: 3}
       fields:
-        - {index: 0, name: omega_hat1, units: rad/s, meaning: "frequency estimate, mode 1"}
-        - {index: 1, name: omega_hat2, units: rad/s, meaning: "frequency estimate, mode 2"}
-        - {index: 2, name: omega_hat3, units: rad/s, meaning: "frequency estimate, mode 3"}
-        - {index: 3, name: amplitude1, units: rad/s, meaning: "mode amplitude in q_T, mode 1"}
-        - {index: 4, name: amplitude2, units: rad/s, meaning: "mode amplitude in q_T, mode 2"}
-        - {index: 5, name: amplitude3, units: rad/s, meaning: "mode amplitude in q_T, mode 3"}
-        - {index: 6, name: snr_db1, units: dB, meaning: "band SNR, mode 1"}
-        - {index: 7, name: snr_db2, units: dB, meaning: "band SNR, mode 2"}
-        - {index: 8, name: snr_db3, units: dB, meaning: "band SNR, mode 3"}
-        - {index: 9, name: lock1, units: "1", meaning: "1.0 locked, 0.0 not, mode 1"}
-        - {index: 10, name: lock2, units: "1", meaning: "1.0 locked, 0.0 not, mode 2"}
-        - {index: 11, name: lock3, units: "1", meaning: "1.0 locked, 0.0 not, mode 3"}
+        - {index: 0, name: omega_hat1, units: rad/s, meaning: "tracked frequency (the estimator's omega_hat, the one the proposed control acts at; the sub-band estimate before a first lock), mode 1"}
+        - {index: 1, name: omega_hat2, units: rad/s, meaning: "tracked frequency (the estimator's omega_hat, the one the proposed control acts at; the sub-band estimate before a first lock), mode 2"}
+        - {index: 2, name: omega_hat3, units: rad/s, meaning: "tracked frequency (the estimator's omega_hat, the one the proposed control acts at; the sub-band estimate before a first lock), mode 3"}
+        - {index: 3, name: omega_subband1, units: rad/s, meaning: "the sub-band estimator's own frequency estimate, mode 1"}
+        - {index: 4, name: omega_subband2, units: rad/s, meaning: "the sub-band estimator's own frequency estimate, mode 2"}
+        - {index: 5, name: omega_subband3, units: rad/s, meaning: "the sub-band estimator's own frequency estimate, mode 3"}
+        - {index: 6, name: amplitude1, units: rad/s, meaning: "mode amplitude in q_T, mode 1"}
+        - {index: 7, name: amplitude2, units: rad/s, meaning: "mode amplitude in q_T, mode 2"}
+        - {index: 8, name: amplitude3, units: rad/s, meaning: "mode amplitude in q_T, mode 3"}
+        - {index: 9, name: snr_db1, units: dB, meaning: "band SNR, mode 1"}
+        - {index: 10, name: snr_db2, units: dB, meaning: "band SNR, mode 2"}
+        - {index: 11, name: snr_db3, units: dB, meaning: "band SNR, mode 3"}
+        - {index: 12, name: lock1, units: "1", meaning: "1.0 locked, 0.0 not, mode 1"}
+        - {index: 13, name: lock2, units: "1", meaning: "1.0 locked, 0.0 not, mode 2"}
+        - {index: 14, name: lock3, units: "1", meaning: "1.0 locked, 0.0 not, mode 3"}
+        - {index: 15, name: acquired1, units: "1", meaning: "1.0 the tracker has taken its first lock, 0.0 not, mode 1"}
+        - {index: 16, name: acquired2, units: "1", meaning: "1.0 the tracker has taken its first lock, 0.0 not, mode 2"}
+        - {index: 17, name: acquired3, units: "1", meaning: "1.0 the tracker has taken its first lock, 0.0 not, mode 3"}
 
   - name: /flv/estimator/tick
     type: std_msgs/msg/Int64MultiArray

@@ -30,8 +30,8 @@ def setup():
 
 def _patch_stage(monkeypatch, bands, dur):
     class Short(EstimationStage):
-        def __init__(self, vehicle, rate_hz):
-            super().__init__(vehicle, rate_hz)
+        def __init__(self, vehicle, scenario, rate_hz, estimators=None):
+            super().__init__(vehicle, scenario, rate_hz)
             self.estimators = [short_window_estimator(b, rate_hz, dur) for b in bands]
     monkeypatch.setattr(closed_loop, "EstimationStage", Short)
 
@@ -81,7 +81,7 @@ def test_batch_equals_simulate_every_mode(setup, monkeypatch):
         if r.lock is not None:
             assert np.array_equal(r.lock, br.lock[0, i]), m
             assert r.lock.any()
-            np.testing.assert_allclose(br.omega_hat[0, i], r.omega_hat, rtol=1e-9)
+            np.testing.assert_allclose(br.omega_hat[0, i], r.omega_subband, rtol=1e-9)
 
 
 @pytest.mark.parametrize("run", [0, 7])
@@ -128,7 +128,7 @@ def test_batch_run_equals_scalar_run_to_1e12(setup, monkeypatch, seed):
             assert _rel(a, b) < EQ_TOL, m
         if r.lock is not None:
             assert np.array_equal(r.lock, br.lock[0, i]), m
-            np.testing.assert_allclose(br.omega_hat[0, i], r.omega_hat, rtol=EQ_TOL)
+            np.testing.assert_allclose(br.omega_hat[0, i], r.omega_subband, rtol=EQ_TOL)
 
 
 BASELINES = ("oracle", "classical", "robust")

@@ -37,7 +37,7 @@ def test_controller_fallback_is_rigid_law_on_held_sample():
     sc = scenario([])
     ctrl = Controller(VEHICLE, sc, mode="proposed")
     ref = Controller(VEHICLE, sc, mode="none")
-    stage = EstimationStage(VEHICLE, FS)
+    stage = EstimationStage(VEHICLE, scenario([]), FS)
     rng = np.random.default_rng(0)
     last = None
     for k in range(300):
@@ -62,8 +62,8 @@ def test_nonfinite_burst_is_rejected_and_estimates_held():
     assert r.stable and np.isfinite(r.command).all()
     assert r.counters["estimator_rejected"]["nonfinite"] == 100
     assert r.counters["controller_rejected"]["nonfinite"] == 100
-    held = r.omega_hat[2500:2600, 0]
-    assert np.all(held == held[0])  # frozen while rejected
+    held = r.omega_subband[2500:2600, 0]
+    assert np.all(held == held[0])  # the sub-band estimate is frozen while rejected
 
 
 def test_stuck_sensor_is_stale():
@@ -86,20 +86,21 @@ def test_mode_out_of_band_keeps_estimates_in_band():
     sc = scenario([{"kind": "mode_shift", "start_s": 3.0, "plane": "pitch", "mode": 1,
                     "factor": 2.2}])
     r = simulate(VEHICLE, sc, mode="proposed")
-    bands = EstimationStage(VEHICLE, FS).estimators[0].bands
+    bands = EstimationStage(VEHICLE, scenario([]), FS).estimators[0].bands
     lo, hi = bands[0].lo, bands[0].hi
-    assert np.all((r.omega_hat[:, 0, 0] >= lo) & (r.omega_hat[:, 0, 0] <= hi))
+    assert np.all((r.omega_subband[:, 0, 0] >= lo) & (r.omega_subband[:, 0, 0] <= hi))
     assert np.isfinite(r.command).all()
 
 
 def test_frequency_jump_is_reacquired():
     # with the plain autopilot the modes stay strongly present, so this isolates the
-    # estimator's re-acquisition; under proposed control a suppressed mode's estimate is
-    # noisier (its band SNR is low) and the controller's FLL carries the frequency
+    # sub-band estimator's re-acquisition; under proposed control a suppressed mode's
+    # sub-band estimate is noisier (its band SNR is low) and the tracker's FLL carries
+    # the frequency
     sc = scenario([{"kind": "frequency_jump", "start_s": 4.0, "factor": 1.1}], duration=8.0)
     r = simulate(VEHICLE, sc, mode="none", with_estimator=True)
     for j in (1, 2):
-        err = np.abs(r.omega_hat[:, 0, j] - r.truth_omega[:, 0, j]) / r.truth_omega[:, 0, j]
+        err = np.abs(r.omega_subband[:, 0, j] - r.truth_omega[:, 0, j]) / r.truth_omega[:, 0, j]
         assert err[1900:2000].max() < 0.05  # before the jump
         assert err[2010] > 0.05  # just after the jump the estimate is off
         assert np.median(err[2500:3000]) < 0.03  # re-acquired within 1 s

@@ -66,15 +66,12 @@ def test_fixed_rule_covers_ten_percent_with_ten_db():
 
 
 def test_adaptive_centres_hold_ratio_then_nominal():
-    class Est:
-        def __init__(self, w, lock):
-            self.omega_hat, self.lock = np.array(w), np.array(lock)
-
     c = AdaptiveCentres()
-    assert c.centres([10.0, 20.0, 30.0], Est([11, 21, 31], [False] * 3)) == [10.0, 20.0, 30.0]
-    assert c.centres([10.0, 20.0, 30.0], Est([11, 21, 31], [True, False, True])) == [11, 20, 31]
+    assert c.centres([10.0, 20.0, 30.0], None, None) == [10.0, 20.0, 30.0]
+    assert c.centres([10.0, 20.0, 30.0], [11, 21, 31], [False] * 3) == [10.0, 20.0, 30.0]
+    assert c.centres([10.0, 20.0, 30.0], [11, 21, 31], [True, False, True]) == [11, 20, 31]
     # lost lock: the held ratio follows the schedule
-    out = c.centres([12.0, 20.0, 30.0], Est([0, 0, 0], [False] * 3))
+    out = c.centres([12.0, 20.0, 30.0], [0, 0, 0], [False] * 3)
     assert out == pytest.approx([13.2, 20.0, 31.0])
 
 

@@ -32,7 +32,7 @@ def test_contract_names_types_and_code_agree():
             m.TOPIC_INS_TICK, m.TOPIC_ESTIMATE_TICK, m.TOPIC_COMMAND_TICK,
             m.TOPIC_FREQUENCY_IN_USE}
     assert set(names) == code
-    assert CONTRACT["version"] == m.LAYOUT_VERSION == 2
+    assert CONTRACT["version"] == m.LAYOUT_VERSION == 3
     assert names["/flv/ins/rate"]["type"] == "geometry_msgs/msg/Vector3Stamped"
     assert names["/flv/controller/command"]["type"] == "geometry_msgs/msg/Vector3Stamped"
     allowed = ("std_msgs", "geometry_msgs", "rosgraph_msgs", "diagnostic_msgs",
@@ -154,7 +154,8 @@ def test_contract_publishers_are_the_registry_s():
 
 def test_truth_and_estimate_round_trip_bit_for_bit():
     from flv_ros import wire as m
-    from flv_ros.core.closed_loop import make_estimators
+    from flv_ros.core.estimation import EstimationStage
+    from flv_ros.core.ins import InsSample
     from flv_ros.core.plant import Plant
     from flv_ros.core.scenario import load_scenario
     from flv_ros.core.vehicle import load_vehicle
@@ -163,7 +164,7 @@ def test_truth_and_estimate_round_trip_bit_for_bit():
     v = load_vehicle()
     s = load_scenario(vehicle=v)
     plant = Plant(v, s)
-    ests = make_estimators(v, s.rate_hz)
+    stage = EstimationStage(v, s, s.rate_hz)
     rng = np.random.default_rng(0)
     for _ in range(300):
         truth = plant.step(rng.normal(0, 1e-3, 2))
@@ -171,10 +172,11 @@ def test_truth_and_estimate_round_trip_bit_for_bit():
         for f in ("rigid", "g", "g_dot", "omega", "sigma", "delta", "delta_rate", "wind"):
             assert np.array_equal(getattr(back, f), getattr(truth, f)), f
         assert (back.k, back.t, back.flight_time) == (truth.k, truth.t, truth.flight_time)
-        outs = [e.update(float(truth.rigid[i, 1])) for i, e in enumerate(ests)]
+        outs = stage.update(InsSample(k=truth.k, t=truth.t, rate=truth.rigid[:, 1].copy(),
+                                      angle=np.zeros(2)), k=truth.k)
         again = m.estimator_outputs_from(msgs.estimate_message(truth.t, outs))
         for a, b in zip(again, outs, strict=True):
-            for f in ("omega_hat", "amplitude", "lock", "snr_db"):
+            for f in ("omega_hat", "omega_subband", "amplitude", "lock", "snr_db", "acquired"):
                 assert np.array_equal(getattr(a, f), getattr(b, f)), f
     k = 123457
     ns = m.tick_to_stamp_ns(k, 500.0)
@@ -208,7 +210,8 @@ def test_frequency_in_use_round_trip_and_rclpy_bit_for_bit():
 def _estimates(n: int = 200) -> list[np.ndarray]:
     """Estimate data of ``n`` ticks of the estimators on a noisy plant (current layout)."""
     from flv_ros import wire as m
-    from flv_ros.core.closed_loop import make_estimators
+    from flv_ros.core.estimation import EstimationStage
+    from flv_ros.core.ins import InsSample
     from flv_ros.core.plant import Plant
     from flv_ros.core.scenario import load_scenario
     from flv_ros.core.vehicle import load_vehicle
@@ -216,14 +219,38 @@ def _estimates(n: int = 200) -> list[np.ndarray]:
     v = load_vehicle()
     s = load_scenario(vehicle=v)
     plant = Plant(v, s)
-    ests = make_estimators(v, s.rate_hz)
+    stage = EstimationStage(v, s, s.rate_hz)
     rng = np.random.default_rng(2)
     out = []
     for k in range(n):  # ticks 0..n-1
         truth = plant.step(rng.normal(0, 1e-3, 2))
-        outs = [e.update(float(truth.rigid[i, 1]) + rng.normal(0, 1e-4))
-                for i, e in enumerate(ests)]
+        rate = np.array([float(truth.rigid[i, 1]) + rng.normal(0, 1e-4) for i in (0, 1)])
+        outs = stage.update(InsSample(k=k, t=m.tick_time(k, s.rate_hz), rate=rate,
+                                      angle=np.zeros(2)), k=k)
         out.append(m.estimate_values(m.tick_time(k, s.rate_hz), outs))
+    return out
+
+
+def _as_v2(d: np.ndarray) -> np.ndarray:
+    """A current estimate as layout version 2 wrote it (t, then omega_hat (the sub-band's),
+    amplitude, snr_db, lock per plane), and what reading that gives today: omega_hat and
+    omega_subband the sub-band's, acquired 0."""
+    from flv_ros import wire as m
+
+    a = d[m.ESTIMATE_OFFSET:].reshape(2, m.NF_ESTIMATE)
+    return np.concatenate([[d[0]], np.concatenate(
+        [a[:, m.estimate_slice(q)] for q in ("omega_subband", "amplitude", "snr_db", "lock")],
+        axis=1).ravel()])
+
+
+def _read_as_v2(d: np.ndarray) -> np.ndarray:
+    """What a version-2 bag's estimate (:func:`_as_v2` of ``d``) reads as today."""
+    from flv_ros import wire as m
+
+    out = d.copy()
+    a = out[m.ESTIMATE_OFFSET:].reshape(2, m.NF_ESTIMATE)
+    a[:, m.estimate_slice("omega_hat")] = a[:, m.estimate_slice("omega_subband")]
+    a[:, m.estimate_slice("acquired")] = 0.0
     return out
 
 
@@ -256,16 +283,22 @@ def test_estimate_digest_binds_tick_time_and_every_value():
     off_grid = d.copy()
     off_grid[0] += 1e-4  # not the time of a tick
     assert m.estimate_problem(off_grid, 500.0) == "shape"
+    # layout version 2: (t) and 12 fields per plane, omega_hat the sub-band's
+    v2 = _as_v2(d)
+    assert v2.size == legacy.V2_ESTIMATE_SIZE
+    assert legacy.v2_estimate_to_current(v2).tobytes() == _read_as_v2(d).tobytes()
+    assert m.estimate_problem(v2, 500.0) == "shape"
+    assert not m.estimate_problem(v2, 500.0, legacy.V2_ESTIMATE_SIZE)
     # layout version 1: (t, k, digest) and 13 fields per plane (the 13th: rejected)
-    a = d[m.ESTIMATE_OFFSET:].reshape(2, m.NF_ESTIMATE)
+    a = v2[1:].reshape(2, legacy.V2_NF_ESTIMATE)
     v1 = np.concatenate([[d[0], float(k), 0.0],
                          np.column_stack([a, [3.0, 4.0]]).ravel()])
     v1[2] = m.estimate_digest(k, v1[0], v1[3:])
     assert v1.size == legacy.V1_ESTIMATE_SIZE and legacy.v1_estimate_verifies(v1)
-    assert legacy.v1_estimate_to_current(v1).tobytes() == d.tobytes()
+    assert legacy.v1_estimate_to_current(v1).tobytes() == _read_as_v2(d).tobytes()
     v0 = np.delete(v1, 2)
     assert v0.size == legacy.V0_ESTIMATE_SIZE and not legacy.v1_estimate_verifies(v0)
-    assert legacy.v1_estimate_to_current(v0).tobytes() == d.tobytes()
+    assert legacy.v1_estimate_to_current(v0).tobytes() == _read_as_v2(d).tobytes()
     bad = v1.copy()
     bad[5] += 1.0
     assert not legacy.v1_estimate_verifies(bad)
@@ -290,10 +323,10 @@ def _bag(topics: dict) -> object:
 
 
 def test_bag_scoring_reads_estimates_of_both_layouts():
-    """``bags.verified.estimates``: a bag of layout version 2 takes each tick's first
-    estimate a ``/flv/estimator/tick`` marker vouches for (foreign ones of the same
-    tick, before it, or foreign markers are left out); a bag of version 1 (no marker
-    topics) is read in its own layout (the first estimate whose data[2] digest
+    """``bags.verified.estimates``: a bag of layout version 3 (or 2, 25-value estimates)
+    takes each tick's first estimate a ``/flv/estimator/tick`` marker vouches for (foreign
+    ones of the same tick, before it, or foreign markers are left out); a bag of version
+    1 (no marker topics) is read in its own layout (the first estimate whose data[2] digest
     verifies), converted to today's, bit for bit."""
     from flv_ros import wire as m
     from flv_ros.bags import verified
@@ -316,9 +349,19 @@ def test_bag_scoring_reads_estimates_of_both_layouts():
     assert verified.layout_version(bag) == 2
     got = verified.estimates(bag, len(rows), 500.0)
     assert got.tobytes() == np.array(rows).tobytes()
+    # layout version 2 (25 values, the same markers over them)
+    v2 = [_as_v2(r) for r in rows]
+    fake = v2[3].copy()
+    fake[1:] = 1.0
+    bag = _bag({m.TOPIC_ESTIMATE: (f64, [*v2[:3], fake, *v2[3:]]),
+                m.TOPIC_ESTIMATE_TICK: (i64, [np.array([k, m.estimate_digest_of(k, r)])
+                                              for k, r in enumerate(v2)]),
+                m.TOPIC_COMMAND_TICK: (i64, [np.array([0, 0])])})
+    got = verified.estimates(bag, len(rows), 500.0)
+    assert got.tobytes() == np.array([_read_as_v2(r) for r in rows]).tobytes()
     v1 = []
     for k, r in enumerate(rows):
-        a = r[m.ESTIMATE_OFFSET:].reshape(2, m.NF_ESTIMATE)
+        a = _as_v2(r)[1:].reshape(2, 12)
         d = np.concatenate([[r[0], float(k), 0.0], np.column_stack([a, [0.0, 0.0]]).ravel()])
         d[2] = m.estimate_digest(k, d[0], d[3:])
         v1.append(d)
@@ -327,7 +370,7 @@ def test_bag_scoring_reads_estimates_of_both_layouts():
     bag = _bag({m.TOPIC_ESTIMATE: (f64, [*v1[:5], nodigest, *v1[5:]])})
     assert verified.layout_version(bag) == 1
     got = verified.estimates(bag, len(rows), 500.0)
-    assert got.tobytes() == np.array(rows).tobytes()
+    assert got.tobytes() == np.array([_read_as_v2(r) for r in rows]).tobytes()
 
 
 def test_serialized_messages_are_rclpys_bit_for_bit():
@@ -340,7 +383,8 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
     from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension
 
     from flv_ros import wire as m
-    from flv_ros.core.closed_loop import make_estimators
+    from flv_ros.core.estimation import EstimationStage
+    from flv_ros.core.ins import InsSample
     from flv_ros.core.plant import Plant
     from flv_ros.core.scenario import load_scenario
     from flv_ros.core.vehicle import load_vehicle
@@ -372,7 +416,7 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
     v = load_vehicle()
     s = load_scenario(vehicle=v)
     plant = Plant(v, s)
-    ests = make_estimators(v, s.rate_hz)
+    stage = EstimationStage(v, s, s.rate_hz)
     for _ in range(50):
         truth = plant.step(rng.normal(0, 1e-3, 2))
         msg = deserialize_message(m.truth_cdr(truth), Float64MultiArray)
@@ -381,7 +425,8 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
         back = m.truth_from_message(m.f64_from_cdr(serialize_message(msgs.truth_message(truth))))
         for f in ("rigid", "g", "g_dot", "omega", "sigma", "delta", "delta_rate", "wind"):
             assert np.array_equal(getattr(back, f), getattr(truth, f)), f
-        outs = [e.update(float(truth.rigid[i, 1])) for i, e in enumerate(ests)]
+        outs = stage.update(InsSample(k=truth.k, t=truth.t, rate=truth.rigid[:, 1].copy(),
+                                      angle=np.zeros(2)), k=truth.k)
         raw = m.estimate_cdr_of(m.estimate_values(truth.t, outs))
         msg = deserialize_message(raw, Float64MultiArray)
         assert np.asarray(msg.data).tobytes() == m.estimate_values(truth.t, outs).tobytes()
@@ -460,3 +505,37 @@ def test_parameters_are_described_with_allowed_values(name, monkeypatch):
         n.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def test_replay_upgrades_version_2_estimates():
+    """``bags.upgrade``: a stream of layout version 2 (25-value estimates and their
+    markers) is rewritten for today's graph: each estimate its marker vouches for in
+    today's layout (:func:`flv_ros.wire.legacy.v2_estimate_to_current`) followed by its
+    new marker, the old markers dropped, a foreign estimate left as it is."""
+    from flv_ros import wire as m
+    from flv_ros.bags.upgrade import Stream, upgrade
+    from flv_ros.wire import legacy
+    from flv_ros.wire.cdr import ArrayCodec
+    from flv_ros.wire.layouts import ArrayLayout
+
+    v2_cdr = ArrayCodec(ArrayLayout((), 0), legacy.V2_ESTIMATE_SIZE).encode
+    rows = [_as_v2(r) for r in _estimates(6)]
+    fake = rows[2].copy()
+    fake[1:] = 1.0
+    names = [m.TOPIC_ESTIMATE, m.TOPIC_ESTIMATE_TICK]
+    s = Stream(names=list(names), topics={n: ("t", []) for n in names})
+    for k, r in enumerate(rows):
+        if k == 2:  # a foreign estimate stamped with tick 2, before the estimator's
+            s.log.append(k), s.ti.append(0), s.data.append(v2_cdr(fake))
+        for t, raw in ((0, v2_cdr(r)),
+                       (1, m.estimate_marker_cdr(k, m.estimate_digest_of(k, r)))):
+            s.log.append(k), s.ti.append(t), s.data.append(raw)
+    assert upgrade("mem", s, 500.0) > 0
+    est = [m.f64_from_cdr(s.data[i]) for i in s.of(m.TOPIC_ESTIMATE)]
+    marks = [m.tick_marker_of(m.i64_from_cdr(s.data[i])) for i in s.of(m.TOPIC_ESTIMATE_TICK)]
+    assert len(marks) == len(rows) and len(est) == len(rows) + 1
+    assert est[2].tobytes() == fake.tobytes()  # foreign: left as it is, not vouched for
+    today = [e for e in est if e.size == m.ESTIMATE_SIZE]
+    assert np.array(today).tobytes() == np.array(
+        [legacy.v2_estimate_to_current(r) for r in rows]).tobytes()
+    assert [d for _k, d in marks] == [m.estimate_digest_of(k, e) for k, e in enumerate(today)]

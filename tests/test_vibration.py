@@ -30,9 +30,6 @@ from flv_ros.core.vibration import (
 
 FS = 500.0
 DT = 1.0 / FS
-# the first-lock refinement off: these tests drive the plane with a scripted lock on white
-# noise or a tone from tick 0 (the refinement has its own tests, test_used_frequency.py)
-NO_REFINE = ProposedDesign(refine_window_s=0.0)
 
 
 def _scheduled_target(t: float, design: ProposedDesign = DEFAULT_DESIGN) -> np.ndarray:
@@ -86,13 +83,13 @@ def test_streaming_component_equals_lti_filter_at_frozen_estimate():
 
     state = v.at(60.0)
     gains = design_gains(state.pitch, state.servo, crossover_rad_s=2.5, phase_margin_deg=40.0)
-    plane = ProposedPlane(FS, NO_REFINE)
+    plane = ProposedPlane(FS)
     plane.update_model(state.pitch, state.servo, gains)
 
-    class Est:
+    class Est:  # the tracked estimate: acquired, locked
         omega_hat = state.pitch.omega
         lock = np.array([True, True, True])
-        snr_db = np.array([30.0, 30.0, 30.0])
+        acquired = np.array([True, True, True])
 
     from flv_ros.core.linear_loop import proposed_component_ss
 
@@ -164,20 +161,20 @@ def test_mode_without_lock_contributes_nothing_until_first_lock():
     v = load_vehicle()
     state = v.at(60.0)
     gains = design_gains(state.pitch, state.servo, crossover_rad_s=2.5, phase_margin_deg=40.0)
-    plane = ProposedPlane(FS, NO_REFINE)
+    plane = ProposedPlane(FS)
     plane.update_model(state.pitch, state.servo, gains)
 
-    class Est:
+    class Est:  # the tracked estimate: mode 2 acquired and locked
         omega_hat = state.pitch.omega
         lock = np.array([False, True, False])
-        snr_db = np.array([0.0, 30.0, 0.0])
+        acquired = np.array([False, True, False])
 
     rng = np.random.default_rng(1)
     for q in rng.standard_normal(800) * 1e-3:
         plane.step(float(q), Est())
         assert plane.last_components[0] == 0.0 and plane.last_components[2] == 0.0
     assert plane.last_components[1] != 0.0
-    Est.lock = np.array([False, False, False])  # lost: held (ratio to the schedule), kept on
+    Est.lock = np.array([False, False, False])  # lost, still acquired: held, kept on
     plane.step(1e-3, Est())
     assert plane.last_components[1] != 0.0 and plane.last_components[0] == 0.0
 
@@ -207,19 +204,18 @@ def test_frozen_frequency_error_keeps_modes_damped(t, eps):
 def test_controller_is_deterministic_and_replayable():
     v = load_vehicle()
     sc = load_scenario(vehicle=v)
-    from flv_ros.core.closed_loop import make_estimators
+    from flv_ros.core.estimation import EstimationStage
 
     outs = []
     for _ in range(2):
         ctrl = Controller(v, sc, mode="proposed")
-        est = make_estimators(v, FS)
+        stage = EstimationStage(v, sc, FS)
         rng = np.random.default_rng(5)
         seq = []
         for k in range(1500):
             rate = 1e-3 * np.sin(18.5 * k * DT) + 1e-4 * rng.standard_normal(2)
-            e = [est[p].update(float(rate[p])) for p in (0, 1)]
             s = InsSample(k=k, t=k * DT, rate=rate, angle=np.zeros(2))
-            seq.append(ctrl.command(s, e).copy())
+            seq.append(ctrl.command(s, stage.update(s, k=k)).copy())
         outs.append(np.array(seq))
     assert np.array_equal(outs[0], outs[1])
 
@@ -317,29 +313,3 @@ def test_frozen_time_target_is_beyond_any_control(t):
 def test_frozen_time_every_point_20db(t):
     q, d, _ = _frozen_runs(t)
     assert np.all(q <= -20.0) and np.all(d <= -20.0), (q, d)
-
-
-def test_fll_pulls_the_held_frequency_onto_the_tone():
-    """Open loop: first lock at an estimate 6 % low, then no lock; the frequency-locked loop
-    on the demodulator (narrow discriminator) moves omega_used onto the tone."""
-    from flv_ros.core.vibration import ProposedPlane
-
-    v = load_vehicle()
-    state = v.at(60.0)
-    gains = design_gains(state.pitch, state.servo, crossover_rad_s=2.5, phase_margin_deg=40.0)
-    plane = ProposedPlane(FS, NO_REFINE)
-    plane.update_model(state.pitch, state.servo, gains)
-    w_true = 1.06 * float(state.pitch.omega[0])
-
-    class Est:
-        omega_hat = np.array(state.pitch.omega, dtype=float)
-        lock = np.array([True, False, False])
-        snr_db = np.array([10.0, 0.0, 0.0])
-
-    rng = np.random.default_rng(2)
-    n = int(20 * FS)
-    for k in range(n):
-        q = 1e-3 * np.sin(w_true * k * DT) + 2e-5 * rng.standard_normal()
-        plane.step(float(q), Est())
-        Est.lock = np.array([False, False, False])
-    assert plane.omega_used[0] == pytest.approx(w_true, rel=5e-3)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from flv_ros.bags.reader import BagData, TopicData
 from flv_ros.wire.layouts import ARRAY_LAYOUTS
-from flv_ros.wire.legacy import V1_ARRAY_LAYOUTS
+from flv_ros.wire.legacy import LEGACY_ARRAY_LAYOUTS
 from flv_ros.wire.markers import MARKER_COLUMNS
 from flv_ros.wire.topics import PLANES
 
@@ -31,7 +31,7 @@ def _array_labels(topic: str, n: int) -> list[str] | None:
     """Column names of an array topic of ``n`` values: today's layout, a layout of
     version 1 or 0 (the estimate), or a tick marker's entries."""
     layouts = [ARRAY_LAYOUTS[topic]] if topic in ARRAY_LAYOUTS else []
-    for head, fields in layouts + list(V1_ARRAY_LAYOUTS.get(topic, ())):
+    for head, fields in layouts + list(LEGACY_ARRAY_LAYOUTS.get(topic, ())):
         labels = list(head) + [f"{p}.{f}" for p in PLANES for f in fields]
         if len(labels) == n:
             return labels

@@ -106,8 +106,7 @@ def rebuild(bag: BagData, *, scenario: Scenario | None = None, mode: str | None 
     if with_estimator and est is not None and len(est):
         e = verified.estimates(bag, n, rate)[:, m.ESTIMATE_OFFSET:].reshape(
             n, 2, m.NF_ESTIMATE)
-        result.omega_hat, result.amplitude = e[:, :, 0:3].copy(), e[:, :, 3:6].copy()
-        result.lock = e[:, :, 9:12] > 0.5
+        m.fill_estimate_series(result, e)
     used = bag.topics.get(m.TOPIC_FREQUENCY_IN_USE)
     if acts_at_frequencies(result.mode) and used is not None and len(used):
         rows = array_rows(used, m.FREQUENCY_IN_USE_SIZE)

@@ -1,8 +1,12 @@
 """A bag of an older layout version, rewritten for replay into today's graph.
 
 ``flv-ros replay`` republishes a bag's raw messages; today's estimator, controller and
-plant accept only layout version 2 (:mod:`flv_ros.wire.markers`).  A bag of version 1
-(or 0) is rewritten in memory, message by message, in the recorded order:
+plant accept only layout version 3 (:mod:`flv_ros.wire.markers`).  A bag of version 2,
+1 (or 0) is rewritten in memory, message by message, in the recorded order:
+
+* ``/flv/estimator/modes`` of version 2 (25 values) that its marker vouches for becomes
+  today's layout (:func:`flv_ros.wire.legacy.v2_estimate_to_current`) followed by its
+  new ``/flv/estimator/tick`` marker; the old markers are dropped;
 
 * ``/flv/ins/tick`` (``Vector3Stamped``, :func:`flv_ros.wire.legacy.v1_marker_of`) becomes
   the ``Int64MultiArray`` ``[k, sample_k, digest]``; a version 0 bag (the digest field
@@ -67,8 +71,8 @@ class Stream:
 
 
 def upgrade(bag: str | Path, s: Stream, rate_hz: float) -> int:
-    """Rewrite a version 1 (or 0) stream for today's graph (see the module docstring);
-    a version 2 stream is left as it is.  Returns the number of messages rewritten."""
+    """Rewrite a version 2, 1 (or 0) stream for today's graph (see the module docstring);
+    a version 3 stream is left as it is.  Returns the number of messages rewritten."""
     n = 0
     if m.TOPIC_INS_TICK in s.names and s.topics[m.TOPIC_INS_TICK][0] == VECTOR3_STAMPED:
         n += _markers(bag, s, rate_hz)
@@ -138,11 +142,37 @@ def _markers(bag: str | Path, s: Stream, rate_hz: float) -> int:
     return len(new)
 
 
+def _v2_estimates(s: Stream, rows: dict[int, np.ndarray | None], rate_hz: float) -> int:
+    """Version 2 with its markers: each estimate a marker vouches for in today's layout
+    with its new marker; the old markers dropped, foreign estimates left as they are."""
+    marks: dict[int, set[int]] = {}
+    new: dict[int, list[tuple[int, bytes]]] = {}
+    for i in s.of(m.TOPIC_ESTIMATE_TICK):
+        d = m.i64_from_cdr(s.data[i])
+        if d is not None and d.size == 2:
+            marks.setdefault(int(d[0]), set()).add(int(d[1]))
+        new[i] = []
+    t, tm = s.names.index(m.TOPIC_ESTIMATE), s.names.index(m.TOPIC_ESTIMATE_TICK)
+    for i, d in rows.items():
+        if d is None or m.estimate_problem(d, rate_hz, legacy.V2_ESTIMATE_SIZE):
+            continue
+        k = m.estimate_tick(d, rate_hz)
+        if m.estimate_digest_of(k, d) in marks.get(k, ()):
+            cur = legacy.v2_estimate_to_current(d)
+            new[i] = [(t, m.estimate_cdr_of(cur)),
+                      (tm, m.estimate_marker_cdr(k, m.estimate_digest_of(k, cur)))]
+    s.rewrite(new)
+    return len(new)
+
+
 def _estimates(s: Stream, rate_hz: float) -> int:
     rows = {i: m.f64_from_cdr(s.data[i]) for i in s.of(m.TOPIC_ESTIMATE)}
     v2 = any(d is not None and d.size == m.ESTIMATE_SIZE for d in rows.values())
-    if v2 and m.TOPIC_ESTIMATE_TICK in s.names:
-        return 0  # version 2 with its markers
+    if m.TOPIC_ESTIMATE_TICK in s.names:
+        if v2:
+            return 0  # today's layout with its markers
+        if any(d is not None and d.size == legacy.V2_ESTIMATE_SIZE for d in rows.values()):
+            return _v2_estimates(s, rows, rate_hz)
     v1 = any(d is not None and legacy.v1_estimate_verifies(d) for d in rows.values())
     t = s.names.index(m.TOPIC_ESTIMATE)
     tm = s.added_topic(m.TOPIC_ESTIMATE_TICK, m.TOPIC_ESTIMATE)

@@ -23,7 +23,8 @@ from flv_ros.wire.nodes import INT64_ARRAY
 
 def layout_version(bag: BagData) -> int:
     """2 if the bag has today's tick markers (``Int64MultiArray`` ``/flv/ins/tick`` or
-    the controller's ``/flv/controller/tick``), else 1 (version 0 bags read as 1)."""
+    the controller's ``/flv/controller/tick``: version 2 or 3, which differ in the
+    estimate's width only), else 1 (version 0 bags read as 1)."""
     ins = bag.topics.get(m.TOPIC_INS_TICK)
     if (ins is not None and ins.msgtype == INT64_ARRAY) or m.TOPIC_COMMAND_TICK in bag.topics:
         return 2
@@ -108,20 +109,29 @@ def commands(bag: BagData, n: int, rate_hz: float) -> np.ndarray:
 
 def estimates(bag: BagData, n: int, rate_hz: float) -> np.ndarray:
     """(n, ESTIMATE_SIZE) estimates of ticks 0..n-1 in today's layout, by the
-    controller's rule of the bag's version: version 2, the first of tick k an
-    ``/flv/estimator/tick`` marker vouches for; version 1, the first carrying its digest
-    at data[2]; version 0, the tick sequence of well-formed messages (the older two
-    converted by :func:`flv_ros.wire.legacy.v1_estimate_to_current`)."""
+    controller's rule of the bag's version: with tick markers (version 3, and version 2
+    with its 25-value estimates, converted by :func:`flv_ros.wire.legacy.
+    v2_estimate_to_current`), the first of tick k an ``/flv/estimator/tick`` marker
+    vouches for; version 1, the first carrying its digest at data[2]; version 0, the
+    tick sequence of well-formed messages (the older two converted by
+    :func:`flv_ros.wire.legacy.v1_estimate_to_current`)."""
     td = bag.require(m.TOPIC_ESTIMATE)
     if layout_version(bag) == 2:
-        values, ok = _columns(td, m.ESTIMATE_SIZE)
+        width = (m.ESTIMATE_SIZE if f"data[{m.ESTIMATE_SIZE - 1}]" in td.fields
+                 else legacy.V2_ESTIMATE_SIZE)
+        values, ok = _columns(td, width)
         rows = values[ok]
-        rows = rows[[not m.estimate_problem(r, rate_hz) for r in rows]] if len(rows) else rows
+        if len(rows):
+            rows = rows[[not m.estimate_problem(r, rate_hz, width) for r in rows]]
         k = np.array([m.estimate_tick(r, rate_hz) for r in rows], dtype=np.int64)
         good = m.verified_by_markers(
             k, [m.estimate_digest_of(int(a), r) for a, r in zip(k, rows, strict=True)],
             _marker_rows(bag, m.TOPIC_ESTIMATE_TICK, 2))
-        return by_tick(k[good], rows[good], n, m.TOPIC_ESTIMATE)
+        out = by_tick(k[good], rows[good], n, m.TOPIC_ESTIMATE)
+        if width == m.ESTIMATE_SIZE:
+            return out
+        return np.array([legacy.v2_estimate_to_current(r) for r in out]).reshape(
+            n, m.ESTIMATE_SIZE)
     rows = np.zeros((0, legacy.V1_ESTIMATE_SIZE))
     if f"data[{legacy.V1_ESTIMATE_SIZE - 1}]" in td.fields:
         rows = array_rows(td, legacy.V1_ESTIMATE_SIZE, verify=legacy.v1_estimate_verifies)

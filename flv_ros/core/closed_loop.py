@@ -21,7 +21,7 @@ import numpy as np
 
 from flv_ros.core.controller import Controller, acts_at_frequencies
 from flv_ros.core.errors import UnstableRunError
-from flv_ros.core.estimation import EstimationStage
+from flv_ros.core.estimation import EstimationStage, subband_estimators
 from flv_ros.core.ins import Ins
 from flv_ros.core.metrics import plant_rate
 from flv_ros.core.plant import I_DELTA, I_G, I_GDOT, I_Q, NX, Plant
@@ -49,7 +49,9 @@ class SimResult:
     ins_angle: np.ndarray  # (n, 2) theta_T
     q_b: np.ndarray  # (n, 2) bending rate
     truth_omega: np.ndarray  # (n, 2, 3)
-    omega_hat: np.ndarray | None = None  # (n, 2, 3)
+    omega_hat: np.ndarray | None = None  # (n, 2, 3) the estimator's (tracked) frequency
+    omega_subband: np.ndarray | None = None  # (n, 2, 3) the sub-band estimate under it
+    acquired: np.ndarray | None = None  # (n, 2, 3) the tracker's acquired flags
     amplitude: np.ndarray | None = None
     lock: np.ndarray | None = None
     # (n, 2, 3) frequency the vibration control acts at (proposed), NaN where a part is off
@@ -69,7 +71,7 @@ class SimResult:
 
 def make_estimators(vehicle: Vehicle, rate_hz: float) -> list:
     """One sub-band estimator per plane, bands from the vehicle's modal table."""
-    return EstimationStage(vehicle, rate_hz).estimators
+    return subband_estimators(vehicle, rate_hz)
 
 
 def simulate(
@@ -96,8 +98,7 @@ def simulate(
     use_est = ctrl.needs_estimator if with_estimator is None else with_estimator
     stage = None
     if use_est:
-        stage = (EstimationStage(vehicle, rate) if estimators is None
-                 else EstimationStage(vehicle, rate, estimators))
+        stage = EstimationStage(vehicle, scenario, rate, estimators)
 
     # recorded into preallocated arrays, a whole row per tick; the named series are sliced
     # out afterwards.  The plant state is read as the snapshot of each tick, the INS takes
@@ -107,8 +108,10 @@ def simulate(
     command = np.empty((n, 2))
     if use_est:
         omega_hat = np.empty((n, 2, 3))
+        omega_sb = np.empty((n, 2, 3))
         amp = np.empty((n, 2, 3))
         lock = np.empty((n, 2, 3), dtype=bool)
+        acquired = np.empty((n, 2, 3), dtype=bool)
     vib = ctrl.vibration
     records_used = acts_at_frequencies(mode)
     if records_used:
@@ -130,8 +133,10 @@ def simulate(
             est = stage.update(y, k=k)
             for p in (0, 1):
                 omega_hat[k, p] = est[p].omega_hat
+                omega_sb[k, p] = est[p].omega_subband
                 amp[k, p] = est[p].amplitude
                 lock[k, p] = est[p].lock
+                acquired[k, p] = est[p].acquired
         u = ctrl.command(y, est, k=k)
         if records_used:
             omega_used[k, 0] = vib.frequency_in_use(0)
@@ -174,6 +179,7 @@ def simulate(
     )
     if use_est:
         result.omega_hat, result.amplitude, result.lock = omega_hat[sl], amp[sl], lock[sl]
+        result.omega_subband, result.acquired = omega_sb[sl], acquired[sl]
     if records_used:
         result.omega_used = omega_used[sl]
     if not np.all(np.isfinite(result.rigid)):

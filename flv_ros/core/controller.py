@@ -35,13 +35,14 @@ import numpy as np
 
 from flv_ros.core.autopilot import AutopilotGains, design_gains
 from flv_ros.core.designs.classical import StreamingFilter, classical_design, resolved_gains
-from flv_ros.core.designs.oracle import ORACLE_DESIGN, true_estimates
+from flv_ros.core.designs.oracle import ORACLE_DESIGN, ORACLE_TRACKER, TrueEstimate, true_estimates
 from flv_ros.core.designs.robust import BlendedController, robust_table
 from flv_ros.core.errors import InputError
 from flv_ros.core.input_guard import InputGuard
 from flv_ros.core.ins import InsSample
 from flv_ros.core.notch import ADAPTIVE_NOTCH, FIXED_NOTCH, AdaptiveCentres, NotchPlane
 from flv_ros.core.scenario import Scenario
+from flv_ros.core.subband.tracker import TrackerState, track_tick
 from flv_ros.core.vehicle import PLANES, Vehicle, VehicleState
 from flv_ros.core.vibration import DEFAULT_DESIGN, ProposedDesign, ProposedPlane
 
@@ -106,7 +107,8 @@ class NotchControl(VibrationControl):
 
 
 class AdaptiveNotchControl(NotchControl):
-    """``adaptive-notch``: the notches follow the estimator's locked omega_hat."""
+    """``adaptive-notch``: the notches follow the sub-band estimator's locked omega_hat
+    (``omega_subband`` of the tracked estimate)."""
 
     name = "adaptive-notch"
     needs_estimator = True
@@ -120,11 +122,14 @@ class AdaptiveNotchControl(NotchControl):
         self.nominal = [state.plane(p).omega for p in PLANES]
 
     def observe(self, plane: int, estimate: Any | None) -> None:
-        self.planes[plane].set_centres(self.centres[plane].centres(self.nominal[plane], estimate))
+        w, lock = (None, None) if estimate is None else (estimate.omega_subband, estimate.lock)
+        self.planes[plane].set_centres(self.centres[plane].centres(self.nominal[plane], w, lock))
 
 
 class ProposedControl(VibrationControl):
-    """``proposed``: model-based components at omega_hat, no filter in the feedback path."""
+    """``proposed``: model-based components at the estimator's tracked frequency
+    (omega_hat of the tracked estimate, :mod:`flv_ros.core.estimation`), no filter in the
+    feedback path."""
 
     name = "proposed"
     needs_estimator = True
@@ -153,7 +158,8 @@ class ProposedControl(VibrationControl):
 
 
 class OracleControl(ProposedControl):
-    """``oracle``: proposed fed the plant's true frequencies (:mod:`.designs.oracle`)."""
+    """``oracle``: proposed fed the plant's true frequencies through the tracker without
+    its correcting machinery (:mod:`.designs.oracle`)."""
 
     name = "oracle"
     needs_estimator = False
@@ -163,16 +169,22 @@ class OracleControl(ProposedControl):
         super().__init__(vehicle, scenario, rate_hz=rate_hz)
         self._ticks = 0  # ticks with a command (plane 0 calls), the scenario time
         self._truth = ()
+        self.trackers = [TrackerState(ORACLE_TRACKER, 1.0 / rate_hz) for _ in PLANES]
 
     def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
         super().update_model(state, gains)
         self._state = state
+        for tr, name in zip(self.trackers, PLANES, strict=True):
+            tr.set_nominal(np.asarray(state.plane(name).omega, dtype=float))
 
     def component(self, plane: int, rate: float, estimate: Any | None) -> float:
         if plane == 0:
             self._truth = true_estimates(self._state, self.scenario, self._ticks / self.rate_hz)
             self._ticks += 1
-        return self.planes[plane].step(rate, self._truth[plane])
+        truth = self._truth[plane]
+        omega, acquired = track_tick(self.trackers[plane], rate, truth.omega_hat, truth.lock,
+                                     truth.snr_db)
+        return self.planes[plane].step(rate, TrueEstimate(omega, acquired))
 
 
 class ClassicalControl(VibrationControl):

@@ -1,60 +1,115 @@
-"""Estimation stage: the sub-band estimators of both planes behind an input guard.
+"""Estimation stage: the sub-band estimators and frequency trackers of both planes behind an
+input guard.
 
 Every tick the stage is given the INS sample the consumer holds for that tick (or
 ``None`` when none arrived).  An accepted sample (:mod:`flv_ros.core.input_guard`)
 feeds each plane's :class:`~flv_ros.core.estimator.SubbandEstimator`; a missing or
 rejected one feeds NaN, which the estimator rejects while its sample clock advances
 (the demodulator phases stay aligned with time and adaptation is frozen), so the
-estimates are held and re-acquire when samples return.  The offline loop and the ROS
-estimator node both use this class, so they agree sample for sample.
+estimates are held and re-acquire when samples return.
+
+Each plane's sub-band output then feeds its frequency tracker
+(:mod:`flv_ros.core.subband.tracker`) with the rate (the last accepted one while the
+input is missing or rejected, as the controller holds its measurement; nothing before
+the first accepted sample) and the model's modal frequencies of the current schedule
+block (the vehicle at ``scenario.flight_time(b N dt)`` for block b of N =
+round(model_update_s / dt) ticks, the controller's refresh).  The stage's output is the
+tracked estimate: ``omega_hat`` = omega_track, ``omega_subband`` = the sub-band's
+omega_hat, ``acquired`` (:class:`~flv_ros.core.estimator.EstimatorOutput`).  The offline
+loop and the ROS estimator node both use this class, so they agree sample for sample.
 """
 
 from __future__ import annotations
 
+import dataclasses
+
+import numpy as np
+
 from flv_ros.core.estimator import EstimatorOutput, SubbandEstimator, bands_from_table
 from flv_ros.core.input_guard import InputGuard
 from flv_ros.core.ins import InsSample
+from flv_ros.core.scenario import Scenario
+from flv_ros.core.subband.tracker import DEFAULT_TRACKER, TrackerDesign, TrackerState, track_tick
 from flv_ros.core.vehicle import PLANES, Vehicle
 
 NAN = float("nan")
 
 
+def subband_estimators(vehicle: Vehicle, rate_hz: float) -> list[SubbandEstimator]:
+    """One sub-band estimator per plane, bands from the vehicle's modal table."""
+    return [SubbandEstimator(bands_from_table(vehicle.times, vehicle.modal_omega(p)), fs=rate_hz)
+            for p in PLANES]
+
+
 class EstimationStage:
-    """Two planes of frequency estimation, one call per tick.
+    """Two planes of frequency estimation and tracking, one call per tick.
 
     Parameters
     ----------
     vehicle:
-        Gives the bands (modal frequency table, widened by the default margin).
+        Gives the bands (modal frequency table, widened by the default margin) and the
+        trackers' nominal schedule.
+    scenario:
+        Gives the flight time of a tick and the model refresh period.
     rate_hz:
         Sample rate (Hz).
     estimators:
         The two planes' estimators, when not the default ones (a campaign replay flies
         the Monte Carlo's, :mod:`flv_ros.core.mc_replay`).
+    tracker:
+        The trackers' tuning.
     """
 
-    def __init__(self, vehicle: Vehicle, rate_hz: float,
-                 estimators: list[SubbandEstimator] | None = None):
-        self.estimators = estimators if estimators is not None else [
-            SubbandEstimator(bands_from_table(vehicle.times, vehicle.modal_omega(p)), fs=rate_hz)
-            for p in PLANES
-        ]
+    def __init__(self, vehicle: Vehicle, scenario: Scenario, rate_hz: float,
+                 estimators: list[SubbandEstimator] | None = None,
+                 tracker: TrackerDesign = DEFAULT_TRACKER):
+        self.estimators = (estimators if estimators is not None
+                           else subband_estimators(vehicle, rate_hz))
+        self.vehicle = vehicle
+        self.scenario = scenario
+        self.dt = 1.0 / rate_hz
+        self.update_every = max(1, int(round(scenario.model_update_s * rate_hz)))
+        self.trackers = [TrackerState(tracker, self.dt) for _ in PLANES]
+        self._block = -1
+        self._rate: list[float] | None = None  # the last accepted rate (pitch, yaw)
         self.guard = InputGuard(n_values=2)
         self.outputs: list[EstimatorOutput] | None = None
 
     def update(self, sample: InsSample | None, *, k: int) -> list[EstimatorOutput]:
-        """Estimates after tick ``k`` given the sample held for it (or ``None``)."""
+        """Tracked estimates after tick ``k`` given the sample held for it (or ``None``)."""
         ok = False
         if sample is not None:
             ok = self.guard.check(sample.k, [float(v) for v in sample.rate], k_expected=k) == ""
         else:
             self.guard.rejected["missing"] += 1
         if ok:
-            self.outputs = [est.update(float(sample.rate[p])) for p, est in
-                            enumerate(self.estimators)]
+            self._rate = [float(v) for v in sample.rate]
+            raw = [est.update(r) for r, est in zip(self._rate, self.estimators, strict=True)]
         else:
-            self.outputs = [est.update(NAN) for est in self.estimators]
+            raw = [est.update(NAN) for est in self.estimators]
+        if k // self.update_every != self._block:
+            self._schedule(k)
+        self.outputs = [self._track(p, o) for p, o in enumerate(raw)]
         return self.outputs
+
+    def _schedule(self, k: int) -> None:
+        """The trackers' nominal frequencies of tick ``k``'s schedule block."""
+        self._block = block = k // self.update_every
+        state = self.vehicle.at(self.scenario.flight_time(block * self.update_every * self.dt))
+        for tr, name in zip(self.trackers, PLANES, strict=True):
+            tr.set_nominal(np.asarray(state.plane(name).omega, dtype=float))
+
+    def _track(self, p: int, out: EstimatorOutput) -> EstimatorOutput:
+        """Plane ``p``'s sub-band output ``out`` as the tracked estimate."""
+        tr = self.trackers[p]
+        if self._rate is None:  # no sample accepted yet: nothing to track
+            omega, acquired = out.omega_hat, np.zeros(out.lock.shape, dtype=bool)
+        else:
+            omega, acquired = track_tick(tr, self._rate[p], np.asarray(out.omega_hat, float),
+                                         np.asarray(out.lock, bool),
+                                         np.asarray(out.snr_db, float))
+        return dataclasses.replace(out, omega_hat=omega, omega_subband=out.omega_hat,
+                                   acquired=acquired)
 
     @property
     def counters(self) -> dict[str, int]:

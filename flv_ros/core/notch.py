@@ -15,7 +15,7 @@ Design rule (stated, used by both baselines):
   current flight time (scheduled like the autopilot gains, not adaptive); width to cover
   a +-10 % modal-frequency uncertainty with >= 10 dB: zeta_p = 0.1 * 3 = 0.30; depth
   30 dB: zeta_z = zeta_p 10^{-30/20} = 0.0095.
-* ``adaptive-notch``: omega_0 = omega_hat_j of the estimator while locked (over a loss
+* ``adaptive-notch``: omega_0 = the sub-band estimate omega_hat_j while locked (over a loss
   of lock the last locked value is held as a ratio to the nominal schedule, as in
   :mod:`flv_ros.core.vibration`; before the first lock: the nominal value);
   width to cover the estimator's +-3 % error bound with >= 10 dB: zeta_p = 0.03 * 3 =
@@ -38,7 +38,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 from flv_ros.core.filters import notch_coefficients
 
@@ -119,13 +118,15 @@ class AdaptiveCentres:
     def __init__(self) -> None:
         self.held = [float("nan")] * N_MODES  # omega_hat / nominal at the last lock
 
-    def centres(self, nominal: Sequence[float], estimate: Any | None) -> list[float]:
-        """Centres: omega_hat while locked, else the held ratio times the nominal schedule."""
+    def centres(self, nominal: Sequence[float], omega_hat: Sequence[float] | None,
+                lock: Sequence[bool] | None) -> list[float]:
+        """Centres: the sub-band ``omega_hat`` while ``lock``, else the held ratio times the
+        nominal schedule (``omega_hat``, ``lock`` None: no estimate)."""
         out = []
         for j in range(N_MODES):
             nom = float(nominal[j])
-            if estimate is not None and bool(estimate.lock[j]):
-                w = float(estimate.omega_hat[j])
+            if lock is not None and bool(lock[j]):
+                w = float(omega_hat[j])
                 self.held[j] = w / nom
                 out.append(w)
                 continue

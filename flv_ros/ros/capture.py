@@ -225,9 +225,7 @@ class Capture(FlvNode):
         est = self.estimates(n) if self.data.get(m.TOPIC_ESTIMATE) else None
         if est is not None:
             est = est[:, m.ESTIMATE_OFFSET:].reshape(-1, 2, m.NF_ESTIMATE)
-            res.omega_hat = est[:, :, 0:3]
-            res.amplitude = est[:, :, 3:6]
-            res.lock = est[:, :, 9:12] > 0.5
+            m.fill_estimate_series(res, est)
         if mode == "proposed" and self.data.get(m.TOPIC_FREQUENCY_IN_USE):
             used = self.sequence(m.TOPIC_FREQUENCY_IN_USE, m.FREQUENCY_IN_USE_SIZE)[:n]
             if used.shape[0] == n:

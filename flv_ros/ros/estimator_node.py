@@ -47,8 +47,8 @@ class EstimatorNode(FlvNode):
 
     def configure(self) -> None:
         self.setup()
-        vehicle, _scenario = self.load_core_inputs()
-        self.stage = EstimationStage(vehicle, self.rate_hz)
+        vehicle, scenario = self.load_core_inputs()
+        self.stage = EstimationStage(vehicle, scenario, self.rate_hz)
         qos = self.qos()
         self.pub = self.create_publisher(Float64MultiArray, m.TOPIC_ESTIMATE, qos)
         self.marker_pub = self.create_publisher(Int64MultiArray, m.TOPIC_ESTIMATE_TICK, qos)

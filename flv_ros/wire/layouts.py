@@ -8,7 +8,7 @@ float64 and copied verbatim, so a value survives a message round trip bit for bi
 
 The estimate carries physical values only: its header is t_k alone, its (plane,
 quantity, mode) dimensions are labelled; the layouts of bags recorded before (layout
-version 1) are :mod:`flv_ros.wire.legacy`'s.
+versions 2 and 1) are :mod:`flv_ros.wire.legacy`'s.
 """
 
 from __future__ import annotations
@@ -120,33 +120,52 @@ def truth_from_message(msg: Any) -> PlantTruth:
 # array of physical values only, each dimension labelled with its entries and units, so
 # ``ros2 topic echo`` reads without a document.  The tick is round(t_k rate_hz); the
 # digest that binds the message to the estimator travels on /flv/estimator/tick
-# (:mod:`flv_ros.wire.markers`).  Bags of layout version 1 (digest at data[2], 13 fields
-# per plane): :mod:`flv_ros.wire.legacy`.
+# (:mod:`flv_ros.wire.markers`).  Bags of layout version 2 (4 quantities: the sub-band
+# omega_hat, amplitude, snr_db, lock) and 1 (digest at data[2], 13 fields per plane):
+# :mod:`flv_ros.wire.legacy`.
 ESTIMATE_HEADER = ("t",)
-ESTIMATE_QUANTITIES = ("omega_hat", "amplitude", "snr_db", "lock")
+# omega_hat: the estimator's tracked frequency (the one the proposed control acts at);
+# omega_subband: the sub-band estimate under it; acquired: the tracker has a first lock
+ESTIMATE_QUANTITIES = ("omega_hat", "omega_subband", "amplitude", "snr_db", "lock",
+                       "acquired")
 ESTIMATE_FIELDS = tuple(f"{q}{j}" for q in ESTIMATE_QUANTITIES for j in (1, 2, 3))
 ESTIMATE_OFFSET = len(ESTIMATE_HEADER)
 NF_ESTIMATE = len(ESTIMATE_FIELDS)
 ESTIMATE_SIZE = ESTIMATE_OFFSET + 2 * NF_ESTIMATE
 ESTIMATE_LAYOUT = ArrayLayout((
     ("plane [pitch, yaw] (data[0] = t_k, s)", 2, 2 * NF_ESTIMATE),
-    ("quantity [omega_hat rad/s, amplitude rad/s, snr_db dB, lock 1/0]", 4, NF_ESTIMATE),
+    ("quantity [omega_hat rad/s (tracked), omega_subband rad/s, amplitude rad/s, "
+     "snr_db dB, lock 1/0, acquired 1/0]", len(ESTIMATE_QUANTITIES), NF_ESTIMATE),
     ("mode [1, 2, 3]", 3, 3),
 ), ESTIMATE_OFFSET)
 
 
+def estimate_slice(quantity: str) -> slice:
+    """The 3 modes of ``quantity`` (one of :data:`ESTIMATE_QUANTITIES`) within a plane."""
+    i = 3 * ESTIMATE_QUANTITIES.index(quantity)
+    return slice(i, i + 3)
+
+
 def estimate_values(sample_t: float, outs: Sequence[EstimatorOutput]) -> np.ndarray:
-    """The ``/flv/estimator/modes`` data of both planes' outputs for the tick of time
-    ``sample_t``: ``[t, (omega_hat, amplitude, snr_db, lock) x 3 modes per plane]``."""
+    """The ``/flv/estimator/modes`` data of both planes' tracked estimates (the estimation
+    stage's outputs) for the tick of time ``sample_t``: ``[t, (omega_hat, omega_subband,
+    amplitude, snr_db, lock, acquired) x 3 modes per plane]``."""
     out = np.empty(ESTIMATE_SIZE)
     out[0] = float(sample_t)
     a = out[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
     for i, o in enumerate(outs):
-        a[i, 0:3] = o.omega_hat
-        a[i, 3:6] = o.amplitude
-        a[i, 6:9] = o.snr_db
-        a[i, 9:12] = o.lock
+        for q in ESTIMATE_QUANTITIES:
+            a[i, estimate_slice(q)] = getattr(o, q)
     return out
+
+
+def fill_estimate_series(result: Any, e: np.ndarray) -> None:
+    """Set a run's estimate series (``omega_hat``, ``omega_subband``, ``amplitude``,
+    ``lock``, ``acquired``, each (n, 2, 3)) from its estimates ``e`` (n, 2, NF_ESTIMATE)."""
+    for q in ("omega_hat", "omega_subband", "amplitude"):
+        setattr(result, q, e[:, :, estimate_slice(q)].copy())
+    for q in ("lock", "acquired"):
+        setattr(result, q, e[:, :, estimate_slice(q)] > 0.5)
 
 
 def estimate_tick(d: np.ndarray, rate_hz: float) -> int:
@@ -156,10 +175,10 @@ def estimate_tick(d: np.ndarray, rate_hz: float) -> int:
     return int(round(t * rate_hz)) if math.isfinite(t) and t >= 0 else -1
 
 
-def estimate_problem(d: np.ndarray, rate_hz: float) -> str:
-    """Why an estimate's data is unusable: ``shape`` (wrong length, or ``t`` not the time
-    of a tick), ``nonfinite``, or ``""``."""
-    if d.size != ESTIMATE_SIZE:
+def estimate_problem(d: np.ndarray, rate_hz: float, size: int = ESTIMATE_SIZE) -> str:
+    """Why an estimate's data is unusable: ``shape`` (not ``size`` values, or ``t`` not the
+    time of a tick), ``nonfinite``, or ``""``."""
+    if d.size != size:
         return "shape"
     if not np.isfinite(d).all():
         return "nonfinite"
@@ -171,7 +190,7 @@ def estimate_problem(d: np.ndarray, rate_hz: float) -> str:
 
 def estimate_digest_of(k: int, d: np.ndarray) -> int:
     """The digest of tick ``k``'s estimate data ``d``, carried by /flv/estimator/tick:
-    :func:`flv_ros.wire.digest.estimate_digest` of (k, t, the 24 values)."""
+    :func:`flv_ros.wire.digest.estimate_digest` of (k, t, the 36 values)."""
     return estimate_digest(int(k), float(d[0]), d[ESTIMATE_OFFSET:])
 
 
@@ -187,9 +206,13 @@ def estimator_outputs_from(msg: Any) -> list[EstimatorOutput]:
     a = d[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
     outs = []
     for i in (0, 1):
-        lock = a[i, 9:12] > 0.5
-        lock.flags.writeable = False
-        outs.append(EstimatorOutput(a[i, 0:3], a[i, 3:6], lock, a[i, 6:9], rejected=0))
+        q = {name: a[i, estimate_slice(name)] for name in ESTIMATE_QUANTITIES}
+        for name in ("lock", "acquired"):
+            q[name] = q[name] > 0.5
+            q[name].flags.writeable = False
+        outs.append(EstimatorOutput(q["omega_hat"], q["amplitude"], q["lock"], q["snr_db"],
+                                    rejected=0, omega_subband=q["omega_subband"],
+                                    acquired=q["acquired"]))
     return outs
 
 

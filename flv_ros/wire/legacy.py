@@ -1,4 +1,10 @@
-"""Decoders of layout version 1: bags recorded before the markers carried the digests.
+"""Decoders of layout versions 2 and 1: bags recorded before today's estimate layout.
+
+Layout version 2 had today's tick markers; its ``/flv/estimator/modes`` carried 4
+quantities per plane and mode (t, then ``omega_hat, amplitude, snr_db, lock`` x 3 per
+plane, 25 values), ``omega_hat`` being the sub-band estimate: read today, it is both
+``omega_hat`` and ``omega_subband``, and ``acquired`` is 0 (those bags do not say; the
+frequency a ``proposed`` run acted at is on their ``/flv/controller/frequency_in_use``).
 
 Layout version 1 (``msg_schemas/topics.yaml`` version 1) put integrity data inside the
 physical messages; version 0 bags predate even that.  The bag scoring
@@ -24,18 +30,22 @@ import math
 import numpy as np
 
 from flv_ros.wire.digest import MARKER_Z_MAX, command_digest, estimate_digest
-from flv_ros.wire.layouts import ESTIMATE_SIZE, NF_ESTIMATE
+from flv_ros.wire.layouts import ESTIMATE_OFFSET, ESTIMATE_SIZE, NF_ESTIMATE, estimate_slice
 from flv_ros.wire.topics import TOPIC_ESTIMATE, stamp_ns_to_tick
 
+V2_ESTIMATE_QUANTITIES = ("omega_hat", "amplitude", "snr_db", "lock")
+V2_ESTIMATE_FIELDS = tuple(f"{q}{j}" for q in V2_ESTIMATE_QUANTITIES for j in (1, 2, 3))
+V2_NF_ESTIMATE = len(V2_ESTIMATE_FIELDS)
+V2_ESTIMATE_SIZE = 1 + 2 * V2_NF_ESTIMATE  # 25: (t) and 12 fields per plane
 V1_ESTIMATE_HEADER = ("t", "k", "digest")
-V1_ESTIMATE_FIELDS = (*(f"{q}{j}" for q in ("omega_hat", "amplitude", "snr_db", "lock")
-                        for j in (1, 2, 3)), "rejected")
+V1_ESTIMATE_FIELDS = (*V2_ESTIMATE_FIELDS, "rejected")
 V1_NF_ESTIMATE = len(V1_ESTIMATE_FIELDS)
 V1_ESTIMATE_SIZE = len(V1_ESTIMATE_HEADER) + 2 * V1_NF_ESTIMATE  # 29
 V0_ESTIMATE_SIZE = V1_ESTIMATE_SIZE - 1  # 28: no digest
-# column names of the version 1 and 0 estimates (CSV export): header, then plane.field
-V1_ARRAY_LAYOUTS = {TOPIC_ESTIMATE: ((V1_ESTIMATE_HEADER, V1_ESTIMATE_FIELDS),
-                                     (V1_ESTIMATE_HEADER[:2], V1_ESTIMATE_FIELDS))}
+# column names of the version 1, 0 and 2 estimates (CSV export): header, then plane.field
+LEGACY_ARRAY_LAYOUTS = {TOPIC_ESTIMATE: ((V1_ESTIMATE_HEADER, V1_ESTIMATE_FIELDS),
+                                     (V1_ESTIMATE_HEADER[:2], V1_ESTIMATE_FIELDS),
+                                     (("t",), V2_ESTIMATE_FIELDS))}
 
 
 def v1_estimate_verifies(d: np.ndarray) -> bool:
@@ -59,15 +69,32 @@ def v1_estimate_offset(size: int) -> int:
                      "version 1/0)")
 
 
+def v2_estimate_to_current(d: np.ndarray) -> np.ndarray:
+    """A version-2 estimate's data (25 values) in the current layout: each value bit for
+    bit, its ``omega_hat`` as both ``omega_hat`` and ``omega_subband``, ``acquired`` 0."""
+    d = np.asarray(d, dtype=float)
+    if d.size != V2_ESTIMATE_SIZE:
+        raise ValueError(f"estimate message has {d.size} values, expected {ESTIMATE_SIZE} "
+                         f"(or {V2_ESTIMATE_SIZE} in bags of layout version 2)")
+    a = d[1:].reshape(2, V2_NF_ESTIMATE)
+    out = np.zeros(ESTIMATE_SIZE)
+    out[0] = d[0]
+    b = out[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
+    for i, q in enumerate(V2_ESTIMATE_QUANTITIES):
+        b[:, estimate_slice(q)] = a[:, 3 * i:3 * i + 3]
+    b[:, estimate_slice("omega_subband")] = a[:, 0:3]
+    return out
+
+
 def v1_estimate_to_current(d: np.ndarray) -> np.ndarray:
-    """A version-1 or -0 estimate's data in the current layout (t, then the 2 x 12
-    physical values, bit for bit; ``rejected`` dropped)."""
+    """A version-1 or -0 estimate's data in the current layout (via version 2:
+    ``rejected`` dropped)."""
     d = np.asarray(d, dtype=float)
     a = d[v1_estimate_offset(d.size):].reshape(2, V1_NF_ESTIMATE)
-    out = np.empty(ESTIMATE_SIZE)
-    out[0] = d[0]
-    out[1:] = a[:, :NF_ESTIMATE].ravel()
-    return out
+    v2 = np.empty(V2_ESTIMATE_SIZE)
+    v2[0] = d[0]
+    v2[1:] = a[:, :V2_NF_ESTIMATE].ravel()
+    return v2_estimate_to_current(v2)
 
 
 def v1_marker_of(ns: int, x: float, y: float, z: float,

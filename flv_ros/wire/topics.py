@@ -15,7 +15,7 @@ nothing else: the integrity digests travel on the tick-marker topics
 
 from __future__ import annotations
 
-LAYOUT_VERSION = 2  # msg_schemas/topics.yaml ``version``; bags of version 1: wire.legacy
+LAYOUT_VERSION = 3  # msg_schemas/topics.yaml ``version``; bags of versions 2, 1: wire.legacy
 PLANES = ("pitch", "yaw")
 FRAME_ID = "flv_body"  # body frame of the vehicle, x forward, y/z pitch/yaw axes
 

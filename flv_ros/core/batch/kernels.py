@@ -16,8 +16,11 @@ term, so a run equals its scalar run to rounding (vectorized libm, summation ord
   (:mod:`flv_ros.core.notch`), coefficients from :func:`flv_ros.core.filters.notch_coefficients`;
 * :class:`AdaptiveCentresKernel` -- the adaptive notch's centres: omega_hat while locked,
   else the held ratio times the nominal schedule, the nominal before a first lock;
-* :class:`ProposedKernel` -- the high-pass and :func:`flv_ros.core.vibration.proposed_tick`
-  on a :class:`~flv_ros.core.vibration.ProposedState` with leading axes.
+* :class:`ProposedKernel` -- the estimator's frequency tracker
+  (:func:`flv_ros.core.subband.tracker.track_tick` on a
+  :class:`~flv_ros.core.subband.tracker.TrackerState`), the high-pass and
+  :func:`flv_ros.core.vibration.proposed_tick` on a
+  :class:`~flv_ros.core.vibration.ProposedState`, with leading axes.
 """
 
 from __future__ import annotations
@@ -32,6 +35,12 @@ from flv_ros.core.filters import Biquad, butter_highpass2
 from flv_ros.core.metrics import plant_rate
 from flv_ros.core.noise import NOISE_BLOCK
 from flv_ros.core.scenario import Scenario
+from flv_ros.core.subband.tracker import (
+    TrackerDesign,
+    TrackerState,
+    highpass_step,
+    track_tick,
+)
 from flv_ros.core.vibration import ProposedDesign, ProposedState, proposed_tick
 
 
@@ -185,28 +194,29 @@ class AdaptiveCentresKernel:
 
 @dataclass
 class ProposedKernel:
-    """High-pass state (2, R, planes) and the proposed control's state."""
+    """The tracker's state, the control's high-pass state (2, R, planes) and its state."""
 
     design: ProposedDesign
+    tracker_design: TrackerDesign
     dt: float
     omega_c: float
     lead: tuple[int, int]
     hp: Biquad = field(init=False)
     h: np.ndarray = field(init=False)
+    tracker: TrackerState = field(init=False)
     state: ProposedState = field(init=False)
 
     def __post_init__(self) -> None:
         self.hp = butter_highpass2(self.design.highpass_rad_s, self.dt)
         self.h = np.zeros((2,) + self.lead)
+        self.tracker = TrackerState(self.tracker_design, self.dt, lead=self.lead)
         self.state = ProposedState(self.design, self.dt, self.omega_c, lead=self.lead)
 
     def step(self, rate: np.ndarray, w_hat: np.ndarray, lock: np.ndarray, snr: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(vibration command, dK_theta, dK_q) answering the INS rate (R, planes)."""
-        b0, b1, b2, a1, a2 = self.hp
-        h1, h2 = self.h
-        x = b0 * rate + h1
-        self.h[0] = b1 * rate - a1 * x + h2
-        self.h[1] = b2 * rate - a2 * x
-        total, dk_theta, dk_q, _ = proposed_tick(self.state, x, w_hat, lock, snr)
+        """(vibration command, dK_theta, dK_q) answering the INS rate (R, planes), given
+        the sub-band estimate (w_hat, lock, snr) (R, planes, 3)."""
+        omega, acquired = track_tick(self.tracker, rate, w_hat, lock, snr)
+        x = highpass_step(self.hp, self.h, rate)
+        total, dk_theta, dk_q, _ = proposed_tick(self.state, x, omega, acquired, lock)
         return total, dk_theta, dk_q

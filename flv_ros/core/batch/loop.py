@@ -42,18 +42,21 @@ from flv_ros.core.batch.kernels import (
 )
 from flv_ros.core.batch.vehicle import BatchPlant, BatchVehicle
 from flv_ros.core.closed_loop import DIVERGED_RATE
-from flv_ros.core.designs.oracle import ORACLE_DESIGN
+from flv_ros.core.designs.oracle import ORACLE_DESIGN, ORACLE_TRACKER
 from flv_ros.core.estimator import Band
 from flv_ros.core.filters import notch_coefficients
 from flv_ros.core.notch import ADAPTIVE_NOTCH, FIXED_NOTCH
 from flv_ros.core.scenario import Scenario
+from flv_ros.core.subband.tracker import DEFAULT_TRACKER
 from flv_ros.core.vehicle import PLANES, Servo, Vehicle
 from flv_ros.core.vibration import DEFAULT_DESIGN, ModelArrays, ProposedDesign
 
 DEFAULT_MODES = ("none", "notch", "adaptive-notch", "proposed")  # a campaign's default
 MODES = DEFAULT_MODES + ("oracle", "classical", "robust")
 ESTIMATOR_MODES = ("adaptive-notch", "proposed")
-PROPOSED_MODES = {"proposed": DEFAULT_DESIGN, "oracle": ORACLE_DESIGN}
+# the control's tuning and the estimator's tracker of each proposed-family mode
+PROPOSED_MODES = {"proposed": (DEFAULT_DESIGN, DEFAULT_TRACKER),
+                  "oracle": (ORACLE_DESIGN, ORACLE_TRACKER)}
 FILTER_MODES = {"classical": ClassicalKernel, "robust": RobustKernel}
 
 
@@ -67,7 +70,7 @@ class BatchResult:
     ins_rate: np.ndarray | None  # (R, M, n, 2) measured INS rate, if recorded
     delta: np.ndarray  # (R, M, n, 2)
     omega_true: np.ndarray  # (R, n_blocks, 2, 3) truth at each refresh (block-constant)
-    omega_hat: np.ndarray | None  # (R, M, n, 2, 3) if recorded
+    omega_hat: np.ndarray | None  # (R, M, n, 2, 3) the sub-band estimate, if recorded
     lock: np.ndarray | None
     rigid: np.ndarray | None  # (R, M, n, 2, 3) if recorded
     stable: np.ndarray  # (R, M) bool
@@ -121,7 +124,8 @@ def _schedule(model: Vehicle, t_f: float, dt: float, servo: Servo,
                           phase_margin_deg=model.phase_margin_deg) for m in models]
     nom = np.array([m.omega for m in models])  # (2, 3)
     for kern in proposed:
-        kern.state.set_model(servo, ModelArrays.of(models, gains), nom)
+        kern.state.set_model(servo, ModelArrays.of(models, gains))
+        kern.tracker.set_nominal(nom)
     for kern in filtered:
         kern.update_model(st, gains)
     return _Schedule(np.array([g.k_theta for g in gains]), np.array([g.k_q for g in gains]),
@@ -167,8 +171,9 @@ def simulate_batch(
     est = {m: BatchEstimator(bands, rate, R, n * dt) for m in est_modes}
     notches = {m: NotchKernel((R, 2)) for m in ("notch", "adaptive-notch") if m in modes}
     centres = AdaptiveCentresKernel((R, 2))
-    proposed = {m: ProposedKernel(design if m == "proposed" else d, dt, model.crossover_rad_s,
-                                  (R, 2)) for m, d in PROPOSED_MODES.items() if m in modes}
+    proposed = {m: ProposedKernel(design if m == "proposed" else d, tr, dt,
+                                  model.crossover_rad_s, (R, 2))
+                for m, (d, tr) in PROPOSED_MODES.items() if m in modes}
     filtered = {m: k(model, rate, R) for m, k in FILTER_MODES.items() if m in modes}
 
     stable = np.ones((R, M), dtype=bool)

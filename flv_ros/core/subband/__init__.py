@@ -15,5 +15,8 @@ The public entry point is :mod:`flv_ros.core.estimator`; the modules here are:
 - :mod:`.linalg` -- small complex linear algebra of steps 6 and 7;
 - :mod:`.output` -- the output record;
 - :mod:`.estimator` -- :class:`~.estimator.SubbandEstimator`, which composes them
-  (and the amplitude, step 5).
+  (and the amplitude, step 5);
+- :mod:`.tracker` -- the frequency tracker on top of the estimator's output: held ratio
+  on the model's schedule, ratio filter, frequency-locked loop (the tracked frequency
+  omega_track the control acts at), with :mod:`.first_lock`, its first-lock periodogram.
 """

@@ -25,6 +25,13 @@ class EstimatorOutput:
         Band SNR (short window), dB.
     rejected : int
         Number of non-finite samples rejected so far.
+    omega_subband : ndarray (n_modes,) or None
+        Set by the estimation stage (:mod:`flv_ros.core.estimation`), whose output is the
+        tracked estimate: ``omega_hat`` is then the tracked frequency omega_track
+        (:mod:`flv_ros.core.subband.tracker`) and ``omega_subband`` the sub-band
+        estimator's own omega_hat.  None: ``omega_hat`` is the sub-band's.
+    acquired : ndarray of bool (n_modes,) or None
+        Set with ``omega_subband``: whether the tracker has acquired each mode.
     """
 
     omega_hat: np.ndarray
@@ -32,3 +39,5 @@ class EstimatorOutput:
     lock: np.ndarray
     snr_db: np.ndarray
     rejected: int
+    omega_subband: np.ndarray | None = None
+    acquired: np.ndarray | None = None

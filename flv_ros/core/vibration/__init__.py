@@ -5,16 +5,15 @@
 * :mod:`~flv_ros.core.vibration.gains` -- the joint gain solve and its cache;
 * :mod:`~flv_ros.core.vibration.runtime` -- the streaming control (:class:`ProposedPlane`,
   :func:`proposed_tick` on a :class:`ProposedState`, scalar plane or batch);
-* :mod:`~flv_ros.core.vibration.first_lock` -- the first-lock periodogram;
 * :mod:`~flv_ros.core.vibration.lti` -- frozen-omega_hat realisations for the analysis.
 
-The shared filter formulas (biquad response, high-pass, servo response) are in
-:mod:`flv_ros.core.filters`.
+The frequency the components act at is the estimator's (the tracker,
+:mod:`flv_ros.core.subband.tracker`).  The shared filter formulas (biquad response,
+high-pass, servo response) are in :mod:`flv_ros.core.filters`.
 """
 
 from flv_ros.core.filters import biquad_response, butter_highpass2, servo_response
 from flv_ros.core.vibration.design import DEFAULT_DESIGN, N_MODES, ProposedDesign
-from flv_ros.core.vibration.first_lock import refine_buffer_len, refine_first_lock
 from flv_ros.core.vibration.gains import (
     GainCache,
     ModelArrays,
@@ -36,7 +35,6 @@ from flv_ros.core.vibration.runtime import (
     ProposedPlane,
     ProposedState,
     proposed_tick,
-    record_rate,
 )
 
 __all__ = [
@@ -44,6 +42,6 @@ __all__ = [
     "ProposedPlane", "ProposedState", "autopilot_damping_v", "biquad_response",
     "butter_highpass2", "cached_gains", "component_response", "crossover_correction",
     "desired_feedback_v", "fixed_frame_realization", "fixed_frame_realization_stages",
-    "gain_stages", "plane_gains_v", "proposed_tick", "record_rate", "refine_buffer_len",
-    "refine_first_lock", "rigid_reaction_v", "servo_response", "target_zeta_v",
+    "gain_stages", "plane_gains_v", "proposed_tick", "rigid_reaction_v", "servo_response",
+    "target_zeta_v",
 ]

@@ -80,8 +80,8 @@ omega_c dt}) the law becomes delta = (K_theta + dK_theta)(theta_c - theta_T)
 "two real gains meet one complex condition" as the autopilot's own design rule).
 :mod:`flv_ros.core.analysis` computes the exact phase-margin cost.
 
-Lock, hold, the frequency in use and the first lock: :mod:`flv_ros.core.vibration.runtime`
-and :mod:`flv_ros.core.vibration.first_lock`.
+Lock, hold and one tick: :mod:`flv_ros.core.vibration.runtime`; the frequency the
+components act at is the estimator's tracked frequency (:mod:`flv_ros.core.subband.tracker`).
 """
 
 from __future__ import annotations
@@ -112,41 +112,6 @@ class ProposedDesign:
     zeta_credit : float
         kappa of the late-flight schedule (:func:`~flv_ros.core.vibration.gains.
         target_zeta_v`): zeta_t = target_zeta - kappa max(zeta_0, 0) (0: off).
-    ratio_tau_s : float
-        Time constant of the frequency-ratio filter, s.
-    snr_gate_db : float
-        Band SNR (dB) below which a locked estimate does not update the ratio.
-    fll_bandwidth_ratio : float
-        Bandwidth (relative to omega) of the two narrow one-pole stages of the frequency
-        discriminator on the demodulated rate (0: no FLL;
-        :mod:`flv_ros.core.vibration.runtime`, "Frequency used").
-    fll_avg_s, fll_tau_s : float
-        Averaging time of the discriminator's lag-1 product and time constant of the
-        frequency-locked loop on the held ratio, s.
-    fll_holdoff_s : float
-        After a first lock the discriminator restarts empty, its first ``fll_holdoff_s``
-        are ignored (the demodulation jump and the fade-in, s), and the loop listens once
-        the average has filled for a further ``fll_avg_s``.
-    ratio_limit : float
-        The held ratio omega/omega_nom is kept in [1 - limit, 1 + limit].
-    refine_window_s, refine_span, refine_decimate, refine_grid : float, float, int, int
-        First-lock refinement (:mod:`flv_ros.core.vibration.first_lock`): the last
-        ``refine_window_s`` of the high-passed rate, every ``refine_decimate``-th sample,
-        Hann-windowed; its DFT on ``refine_grid`` points over omega_hat (1 +-
-        ``refine_span``) (clipped to the midpoints to the neighbouring modes' estimates);
-        the peak, interpolated, sets the first-lock ratio (window 0: off).
-    refine_min_s : float
-        A first lock on a record shorter than this (s) is postponed (retried).
-    refine_agree : float
-        ... and one whose peak is more than this (relative) from the estimator's estimate
-        (0: no such check).
-    refine_prominence_db, refine_retry_s : float
-        A first lock whose periodogram peak stands less than this (dB) above the median of
-        the span is refused (no line there); the next attempt for that mode waits
-        ``refine_retry_s`` (s).
-    refine_every_s : float
-        First locks are taken (and refined) only every ``refine_every_s`` of the record,
-        so the decision does not depend on the tick at which an estimate arrived.
     resolve_tol : float
         The joint gains of a plane are re-solved only when one of its frequencies moved by
         more than this (relative) since the last solve, its active set changed, or the model
@@ -166,24 +131,8 @@ class ProposedDesign:
     fade_s: float = 0.5
     hold_s: float = math.inf
     zeta_credit: float = 1.0
-    ratio_tau_s: float = 2.0
-    snr_gate_db: float = 20.0
     resolve_tol: float = 2e-3
-    fll_bandwidth_ratio: float = 0.08
-    fll_avg_s: float = 2.0
-    fll_tau_s: float = 6.0
-    fll_holdoff_s: float = 1.0
-    ratio_limit: float = 0.35
     gain_ridge: float = 0.03
-    refine_window_s: float = 8.0
-    refine_span: float = 0.25
-    refine_decimate: int = 4
-    refine_grid: int = 101
-    refine_min_s: float = 2.0
-    refine_prominence_db: float = 10.0
-    refine_agree: float = 0.06
-    refine_retry_s: float = 0.5
-    refine_every_s: float = 0.1
 
 
 DEFAULT_DESIGN = ProposedDesign()

@@ -4,37 +4,38 @@ rosbag2_bagfile_information:
   custom_data:
     flv_ros.duration_s: '6.0'
     flv_ros.format: '1'
-    flv_ros.git_commit: 3c9e3e0d8127076204ab43724823d9d49e11837e+dirty
+    flv_ros.git_commit: 4c0440b77cf486d812189e8d3e3df0d780c52105+dirty
     flv_ros.graph_diagnostics: '{"controller": {"commands": "3000", "degraded": "false",
       "degraded_ticks": "0", "fade": "1.0", "foreign_future": "0", "foreign_nonfinite":
       "0", "foreign_shape": "0", "foreign_stale": "0", "foreign_unverified": "0",
-      "inputs_matched": "false", "instance": "22585-1730028613028", "last_tick": "2999",
-      "matched:/flv/controller/command": "1", "max_tick_ms": "19.433", "mean_tick_us":
-      "1554.4", "needs_estimator": "true", "outputs_matched": "true", "overruns":
-      "695", "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_missing":
-      "0", "rejected_nonfinite": "0", "rejected_shape": "0", "rejected_stale": "0",
-      "timing": "lockstep", "vibration_control": "proposed", "watchdog_ticks": "0"},
-      "estimator": {"foreign_future": "0", "foreign_nonfinite": "0", "foreign_shape":
-      "0", "foreign_stale": "0", "foreign_unverified": "0", "inputs_matched": "false",
-      "instance": "22587-1728673622441", "last_tick": "2999", "lock_acquired": "6",
-      "lock_lost": "1", "locked_pitch": "2", "locked_yaw": "3", "matched:/flv/estimator/modes":
-      "2", "max_tick_ms": "9.019", "mean_tick_us": "761.2", "outputs_matched": "true",
-      "overruns": "316", "rate_hz": "500.0", "ready": "false", "rejected_future":
+      "inputs_lost": "0", "inputs_matched": "false", "inputs_overflow": "0", "instance":
+      "2415-11347370371019", "last_tick": "2999", "matched:/flv/controller/command":
+      "1", "max_tick_ms": "6.919", "mean_tick_us": "1392.0", "needs_estimator": "true",
+      "outputs_matched": "true", "overruns": "526", "rate_hz": "500.0", "ready": "false",
+      "rejected_future": "0", "rejected_missing": "0", "rejected_nonfinite": "0",
+      "rejected_shape": "0", "rejected_stale": "0", "timing": "lockstep", "vibration_control":
+      "proposed", "watchdog_ticks": "0"}, "estimator": {"foreign_future": "0", "foreign_nonfinite":
+      "0", "foreign_shape": "0", "foreign_stale": "0", "foreign_unverified": "0",
+      "inputs_lost": "0", "inputs_matched": "false", "inputs_overflow": "0", "instance":
+      "2417-11346482133486", "last_tick": "2999", "lock_acquired": "6", "lock_lost":
+      "1", "locked_pitch": "2", "locked_yaw": "3", "matched:/flv/estimator/modes":
+      "2", "max_tick_ms": "18.772", "mean_tick_us": "1513.5", "outputs_matched": "true",
+      "overruns": "704", "rate_hz": "500.0", "ready": "false", "rejected_future":
       "0", "rejected_missing": "0", "rejected_nonfinite": "0", "rejected_shape": "0",
       "rejected_stale": "0", "ticks": "3000", "timing": "lockstep"}, "ins": {"dropouts":
-      "0", "inputs_matched": "false", "instance": "22589-1729147034742", "matched:/flv/ins/angle":
+      "0", "inputs_matched": "false", "instance": "2419-11346695437399", "matched:/flv/ins/angle":
       "2", "matched:/flv/ins/rate": "3", "matched:/flv/ins/tick": "3", "max_tick_ms":
-      "16.289", "mean_tick_us": "904.8", "outputs_matched": "true", "overruns": "381",
+      "14.502", "mean_tick_us": "1046.9", "outputs_matched": "true", "overruns": "343",
       "rate_hz": "500.0", "ready": "false", "rejected_future": "0", "rejected_nonfinite":
       "0", "rejected_shape": "0", "rejected_stale": "0", "samples": "3000", "ticks":
       "3000", "timing": "lockstep"}, "plant": {"command_clamps": "0", "commands":
-      "3000", "foreign_markers": "0", "inputs_matched": "true", "instance": "22591-1726409252709",
+      "3000", "foreign_markers": "0", "inputs_matched": "true", "instance": "2421-11344500238551",
       "late_commands": "0", "matched:/flv/plant/truth": "2", "n_ticks": "3000", "outputs_matched":
       "true", "overruns": "0", "rate_hz": "500.0", "ready": "true", "rejected_future":
       "0", "rejected_nonfinite": "0", "rejected_stale": "0", "rejected_unverified":
       "0", "restarts": "0", "servo_clamps": "0", "state": "done", "tick": "2999",
       "timing": "lockstep"}}'
-    flv_ros.parameters: "# file: /work/wt/wire/config/flv_ros.yaml\n# Default parameters
+    flv_ros.parameters: "# file: /work/wt/estgap/config/flv_ros.yaml\n# Default parameters
       of the flv_ros nodes (ROS 2 parameter file layout).\n#   ros2 run flv_ros plant
       --ros-args --params-file config/flv_ros.yaml\n#   flv-ros node plant --ros-args
       --params-file config/flv_ros.yaml\n#   flv-ros launch --params config/flv_ros.yaml\n\
@@ -54,14 +55,14 @@ rosbag2_bagfile_information:
       \  ros__parameters:\n    vibration_control: none # none | proposed | notch |
       adaptive-notch (as registered)\n"
     flv_ros.rate_hz: '500.0'
-    flv_ros.recorder: '{"bag_path": "/work/wt/wire/tests/data/golden_proposed", "chunk_kb":
-      256, "compression": "zstd", "contract_file": "", "discovery_period_s": 0.2,
-      "duration_s": 6.0, "executor": "events", "flush_interval_s": 0.5, "min_free_mb":
-      50.0, "params_files": "/work/wt/wire/config/flv_ros.yaml", "qos_depth": 1000,
+    flv_ros.recorder: '{"bag_path": "/work/wt/estgap/tests/data/golden_proposed",
+      "chunk_kb": 256, "compression": "zstd", "contract_file": "", "discovery_period_s":
+      0.2, "duration_s": 6.0, "executor": "events", "flush_interval_s": 0.5, "min_free_mb":
+      50.0, "params_files": "/work/wt/estgap/config/flv_ros.yaml", "qos_depth": 1000,
       "queue_depth": 5000, "rate_hz": 500.0, "record_all": false, "scenario_file":
       "", "storage": "mcap", "timing": "lockstep", "topics": "", "vehicle_file": "",
       "vibration_control": "proposed"}'
-    flv_ros.scenario_file: /work/wt/wire/flv_ros/data/scenario_default.yaml
+    flv_ros.scenario_file: /work/wt/estgap/flv_ros/data/scenario_default.yaml
     flv_ros.scenario_yaml: "# Default scenario: 20 s through max-q with time-varying
       bending frequencies.\n# Times are scenario seconds (0 = start of the run); angles
       in rad.\nname: maxq-20s\nduration_s: 20.0\nflight_time_start_s: 60.0     # flight
@@ -77,7 +78,7 @@ rosbag2_bagfile_information:
       per tick)\nsensor:\n  rate_noise_rad_s: 2.0e-4\n  angle_noise_rad: 2.0e-5\n\
       \  rate_bias_rad_s: 0.0\n  quantization_rad_s: 0.0\n  latency_samples: 0\n"
     flv_ros.timing_mode: lockstep
-    flv_ros.vehicle_file: /work/wt/wire/flv_ros/data/vehicle_default.yaml
+    flv_ros.vehicle_file: /work/wt/estgap/flv_ros/data/vehicle_default.yaml
     flv_ros.vehicle_yaml: "# Default vehicle of flv_ros: a two-stage-class flexible
       launch vehicle, first-stage\n# flight from lift-off to burnout.  Sized after
       the public references of DESIGN.md §2\n# (Greensite's NASA CR-832 vehicle: first
@@ -158,11 +159,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 5998000000
-    message_count: 33135
+    message_count: 33119
     path: golden_proposed.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 33135
+  message_count: 33119
   relative_file_paths:
   - golden_proposed.mcap
   ros_distro: rosbags
@@ -193,7 +194,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 134
+  - message_count: 118
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:

@@ -1,12 +1,12 @@
-r"""First lock of the proposed control: the frequency from the controller's own record.
+r"""First lock of the frequency tracker: the frequency from the tracker's own record.
 
-The frequency-locked loop (:mod:`flv_ros.core.vibration.runtime`) pulls in only what lies
+The frequency-locked loop (:mod:`flv_ros.core.subband.tracker`) pulls in only what lies
 within its narrow window (+-b_f), so the ratio set at the first lock decides where it
 rests.  A mode first locked at the lock threshold (low band SNR) is estimated poorly by
 the estimator's short window, but a buffet-driven mode at zeta ~ 0.01 is a line of width
 2 zeta omega ~ 0.02 omega: over a long record it stands far above the floor even where
 the band SNR is low (the band is ~25x wider than the line).  At a first lock the
-controller therefore takes the peak of the periodogram of its own record of the
+tracker therefore takes the peak of the periodogram of its own record of the
 high-passed rate (the last ``refine_window_s``, every ``refine_decimate``-th sample, Hann
 window h)::
 
@@ -27,25 +27,23 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from flv_ros.core.vibration.design import ProposedDesign
-
 if TYPE_CHECKING:
-    from flv_ros.core.vibration.runtime import ProposedState
+    from flv_ros.core.subband.tracker import TrackerDesign, TrackerState
 
 
-def refine_buffer_len(design: ProposedDesign, dt: float) -> int:
+def refine_buffer_len(design: TrackerDesign, dt: float) -> int:
     """Length of the ring of high-passed rate samples the first-lock refinement reads."""
     return int(round(design.refine_window_s / dt)) if design.refine_window_s > 0 else 0
 
 
-def refine_first_lock(st: ProposedState, w_hat: np.ndarray,
+def refine_first_lock(st: TrackerState, w_hat: np.ndarray,
                       first: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Refined frequencies at a first lock, and whether each stands as a line.
 
     Parameters
     ----------
-    st : ProposedState
-        The control's state (its ring ``buf`` of the high-passed rate, ``bi`` samples
+    st : TrackerState
+        The tracker's state (its ring ``buf`` of the high-passed rate, ``bi`` samples
         written so far, the model's frequencies ``nominal``).
     w_hat : ndarray (..., 3)
         The estimator's frequencies, rad/s.
