@@ -4,9 +4,11 @@ fresh estimator and controller nodes; their outputs must equal the recorded outp
 * lockstep replay (tick k+1 only after tick k's command): identical, bit for bit;
 * original timing (500 Hz wall clock, real-time nodes): every tick answered; stated
   tolerance (max |diff| over the peak): estimate 1e-12, command 10 % (the real-time
-  controller uses the newest estimate it holds, one tick older than in lockstep, and the
-  proposed control takes its first-lock decisions on a 0.1 s grid: a lock seen one tick
-  later can engage a mode one grid step later).
+  controller uses the newest estimate it holds, one tick older than in lockstep, so it
+  acts at the tracked frequency and engages a mode one tick later).
+
+A bag of layout version 1 carried the sub-band estimate only: today's estimates are
+compared on what it carried (``omega_subband``, amplitude, band SNR, lock).
 """
 
 from __future__ import annotations
@@ -20,17 +22,18 @@ import pytest
 from flv_ros.bags.reader import read_bag
 from flv_ros.testing import ros_procs as T
 from flv_ros.testing.golden import golden_path
+from tests.helpers_core import estimate_read_as_v2
 
 pytestmark = pytest.mark.graph
 INS = ["/clock", "/flv/ins/rate", "/flv/ins/angle", "/flv/ins/tick"]
 OUTPUTS = ["/flv/controller/command", "/flv/estimator/modes"]
 # original timing, real-time nodes: the estimator computes the same numbers from the same
 # samples; the real-time controller does not wait for the estimate of tick k (it uses
-# the newest it holds, normally tick k-1's).  The proposed control's first-lock decisions
-# are taken on a 0.1 s grid of its record (vibration.ProposedDesign.refine_every_s), so
-# a lock that starts within a tick of a grid point can engage that mode one grid step
-# later: measured 6.4 % of the peak command (one-tick lag offline: 2.1 %, a single tick);
-# before the first-lock refinement it was < 2 %.
+# the newest it holds, normally tick k-1's).  The estimator's tracker takes its first
+# locks at the lockstep ticks (on a 0.1 s grid of its own record); the controller sees
+# them one estimate later: offline, the estimate 1, 2, 3 or 5 ticks late moves the
+# command by 2.0 % of its peak.  (With the first lock in the controller it was 6.4 %
+# measured, a lock one tick late engaging a mode one grid step later.)
 TOL = {"/flv/estimator/modes": 1e-12, "/flv/controller/command": 0.10}
 LEGACY = golden_path("none").parent / "legacy_v1" / "golden_none"  # layout version 1
 
@@ -123,6 +126,8 @@ def test_replayed_ins_stream_reproduces_outputs(tmp_path, lockstep, legacy):
         assert all(k > max(a) for k in set(b) - set(a)), f"{topic}: unexpected ticks"
         x = np.array([a[k] for k in sorted(a)])
         y = np.array([b[k] for k in sorted(a)])
+        if legacy and topic == "/flv/estimator/modes":  # the quantities version 1 carried
+            y = np.array([estimate_read_as_v2(r) for r in y])
         if lockstep:
             assert np.array_equal(x, y), f"{topic}: max |diff| {np.max(np.abs(x - y)):.3e}"
         else:

@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 import yaml
 
+from tests.helpers_core import estimate_as_v2, estimate_read_as_v2
+
 ROOT = Path(__file__).resolve().parents[1]
 CONTRACT = yaml.safe_load((ROOT / "msg_schemas" / "topics.yaml").read_text())
 
@@ -231,29 +233,6 @@ def _estimates(n: int = 200) -> list[np.ndarray]:
     return out
 
 
-def _as_v2(d: np.ndarray) -> np.ndarray:
-    """A current estimate as layout version 2 wrote it (t, then omega_hat (the sub-band's),
-    amplitude, snr_db, lock per plane), and what reading that gives today: omega_hat and
-    omega_subband the sub-band's, acquired 0."""
-    from flv_ros import wire as m
-
-    a = d[m.ESTIMATE_OFFSET:].reshape(2, m.NF_ESTIMATE)
-    return np.concatenate([[d[0]], np.concatenate(
-        [a[:, m.estimate_slice(q)] for q in ("omega_subband", "amplitude", "snr_db", "lock")],
-        axis=1).ravel()])
-
-
-def _read_as_v2(d: np.ndarray) -> np.ndarray:
-    """What a version-2 bag's estimate (:func:`_as_v2` of ``d``) reads as today."""
-    from flv_ros import wire as m
-
-    out = d.copy()
-    a = out[m.ESTIMATE_OFFSET:].reshape(2, m.NF_ESTIMATE)
-    a[:, m.estimate_slice("omega_hat")] = a[:, m.estimate_slice("omega_subband")]
-    a[:, m.estimate_slice("acquired")] = 0.0
-    return out
-
-
 def test_estimate_digest_binds_tick_time_and_every_value():
     """The estimator's marker digest verifies its own estimate and no change of one bit
     of the tick, the time or any value; an estimate of layout version 1 (digest at
@@ -284,9 +263,9 @@ def test_estimate_digest_binds_tick_time_and_every_value():
     off_grid[0] += 1e-4  # not the time of a tick
     assert m.estimate_problem(off_grid, 500.0) == "shape"
     # layout version 2: (t) and 12 fields per plane, omega_hat the sub-band's
-    v2 = _as_v2(d)
+    v2 = estimate_as_v2(d)
     assert v2.size == legacy.V2_ESTIMATE_SIZE
-    assert legacy.v2_estimate_to_current(v2).tobytes() == _read_as_v2(d).tobytes()
+    assert legacy.v2_estimate_to_current(v2).tobytes() == estimate_read_as_v2(d).tobytes()
     assert m.estimate_problem(v2, 500.0) == "shape"
     assert not m.estimate_problem(v2, 500.0, legacy.V2_ESTIMATE_SIZE)
     # layout version 1: (t, k, digest) and 13 fields per plane (the 13th: rejected)
@@ -295,10 +274,10 @@ def test_estimate_digest_binds_tick_time_and_every_value():
                          np.column_stack([a, [3.0, 4.0]]).ravel()])
     v1[2] = m.estimate_digest(k, v1[0], v1[3:])
     assert v1.size == legacy.V1_ESTIMATE_SIZE and legacy.v1_estimate_verifies(v1)
-    assert legacy.v1_estimate_to_current(v1).tobytes() == _read_as_v2(d).tobytes()
+    assert legacy.v1_estimate_to_current(v1).tobytes() == estimate_read_as_v2(d).tobytes()
     v0 = np.delete(v1, 2)
     assert v0.size == legacy.V0_ESTIMATE_SIZE and not legacy.v1_estimate_verifies(v0)
-    assert legacy.v1_estimate_to_current(v0).tobytes() == _read_as_v2(d).tobytes()
+    assert legacy.v1_estimate_to_current(v0).tobytes() == estimate_read_as_v2(d).tobytes()
     bad = v1.copy()
     bad[5] += 1.0
     assert not legacy.v1_estimate_verifies(bad)
@@ -350,7 +329,7 @@ def test_bag_scoring_reads_estimates_of_both_layouts():
     got = verified.estimates(bag, len(rows), 500.0)
     assert got.tobytes() == np.array(rows).tobytes()
     # layout version 2 (25 values, the same markers over them)
-    v2 = [_as_v2(r) for r in rows]
+    v2 = [estimate_as_v2(r) for r in rows]
     fake = v2[3].copy()
     fake[1:] = 1.0
     bag = _bag({m.TOPIC_ESTIMATE: (f64, [*v2[:3], fake, *v2[3:]]),
@@ -358,10 +337,10 @@ def test_bag_scoring_reads_estimates_of_both_layouts():
                                               for k, r in enumerate(v2)]),
                 m.TOPIC_COMMAND_TICK: (i64, [np.array([0, 0])])})
     got = verified.estimates(bag, len(rows), 500.0)
-    assert got.tobytes() == np.array([_read_as_v2(r) for r in rows]).tobytes()
+    assert got.tobytes() == np.array([estimate_read_as_v2(r) for r in rows]).tobytes()
     v1 = []
     for k, r in enumerate(rows):
-        a = _as_v2(r)[1:].reshape(2, 12)
+        a = estimate_as_v2(r)[1:].reshape(2, 12)
         d = np.concatenate([[r[0], float(k), 0.0], np.column_stack([a, [0.0, 0.0]]).ravel()])
         d[2] = m.estimate_digest(k, d[0], d[3:])
         v1.append(d)
@@ -370,7 +349,7 @@ def test_bag_scoring_reads_estimates_of_both_layouts():
     bag = _bag({m.TOPIC_ESTIMATE: (f64, [*v1[:5], nodigest, *v1[5:]])})
     assert verified.layout_version(bag) == 1
     got = verified.estimates(bag, len(rows), 500.0)
-    assert got.tobytes() == np.array([_read_as_v2(r) for r in rows]).tobytes()
+    assert got.tobytes() == np.array([estimate_read_as_v2(r) for r in rows]).tobytes()
 
 
 def test_serialized_messages_are_rclpys_bit_for_bit():
@@ -519,7 +498,7 @@ def test_replay_upgrades_version_2_estimates():
     from flv_ros.wire.layouts import ArrayLayout
 
     v2_cdr = ArrayCodec(ArrayLayout((), 0), legacy.V2_ESTIMATE_SIZE).encode
-    rows = [_as_v2(r) for r in _estimates(6)]
+    rows = [estimate_as_v2(r) for r in _estimates(6)]
     fake = rows[2].copy()
     fake[1:] = 1.0
     names = [m.TOPIC_ESTIMATE, m.TOPIC_ESTIMATE_TICK]

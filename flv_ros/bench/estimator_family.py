@@ -19,7 +19,9 @@ Closed-loop recording: the offline ``proposed`` closed loop of the default scena
 (:func:`flv_ros.core.closed_loop.simulate`, pitch INS rate), scored by the steady RMS
 error over the second half against the plant's omega_j and against the frozen
 closed-loop bending poles of the ``proposed`` loop at the same flight times
-(:func:`flv_ros.bench.estimator_cases.closed_loop_poles`).
+(:func:`flv_ros.bench.estimator_cases.closed_loop_poles`): first the loop's own
+estimator output (``omega_hat``, the tracked frequency the control acts at, and the
+sub-band ``omega_subband`` under it), then every estimator run on the recorded rate.
 """
 
 from __future__ import annotations
@@ -126,9 +128,15 @@ def proposed_closed_loop(estimators, run, poles_fn, duration: float | None = Non
     print(f"\nRecorded proposed closed loop (default scenario, {t[-1]:.0f} s, pitch): steady "
           "RMS error over the second half, % -- vs the plant's omega_j | vs the frozen "
           "closed-loop poles")
-    for name, make in estimators.items():
-        omega, _, _ = run(make(bands, float(res.rate_hz)), np.nan_to_num(q))
+    def score(name: str, omega: np.ndarray) -> None:
         e_p = np.sqrt(np.mean((np.abs(omega - truth) / truth)[steady] ** 2, axis=0))
         e_c = np.sqrt(np.mean((np.abs(omega - cl) / cl)[steady] ** 2, axis=0))
         print(f"  {name:<16} " + " / ".join(f"{100 * x:.2f}" for x in e_p) + "  |  "
               + " / ".join(f"{100 * x:.2f}" for x in e_c))
+
+    # the loop's own estimator output: omega_hat (tracked) and the sub-band's under it
+    score("estimator (loop)", np.asarray(res.omega_hat[:, 0, :], dtype=float))
+    score("  its sub-band", np.asarray(res.omega_subband[:, 0, :], dtype=float))
+    for name, make in estimators.items():
+        omega, _, _ = run(make(bands, float(res.rate_hz)), np.nan_to_num(q))
+        score(name, omega)

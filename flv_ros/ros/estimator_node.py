@@ -1,13 +1,15 @@
 """``estimator`` node: the estimation stage (:class:`flv_ros.core.estimation.EstimationStage`).
 
-The sub-band frequency estimators of both planes behind the core's input guard, built
-and called exactly as :func:`flv_ros.core.closed_loop.simulate` does: once per tick k,
+The sub-band frequency estimators and frequency trackers of both planes behind the core's
+input guard (the trackers on the vehicle's schedule of the scenario's flight), built and
+called exactly as :func:`flv_ros.core.closed_loop.simulate` does: once per tick k,
 ``stage.update(sample_or_None, k=k)``.  The tick is clocked by the INS marker
 ``/flv/ins/tick``; the sample is the ``/flv/ins/rate`` message the marker announces, or
 None in a dropout (see :class:`flv_ros.wire.tick_inputs.TickInputs`).  A non-finite, stale
 (stuck sensor) or missing sample is rejected by the guard, adaptation freezes and the
-estimates are held until samples return, as offline.  Both planes' outputs (omega_hat,
-amplitude, band SNR, lock) go out in one labelled ``/flv/estimator/modes`` message
+estimates are held until samples return, as offline.  Both planes' outputs (omega_hat the
+tracked frequency, omega_subband, amplitude, band SNR, lock, acquired) go out in one
+labelled ``/flv/estimator/modes`` message
 (data[0] = t_k, then plane x quantity x mode), and after it the marker
 ``/flv/estimator/tick`` ``[k, digest]`` that binds it to its tick and values
 (:func:`flv_ros.wire.layouts.estimate_digest_of`), which the controller checks.
