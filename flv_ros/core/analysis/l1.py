@@ -43,8 +43,9 @@ continuum, which the eigenvalue checks on the grid only sample).  It does not co
 time-varying eps(t): the controller with a moving omega_hat is an LTV system (in the
 fixed frame its matrices are functions of omega_hat[k], :mod:`flv_ros.core.vibration`),
 and an exact LFT of that memoryless parameter dependence, which admits arbitrarily fast
-variation, does not pass (docs/robustness.md); the FLL moves omega_hat slowly (time
-constant ``fll_tau_s``, 6 s by default), which a slow-variation argument would need.
+variation, does not pass (docs/robustness.md); the estimator's FLL moves omega_hat
+slowly (time constant ``TrackerDesign.fll_tau_s``, 6 s by default,
+:mod:`flv_ros.core.subband.tracker`), which a slow-variation argument would need.
 The finite acquisition transient after a first lock is outside L.
 
 The bound L (:mod:`flv_ros.core.freq_bound`, ``data/freq_error_bound.yaml``).  eps is
