@@ -69,9 +69,9 @@ class EstimationStage:
         self.scenario = scenario
         self.dt = 1.0 / rate_hz
         self.update_every = max(1, int(round(scenario.model_update_s * rate_hz)))
-        self.trackers = [TrackerState(tracker, self.dt) for _ in PLANES]
+        self.tracker = TrackerState(tracker, self.dt, lead=(len(PLANES),))  # (2, 3)
         self._block = -1
-        self._rate: list[float] | None = None  # the last accepted rate (pitch, yaw)
+        self._rate: np.ndarray | None = None  # the last accepted rate (pitch, yaw)
         self.guard = InputGuard(n_values=2)
         self.outputs: list[EstimatorOutput] | None = None
 
@@ -83,33 +83,32 @@ class EstimationStage:
         else:
             self.guard.rejected["missing"] += 1
         if ok:
-            self._rate = [float(v) for v in sample.rate]
-            raw = [est.update(r) for r, est in zip(self._rate, self.estimators, strict=True)]
+            self._rate = np.array([float(v) for v in sample.rate])
+            raw = [est.update(float(r)) for r, est in zip(self._rate, self.estimators,
+                                                          strict=True)]
         else:
             raw = [est.update(NAN) for est in self.estimators]
         if k // self.update_every != self._block:
             self._schedule(k)
-        self.outputs = [self._track(p, o) for p, o in enumerate(raw)]
+        if self._rate is None:  # no sample accepted yet: nothing to track
+            omega = np.array([o.omega_hat for o in raw])
+            acquired = np.zeros(omega.shape, dtype=bool)
+        else:  # both planes in one (2, 3) call: per element the per-plane arithmetic
+            omega, acquired = track_tick(self.tracker, self._rate,
+                                         np.array([o.omega_hat for o in raw]),
+                                         np.array([o.lock for o in raw]),
+                                         np.array([o.snr_db for o in raw]))
+        omega.flags.writeable = acquired.flags.writeable = False  # as the sub-band's
+        self.outputs = [dataclasses.replace(o, omega_hat=omega[p], omega_subband=o.omega_hat,
+                                            acquired=acquired[p]) for p, o in enumerate(raw)]
         return self.outputs
 
     def _schedule(self, k: int) -> None:
-        """The trackers' nominal frequencies of tick ``k``'s schedule block."""
+        """The trackers' nominal frequencies (2, 3) of tick ``k``'s schedule block."""
         self._block = block = k // self.update_every
         state = self.vehicle.at(self.scenario.flight_time(block * self.update_every * self.dt))
-        for tr, name in zip(self.trackers, PLANES, strict=True):
-            tr.set_nominal(np.asarray(state.plane(name).omega, dtype=float))
-
-    def _track(self, p: int, out: EstimatorOutput) -> EstimatorOutput:
-        """Plane ``p``'s sub-band output ``out`` as the tracked estimate."""
-        tr = self.trackers[p]
-        if self._rate is None:  # no sample accepted yet: nothing to track
-            omega, acquired = out.omega_hat, np.zeros(out.lock.shape, dtype=bool)
-        else:
-            omega, acquired = track_tick(tr, self._rate[p], np.asarray(out.omega_hat, float),
-                                         np.asarray(out.lock, bool),
-                                         np.asarray(out.snr_db, float))
-        return dataclasses.replace(out, omega_hat=omega, omega_subband=out.omega_hat,
-                                   acquired=acquired)
+        self.tracker.set_nominal(np.array([state.plane(name).omega for name in PLANES],
+                                          dtype=float))
 
     @property
     def counters(self) -> dict[str, int]:
