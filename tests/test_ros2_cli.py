@@ -327,7 +327,7 @@ def test_topic_echo_shows_no_digest(live):
     cmd = yaml.safe_load(out["/flv/controller/command"][1].split("\n---")[0])
     assert cmd["vector"]["x"] == 0.0, cmd
     est = yaml.safe_load(out["/flv/estimator/modes"][1].split("\n---")[0])
-    assert len(est["data"]) == 25 and est["layout"]["data_offset"] == 1, est
+    assert len(est["data"]) == 37 and est["layout"]["data_offset"] == 1, est
 
 
 def test_param_describe_shows_descriptors(live):
