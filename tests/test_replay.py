@@ -22,7 +22,7 @@ import pytest
 from flv_ros.bags.reader import read_bag
 from flv_ros.testing import ros_procs as T
 from flv_ros.testing.golden import golden_path
-from tests.helpers_core import estimate_read_as_v2
+from tests.helpers_wire import estimate_read_as_v2
 
 pytestmark = pytest.mark.graph
 INS = ["/clock", "/flv/ins/rate", "/flv/ins/angle", "/flv/ins/tick"]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from tests.helpers_core import estimate_as_v2, estimate_read_as_v2
+from tests.helpers_wire import estimate_as_v2, estimate_read_as_v2, wire_estimates
 
 ROOT = Path(__file__).resolve().parents[1]
 CONTRACT = yaml.safe_load((ROOT / "msg_schemas" / "topics.yaml").read_text())
@@ -209,30 +209,6 @@ def test_frequency_in_use_round_trip_and_rclpy_bit_for_bit():
         assert msg.layout == msgs.frequency_in_use_message(k, t, list(w)).layout
 
 
-def _estimates(n: int = 200) -> list[np.ndarray]:
-    """Estimate data of ``n`` ticks of the estimators on a noisy plant (current layout)."""
-    from flv_ros import wire as m
-    from flv_ros.core.estimation import EstimationStage
-    from flv_ros.core.ins import InsSample
-    from flv_ros.core.plant import Plant
-    from flv_ros.core.scenario import load_scenario
-    from flv_ros.core.vehicle import load_vehicle
-
-    v = load_vehicle()
-    s = load_scenario(vehicle=v)
-    plant = Plant(v, s)
-    stage = EstimationStage(v, s, s.rate_hz)
-    rng = np.random.default_rng(2)
-    out = []
-    for k in range(n):  # ticks 0..n-1
-        truth = plant.step(rng.normal(0, 1e-3, 2))
-        rate = np.array([float(truth.rigid[i, 1]) + rng.normal(0, 1e-4) for i in (0, 1)])
-        outs = stage.update(InsSample(k=k, t=m.tick_time(k, s.rate_hz), rate=rate,
-                                      angle=np.zeros(2)), k=k)
-        out.append(m.estimate_values(m.tick_time(k, s.rate_hz), outs))
-    return out
-
-
 def test_estimate_digest_binds_tick_time_and_every_value():
     """The estimator's marker digest verifies its own estimate and no change of one bit
     of the tick, the time or any value; an estimate of layout version 1 (digest at
@@ -240,7 +216,7 @@ def test_estimate_digest_binds_tick_time_and_every_value():
     from flv_ros import wire as m
     from flv_ros.wire import legacy
 
-    rows = _estimates()
+    rows = wire_estimates()
     for k, d in enumerate(rows):
         assert m.estimate_tick(d, 500.0) == k and not m.estimate_problem(d, 500.0)
         digest = m.estimate_digest_of(k, d)
@@ -283,73 +259,6 @@ def test_estimate_digest_binds_tick_time_and_every_value():
     assert not legacy.v1_estimate_verifies(bad)
     with pytest.raises(ValueError, match="values"):
         m.estimator_outputs_from(d[:-2])
-
-
-def _bag(topics: dict) -> object:
-    """A :class:`BagData` of array topics: ``{topic: (msgtype, [data arrays])}``."""
-    from flv_ros.bags.reader import BagData, TopicData
-
-    out = {}
-    for name, (msgtype, msgs) in topics.items():
-        width = max(r.size for r in msgs)
-        cols = np.full((len(msgs), width), np.nan)
-        for i, r in enumerate(msgs):
-            cols[i, :r.size] = r
-        out[name] = TopicData(name=name, msgtype=msgtype, log_ns=np.arange(len(msgs)),
-                              fields={f"data[{i}]": cols[:, i] for i in range(width)})
-    return BagData(path=Path("mem"), storage="mcap", topics=out, custom_data={},
-                   duration_ns=0, start_ns=0, message_count=0)
-
-
-def test_bag_scoring_reads_estimates_of_both_layouts():
-    """``bags.verified.estimates``: a bag of layout version 3 (or 2, 25-value estimates)
-    takes each tick's first estimate a ``/flv/estimator/tick`` marker vouches for (foreign
-    ones of the same tick, before it, or foreign markers are left out); a bag of version
-    1 (no marker topics) is read in its own layout (the first estimate whose data[2] digest
-    verifies), converted to today's, bit for bit."""
-    from flv_ros import wire as m
-    from flv_ros.bags import verified
-
-    rows = _estimates(20)
-    f64, i64 = "std_msgs/msg/Float64MultiArray", "std_msgs/msg/Int64MultiArray"
-    msgs, marks = [], []
-    for k, r in enumerate(rows):
-        if k % 3 == 1:  # an intruder stamped with the tick, first, and a foreign marker
-            fake = r.copy()
-            fake[m.ESTIMATE_OFFSET:] = 1.0
-            msgs.append(fake)
-            marks.append(np.array([k, 12345]))
-        if k % 5 == 2:  # a version-1-width intruder
-            msgs.append(np.append(r, [0.0] * 4))
-        msgs.append(r)
-        marks.append(np.array([k, m.estimate_digest_of(k, r)]))
-    bag = _bag({m.TOPIC_ESTIMATE: (f64, msgs), m.TOPIC_ESTIMATE_TICK: (i64, marks),
-                m.TOPIC_COMMAND_TICK: (i64, [np.array([0, 0])])})
-    assert verified.layout_version(bag) == 2
-    got = verified.estimates(bag, len(rows), 500.0)
-    assert got.tobytes() == np.array(rows).tobytes()
-    # layout version 2 (25 values, the same markers over them)
-    v2 = [estimate_as_v2(r) for r in rows]
-    fake = v2[3].copy()
-    fake[1:] = 1.0
-    bag = _bag({m.TOPIC_ESTIMATE: (f64, [*v2[:3], fake, *v2[3:]]),
-                m.TOPIC_ESTIMATE_TICK: (i64, [np.array([k, m.estimate_digest_of(k, r)])
-                                              for k, r in enumerate(v2)]),
-                m.TOPIC_COMMAND_TICK: (i64, [np.array([0, 0])])})
-    got = verified.estimates(bag, len(rows), 500.0)
-    assert got.tobytes() == np.array([estimate_read_as_v2(r) for r in rows]).tobytes()
-    v1 = []
-    for k, r in enumerate(rows):
-        a = estimate_as_v2(r)[1:].reshape(2, 12)
-        d = np.concatenate([[r[0], float(k), 0.0], np.column_stack([a, [0.0, 0.0]]).ravel()])
-        d[2] = m.estimate_digest(k, d[0], d[3:])
-        v1.append(d)
-    nodigest = v1[5].copy()
-    nodigest[2] = 5.0
-    bag = _bag({m.TOPIC_ESTIMATE: (f64, [*v1[:5], nodigest, *v1[5:]])})
-    assert verified.layout_version(bag) == 1
-    got = verified.estimates(bag, len(rows), 500.0)
-    assert got.tobytes() == np.array([estimate_read_as_v2(r) for r in rows]).tobytes()
 
 
 def test_serialized_messages_are_rclpys_bit_for_bit():
@@ -484,37 +393,3 @@ def test_parameters_are_described_with_allowed_values(name, monkeypatch):
         n.destroy_node()
     finally:
         rclpy.try_shutdown()
-
-
-def test_replay_upgrades_version_2_estimates():
-    """``bags.upgrade``: a stream of layout version 2 (25-value estimates and their
-    markers) is rewritten for today's graph: each estimate its marker vouches for in
-    today's layout (:func:`flv_ros.wire.legacy.v2_estimate_to_current`) followed by its
-    new marker, the old markers dropped, a foreign estimate left as it is."""
-    from flv_ros import wire as m
-    from flv_ros.bags.upgrade import Stream, upgrade
-    from flv_ros.wire import legacy
-    from flv_ros.wire.cdr import ArrayCodec
-    from flv_ros.wire.layouts import ArrayLayout
-
-    v2_cdr = ArrayCodec(ArrayLayout((), 0), legacy.V2_ESTIMATE_SIZE).encode
-    rows = [estimate_as_v2(r) for r in _estimates(6)]
-    fake = rows[2].copy()
-    fake[1:] = 1.0
-    names = [m.TOPIC_ESTIMATE, m.TOPIC_ESTIMATE_TICK]
-    s = Stream(names=list(names), topics={n: ("t", []) for n in names})
-    for k, r in enumerate(rows):
-        if k == 2:  # a foreign estimate stamped with tick 2, before the estimator's
-            s.log.append(k), s.ti.append(0), s.data.append(v2_cdr(fake))
-        for t, raw in ((0, v2_cdr(r)),
-                       (1, m.estimate_marker_cdr(k, m.estimate_digest_of(k, r)))):
-            s.log.append(k), s.ti.append(t), s.data.append(raw)
-    assert upgrade("mem", s, 500.0) > 0
-    est = [m.f64_from_cdr(s.data[i]) for i in s.of(m.TOPIC_ESTIMATE)]
-    marks = [m.tick_marker_of(m.i64_from_cdr(s.data[i])) for i in s.of(m.TOPIC_ESTIMATE_TICK)]
-    assert len(marks) == len(rows) and len(est) == len(rows) + 1
-    assert est[2].tobytes() == fake.tobytes()  # foreign: left as it is, not vouched for
-    today = [e for e in est if e.size == m.ESTIMATE_SIZE]
-    assert np.array(today).tobytes() == np.array(
-        [legacy.v2_estimate_to_current(r) for r in rows]).tobytes()
-    assert [d for _k, d in marks] == [m.estimate_digest_of(k, e) for k, e in enumerate(today)]
