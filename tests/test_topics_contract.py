@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 import yaml
 
+from tests.helpers_wire import estimate_as_v2, estimate_read_as_v2, wire_estimates
+
 ROOT = Path(__file__).resolve().parents[1]
 CONTRACT = yaml.safe_load((ROOT / "msg_schemas" / "topics.yaml").read_text())
 
@@ -32,7 +34,7 @@ def test_contract_names_types_and_code_agree():
             m.TOPIC_INS_TICK, m.TOPIC_ESTIMATE_TICK, m.TOPIC_COMMAND_TICK,
             m.TOPIC_FREQUENCY_IN_USE}
     assert set(names) == code
-    assert CONTRACT["version"] == m.LAYOUT_VERSION == 2
+    assert CONTRACT["version"] == m.LAYOUT_VERSION == 3
     assert names["/flv/ins/rate"]["type"] == "geometry_msgs/msg/Vector3Stamped"
     assert names["/flv/controller/command"]["type"] == "geometry_msgs/msg/Vector3Stamped"
     allowed = ("std_msgs", "geometry_msgs", "rosgraph_msgs", "diagnostic_msgs",
@@ -154,7 +156,8 @@ def test_contract_publishers_are_the_registry_s():
 
 def test_truth_and_estimate_round_trip_bit_for_bit():
     from flv_ros import wire as m
-    from flv_ros.core.closed_loop import make_estimators
+    from flv_ros.core.estimation import EstimationStage
+    from flv_ros.core.ins import InsSample
     from flv_ros.core.plant import Plant
     from flv_ros.core.scenario import load_scenario
     from flv_ros.core.vehicle import load_vehicle
@@ -163,7 +166,7 @@ def test_truth_and_estimate_round_trip_bit_for_bit():
     v = load_vehicle()
     s = load_scenario(vehicle=v)
     plant = Plant(v, s)
-    ests = make_estimators(v, s.rate_hz)
+    stage = EstimationStage(v, s, s.rate_hz)
     rng = np.random.default_rng(0)
     for _ in range(300):
         truth = plant.step(rng.normal(0, 1e-3, 2))
@@ -171,10 +174,11 @@ def test_truth_and_estimate_round_trip_bit_for_bit():
         for f in ("rigid", "g", "g_dot", "omega", "sigma", "delta", "delta_rate", "wind"):
             assert np.array_equal(getattr(back, f), getattr(truth, f)), f
         assert (back.k, back.t, back.flight_time) == (truth.k, truth.t, truth.flight_time)
-        outs = [e.update(float(truth.rigid[i, 1])) for i, e in enumerate(ests)]
+        outs = stage.update(InsSample(k=truth.k, t=truth.t, rate=truth.rigid[:, 1].copy(),
+                                      angle=np.zeros(2)), k=truth.k)
         again = m.estimator_outputs_from(msgs.estimate_message(truth.t, outs))
         for a, b in zip(again, outs, strict=True):
-            for f in ("omega_hat", "amplitude", "lock", "snr_db"):
+            for f in ("omega_hat", "omega_subband", "amplitude", "lock", "snr_db", "acquired"):
                 assert np.array_equal(getattr(a, f), getattr(b, f)), f
     k = 123457
     ns = m.tick_to_stamp_ns(k, 500.0)
@@ -205,28 +209,6 @@ def test_frequency_in_use_round_trip_and_rclpy_bit_for_bit():
         assert msg.layout == msgs.frequency_in_use_message(k, t, list(w)).layout
 
 
-def _estimates(n: int = 200) -> list[np.ndarray]:
-    """Estimate data of ``n`` ticks of the estimators on a noisy plant (current layout)."""
-    from flv_ros import wire as m
-    from flv_ros.core.closed_loop import make_estimators
-    from flv_ros.core.plant import Plant
-    from flv_ros.core.scenario import load_scenario
-    from flv_ros.core.vehicle import load_vehicle
-
-    v = load_vehicle()
-    s = load_scenario(vehicle=v)
-    plant = Plant(v, s)
-    ests = make_estimators(v, s.rate_hz)
-    rng = np.random.default_rng(2)
-    out = []
-    for k in range(n):  # ticks 0..n-1
-        truth = plant.step(rng.normal(0, 1e-3, 2))
-        outs = [e.update(float(truth.rigid[i, 1]) + rng.normal(0, 1e-4))
-                for i, e in enumerate(ests)]
-        out.append(m.estimate_values(m.tick_time(k, s.rate_hz), outs))
-    return out
-
-
 def test_estimate_digest_binds_tick_time_and_every_value():
     """The estimator's marker digest verifies its own estimate and no change of one bit
     of the tick, the time or any value; an estimate of layout version 1 (digest at
@@ -234,7 +216,7 @@ def test_estimate_digest_binds_tick_time_and_every_value():
     from flv_ros import wire as m
     from flv_ros.wire import legacy
 
-    rows = _estimates()
+    rows = wire_estimates()
     for k, d in enumerate(rows):
         assert m.estimate_tick(d, 500.0) == k and not m.estimate_problem(d, 500.0)
         digest = m.estimate_digest_of(k, d)
@@ -256,78 +238,27 @@ def test_estimate_digest_binds_tick_time_and_every_value():
     off_grid = d.copy()
     off_grid[0] += 1e-4  # not the time of a tick
     assert m.estimate_problem(off_grid, 500.0) == "shape"
+    # layout version 2: (t) and 12 fields per plane, omega_hat the sub-band's
+    v2 = estimate_as_v2(d)
+    assert v2.size == legacy.V2_ESTIMATE_SIZE
+    assert legacy.v2_estimate_to_current(v2).tobytes() == estimate_read_as_v2(d).tobytes()
+    assert m.estimate_problem(v2, 500.0) == "shape"
+    assert not m.estimate_problem(v2, 500.0, legacy.V2_ESTIMATE_SIZE)
     # layout version 1: (t, k, digest) and 13 fields per plane (the 13th: rejected)
-    a = d[m.ESTIMATE_OFFSET:].reshape(2, m.NF_ESTIMATE)
+    a = v2[1:].reshape(2, legacy.V2_NF_ESTIMATE)
     v1 = np.concatenate([[d[0], float(k), 0.0],
                          np.column_stack([a, [3.0, 4.0]]).ravel()])
     v1[2] = m.estimate_digest(k, v1[0], v1[3:])
     assert v1.size == legacy.V1_ESTIMATE_SIZE and legacy.v1_estimate_verifies(v1)
-    assert legacy.v1_estimate_to_current(v1).tobytes() == d.tobytes()
+    assert legacy.v1_estimate_to_current(v1).tobytes() == estimate_read_as_v2(d).tobytes()
     v0 = np.delete(v1, 2)
     assert v0.size == legacy.V0_ESTIMATE_SIZE and not legacy.v1_estimate_verifies(v0)
-    assert legacy.v1_estimate_to_current(v0).tobytes() == d.tobytes()
+    assert legacy.v1_estimate_to_current(v0).tobytes() == estimate_read_as_v2(d).tobytes()
     bad = v1.copy()
     bad[5] += 1.0
     assert not legacy.v1_estimate_verifies(bad)
     with pytest.raises(ValueError, match="values"):
         m.estimator_outputs_from(d[:-2])
-
-
-def _bag(topics: dict) -> object:
-    """A :class:`BagData` of array topics: ``{topic: (msgtype, [data arrays])}``."""
-    from flv_ros.bags.reader import BagData, TopicData
-
-    out = {}
-    for name, (msgtype, msgs) in topics.items():
-        width = max(r.size for r in msgs)
-        cols = np.full((len(msgs), width), np.nan)
-        for i, r in enumerate(msgs):
-            cols[i, :r.size] = r
-        out[name] = TopicData(name=name, msgtype=msgtype, log_ns=np.arange(len(msgs)),
-                              fields={f"data[{i}]": cols[:, i] for i in range(width)})
-    return BagData(path=Path("mem"), storage="mcap", topics=out, custom_data={},
-                   duration_ns=0, start_ns=0, message_count=0)
-
-
-def test_bag_scoring_reads_estimates_of_both_layouts():
-    """``bags.verified.estimates``: a bag of layout version 2 takes each tick's first
-    estimate a ``/flv/estimator/tick`` marker vouches for (foreign ones of the same
-    tick, before it, or foreign markers are left out); a bag of version 1 (no marker
-    topics) is read in its own layout (the first estimate whose data[2] digest
-    verifies), converted to today's, bit for bit."""
-    from flv_ros import wire as m
-    from flv_ros.bags import verified
-
-    rows = _estimates(20)
-    f64, i64 = "std_msgs/msg/Float64MultiArray", "std_msgs/msg/Int64MultiArray"
-    msgs, marks = [], []
-    for k, r in enumerate(rows):
-        if k % 3 == 1:  # an intruder stamped with the tick, first, and a foreign marker
-            fake = r.copy()
-            fake[m.ESTIMATE_OFFSET:] = 1.0
-            msgs.append(fake)
-            marks.append(np.array([k, 12345]))
-        if k % 5 == 2:  # a version-1-width intruder
-            msgs.append(np.append(r, [0.0] * 4))
-        msgs.append(r)
-        marks.append(np.array([k, m.estimate_digest_of(k, r)]))
-    bag = _bag({m.TOPIC_ESTIMATE: (f64, msgs), m.TOPIC_ESTIMATE_TICK: (i64, marks),
-                m.TOPIC_COMMAND_TICK: (i64, [np.array([0, 0])])})
-    assert verified.layout_version(bag) == 2
-    got = verified.estimates(bag, len(rows), 500.0)
-    assert got.tobytes() == np.array(rows).tobytes()
-    v1 = []
-    for k, r in enumerate(rows):
-        a = r[m.ESTIMATE_OFFSET:].reshape(2, m.NF_ESTIMATE)
-        d = np.concatenate([[r[0], float(k), 0.0], np.column_stack([a, [0.0, 0.0]]).ravel()])
-        d[2] = m.estimate_digest(k, d[0], d[3:])
-        v1.append(d)
-    nodigest = v1[5].copy()
-    nodigest[2] = 5.0
-    bag = _bag({m.TOPIC_ESTIMATE: (f64, [*v1[:5], nodigest, *v1[5:]])})
-    assert verified.layout_version(bag) == 1
-    got = verified.estimates(bag, len(rows), 500.0)
-    assert got.tobytes() == np.array(rows).tobytes()
 
 
 def test_serialized_messages_are_rclpys_bit_for_bit():
@@ -340,7 +271,8 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
     from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension
 
     from flv_ros import wire as m
-    from flv_ros.core.closed_loop import make_estimators
+    from flv_ros.core.estimation import EstimationStage
+    from flv_ros.core.ins import InsSample
     from flv_ros.core.plant import Plant
     from flv_ros.core.scenario import load_scenario
     from flv_ros.core.vehicle import load_vehicle
@@ -372,7 +304,7 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
     v = load_vehicle()
     s = load_scenario(vehicle=v)
     plant = Plant(v, s)
-    ests = make_estimators(v, s.rate_hz)
+    stage = EstimationStage(v, s, s.rate_hz)
     for _ in range(50):
         truth = plant.step(rng.normal(0, 1e-3, 2))
         msg = deserialize_message(m.truth_cdr(truth), Float64MultiArray)
@@ -381,7 +313,8 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
         back = m.truth_from_message(m.f64_from_cdr(serialize_message(msgs.truth_message(truth))))
         for f in ("rigid", "g", "g_dot", "omega", "sigma", "delta", "delta_rate", "wind"):
             assert np.array_equal(getattr(back, f), getattr(truth, f)), f
-        outs = [e.update(float(truth.rigid[i, 1])) for i, e in enumerate(ests)]
+        outs = stage.update(InsSample(k=truth.k, t=truth.t, rate=truth.rigid[:, 1].copy(),
+                                      angle=np.zeros(2)), k=truth.k)
         raw = m.estimate_cdr_of(m.estimate_values(truth.t, outs))
         msg = deserialize_message(raw, Float64MultiArray)
         assert np.asarray(msg.data).tobytes() == m.estimate_values(truth.t, outs).tobytes()

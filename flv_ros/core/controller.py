@@ -36,16 +36,17 @@ import numpy as np
 
 from flv_ros.core.autopilot import AutopilotGains, design_gains
 from flv_ros.core.designs.classical import StreamingFilter, classical_design, resolved_gains
-from flv_ros.core.designs.oracle import ORACLE_DESIGN, true_estimates
+from flv_ros.core.designs.oracle import ORACLE_DESIGN, ORACLE_TRACKER, TrueEstimate, true_estimates
 from flv_ros.core.designs.robust import BlendedController, robust_table
 from flv_ros.core.errors import InputError
 from flv_ros.core.input_guard import InputGuard
 from flv_ros.core.ins import InsSample
 from flv_ros.core.notch import ADAPTIVE_NOTCH, FIXED_NOTCH, AdaptiveCentres, NotchPlane
 from flv_ros.core.scenario import Scenario
+from flv_ros.core.subband.tracker import TrackerState, track_tick
 from flv_ros.core.vehicle import PLANES, Vehicle, VehicleState
 from flv_ros.core.vibration import DEFAULT_DESIGN, ModelArrays, ProposedDesign
-from flv_ros.core.vibration.planes import ProposedKernel
+from flv_ros.core.vibration.planes import ProposedPlanes
 
 STALE_TIMEOUT_S = 0.02  # s without an accepted sample before the controller degrades
 FADE_S = 0.2  # s to fade the vibration components out (degraded) or back in
@@ -116,7 +117,8 @@ class NotchControl(VibrationControl):
 
 
 class AdaptiveNotchControl(NotchControl):
-    """``adaptive-notch``: the notches follow the estimator's locked omega_hat."""
+    """``adaptive-notch``: the notches follow the sub-band estimator's locked omega_hat
+    (``omega_subband`` of the tracked estimate)."""
 
     name = "adaptive-notch"
     needs_estimator = True
@@ -130,13 +132,16 @@ class AdaptiveNotchControl(NotchControl):
         self.nominal = [state.plane(p).omega for p in PLANES]
 
     def observe(self, plane: int, estimate: Any | None) -> None:
-        self.planes[plane].set_centres(self.centres[plane].centres(self.nominal[plane], estimate))
+        w, lock = (None, None) if estimate is None else (estimate.omega_subband, estimate.lock)
+        self.planes[plane].set_centres(self.centres[plane].centres(self.nominal[plane], w, lock))
 
 
 class ProposedControl(VibrationControl):
-    """``proposed``: model-based components at omega_hat, no filter in the feedback path.
+    """``proposed``: model-based components at the estimator's tracked frequency
+    (omega_hat of the tracked estimate, :mod:`flv_ros.core.estimation`), no filter in the
+    feedback path.
 
-    Both planes run as one :class:`~flv_ros.core.vibration.planes.ProposedKernel` over
+    Both planes run as one :class:`~flv_ros.core.vibration.planes.ProposedPlanes` over
     the plane axis (the Monte Carlo's kernel): the arithmetic of one plane at a time,
     with half the array operations per tick."""
 
@@ -146,31 +151,30 @@ class ProposedControl(VibrationControl):
 
     def __init__(self, vehicle: Vehicle, scenario: Scenario, *, rate_hz: float):
         super().__init__(vehicle, scenario, rate_hz=rate_hz)
-        self.kernel = ProposedKernel(self.design, 1.0 / rate_hz, vehicle.crossover_rad_s,
+        self.kernel = ProposedPlanes(self.design, 1.0 / rate_hz, vehicle.crossover_rad_s,
                                      lead=(len(PLANES),))
         self._u = np.zeros(2)
         self._dk = (np.zeros(2), np.zeros(2))
 
     def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
         models = [state.plane(name) for name in PLANES]
-        self.kernel.state.set_model(state.servo, ModelArrays.of(models, gains),
-                                    np.array([m.omega for m in models], dtype=float))
+        self.kernel.state.set_model(state.servo, ModelArrays.of(models, gains))
 
     def prepare(self, rates: tuple[float, float], estimates: Sequence[Any | None] | None
                 ) -> None:
         """Both planes' components; a tick without both planes' estimates (or before the
-        first model) only runs the high-pass and the first-lock record."""
+        first model) only runs the high-pass."""
         rate = np.array(rates, dtype=float)
         if (estimates is None or any(e is None for e in estimates)
                 or self.kernel.state.ma is None):
-            self.kernel.record(rate)
+            self.kernel.skip(rate)
             self._u = np.zeros(2)
             self._dk = (np.zeros(2), np.zeros(2))
             return
-        w_hat = np.array([e.omega_hat for e in estimates], dtype=float)
+        omega = np.array([e.omega_hat for e in estimates], dtype=float)
+        acquired = np.array([e.acquired for e in estimates], dtype=bool)
         lock = np.array([e.lock for e in estimates], dtype=bool)
-        snr = np.array([_snr_db(e) for e in estimates], dtype=float)
-        self._u, dk_theta, dk_q = self.kernel.step(rate, w_hat, lock, snr)
+        self._u, dk_theta, dk_q = self.kernel.step(rate, omega, acquired, lock)
         self._dk = (dk_theta, dk_q)
 
     def component(self, plane: int, rate: float, estimate: Any | None) -> float:
@@ -186,14 +190,9 @@ class ProposedControl(VibrationControl):
         return float(self._dk[0][plane]), float(self._dk[1][plane])
 
 
-def _snr_db(estimate: Any) -> np.ndarray:
-    """The estimate's band SNR (dB); absent: +inf, every locked sample passes the gate."""
-    snr = getattr(estimate, "snr_db", None)
-    return np.full(3, np.inf) if snr is None else np.asarray(snr, dtype=float)
-
-
 class OracleControl(ProposedControl):
-    """``oracle``: proposed fed the plant's true frequencies (:mod:`.designs.oracle`)."""
+    """``oracle``: proposed fed the plant's true frequencies through the tracker without
+    its correcting machinery (:mod:`.designs.oracle`), both planes in one call."""
 
     name = "oracle"
     needs_estimator = False
@@ -204,6 +203,7 @@ class OracleControl(ProposedControl):
         self._ticks = 0  # ticks with a command, the scenario time
         self._truth = ()
         self._plant_vehicle: Vehicle | None = None
+        self.tracker = TrackerState(ORACLE_TRACKER, 1.0 / rate_hz, lead=(len(PLANES),))
 
     def set_plant_vehicle(self, vehicle: Vehicle) -> None:
         """Take the truth from the plant's (dispersed) vehicle, as the batch oracle does."""
@@ -213,12 +213,18 @@ class OracleControl(ProposedControl):
         super().update_model(state, gains)
         pv = self._plant_vehicle
         self._state = state if pv is None else pv.at(state.t)
+        # the tracker's schedule is the model's, as the batch's
+        self.tracker.set_nominal(np.array([state.plane(n).omega for n in PLANES], dtype=float))
 
     def prepare(self, rates: tuple[float, float], estimates: Sequence[Any | None] | None
                 ) -> None:
         self._truth = true_estimates(self._state, self.scenario, self._ticks / self.rate_hz)
         self._ticks += 1
-        super().prepare(rates, self._truth)
+        w = np.array([t.omega_hat for t in self._truth], dtype=float)
+        lock = np.array([t.lock for t in self._truth], dtype=bool)
+        snr = np.array([t.snr_db for t in self._truth], dtype=float)
+        omega, acquired = track_tick(self.tracker, np.array(rates, dtype=float), w, lock, snr)
+        super().prepare(rates, [TrueEstimate(omega[p], acquired[p]) for p in range(len(PLANES))])
 
 
 class ClassicalControl(VibrationControl):

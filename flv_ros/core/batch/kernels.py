@@ -16,10 +16,11 @@ term, so a run equals its scalar run to rounding (vectorized libm, summation ord
   (:mod:`flv_ros.core.notch`), coefficients from :func:`flv_ros.core.filters.notch_coefficients`;
 * :class:`AdaptiveCentresKernel` -- the adaptive notch's centres: omega_hat while locked,
   else the held ratio times the nominal schedule, the nominal before a first lock;
-* :class:`~flv_ros.core.vibration.planes.ProposedKernel` -- the high-pass and
-  :func:`flv_ros.core.vibration.proposed_tick` on a
-  :class:`~flv_ros.core.vibration.ProposedState` with leading axes (the scalar
-  controller runs the same kernel over its two planes).
+* :class:`ProposedKernel` -- the estimator's frequency tracker
+  (:func:`flv_ros.core.subband.tracker.track_tick` on a
+  :class:`~flv_ros.core.subband.tracker.TrackerState`) and the proposed control
+  (:class:`~flv_ros.core.vibration.planes.ProposedPlanes`, the controller's own two-plane
+  kernel), with leading axes.
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ from flv_ros.core.filters import Biquad
 from flv_ros.core.metrics import plant_rate
 from flv_ros.core.noise import NOISE_BLOCK
 from flv_ros.core.scenario import Scenario
+from flv_ros.core.subband.tracker import TrackerDesign, TrackerState, track_tick
+from flv_ros.core.vibration import ProposedDesign, ProposedState
+from flv_ros.core.vibration.planes import ProposedPlanes
 
 
 @dataclass
@@ -182,3 +186,32 @@ class AdaptiveCentresKernel:
         self.held = np.where(lock, w_hat / nominal, self.held)
         return np.where(lock, w_hat, np.where(np.isnan(self.held), nominal,
                                               self.held * nominal))
+
+
+@dataclass
+class ProposedKernel:
+    """The tracker's state and the proposed control over (R, planes)."""
+
+    design: ProposedDesign
+    tracker_design: TrackerDesign
+    dt: float
+    omega_c: float
+    lead: tuple[int, int]
+    tracker: TrackerState = field(init=False)
+    control: ProposedPlanes = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.tracker = TrackerState(self.tracker_design, self.dt, lead=self.lead)
+        self.control = ProposedPlanes(self.design, self.dt, self.omega_c, self.lead)
+
+    @property
+    def state(self) -> ProposedState:
+        """The control's state."""
+        return self.control.state
+
+    def step(self, rate: np.ndarray, w_hat: np.ndarray, lock: np.ndarray, snr: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(vibration command, dK_theta, dK_q) answering the INS rate (R, planes), given
+        the sub-band estimate (w_hat, lock, snr) (R, planes, 3)."""
+        omega, acquired = track_tick(self.tracker, rate, w_hat, lock, snr)
+        return self.control.step(rate, omega, acquired, lock)
