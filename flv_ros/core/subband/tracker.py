@@ -211,7 +211,7 @@ def track_tick(st: TrackerState, rate: Any, w_hat: np.ndarray, lock: np.ndarray,
         grid = max(1, int(round(d.refine_every_s / dt)))
         first = first & (st.retry <= 0.5 * dt) & (st.bi % grid == 0)
         st.retry = np.maximum(st.retry - dt, 0.0)
-        if np.any(first):
+        if first.any():
             w_ref, line = refine_first_lock(st, w_hat, first)
             st.retry = np.where(first & ~line, d.refine_retry_s, st.retry)
             first = first & line
@@ -222,8 +222,11 @@ def track_tick(st: TrackerState, rate: Any, w_hat: np.ndarray, lock: np.ndarray,
     if fll_on:
         kf = dt / d.fll_tau_s
         listening = ~np.isnan(ratio) & (st.fll_wait <= 0.0)
-        step = np.where(listening, kf * (np.angle(st.fr) / dt) / nominal, 0.0)
-        held = np.clip(ratio + step, 1.0 - d.ratio_limit, 1.0 + d.ratio_limit)
+        fr = st.fr
+        # arg R (np.angle's own arctan2) and the clip as min(max()): the same numbers,
+        # fewer dispatches on these small arrays
+        step = np.where(listening, kf * (np.arctan2(fr.imag, fr.real) / dt) / nominal, 0.0)
+        held = np.minimum(np.maximum(ratio + step, 1.0 - d.ratio_limit), 1.0 + d.ratio_limit)
     else:
         held = ratio
     ratio = np.where(first, meas, np.where(good, ratio + k * (meas - ratio), held))
@@ -238,7 +241,8 @@ def track_tick(st: TrackerState, rate: Any, w_hat: np.ndarray, lock: np.ndarray,
         st.phi, _, v = demodulate(st.phi, omega, dt, x)
         # narrow discriminator around omega: the baseband rotates at omega_true - omega
         fw = st.fw
-        fw[:, first] = 0.0
+        if first.any():
+            fw[:, first] = 0.0
         af = 1.0 - np.exp(-d.fll_bandwidth_ratio * omega * dt)
         fw[0] = fw[0] + af * (v - fw[0])
         w2 = fw[1] + af * (fw[0] - fw[1])

@@ -248,8 +248,8 @@ def cached_gains(cache: GainCache | None, ma: ModelArrays, servo: Servo, omega: 
         c, a, leak = plane_gains_v(ma, servo, omega, acquired, dt, design, omega_c)
         return GainCache(omega.copy(), acquired.copy(), c, a, leak), c, a, leak
     og, ag = cache.omega, cache.acquired
-    moved = np.any((acquired != ag) | (np.abs(omega - og) > design.resolve_tol * og), axis=-1)
-    if not np.any(moved):
+    moved = ((acquired != ag) | (np.abs(omega - og) > design.resolve_tol * og)).any(axis=-1)
+    if not moved.any():
         return cache, cache.c, cache.a, cache.leak
     if omega.ndim == 1:
         c, a, leak = plane_gains_v(ma, servo, omega, acquired, dt, design, omega_c)
