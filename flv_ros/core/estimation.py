@@ -21,8 +21,6 @@ loop and the ROS estimator node both use this class, so they agree sample for sa
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from flv_ros.core.estimator import EstimatorOutput, SubbandEstimator, bands_from_table
@@ -99,8 +97,9 @@ class EstimationStage:
                                          np.array([o.lock for o in raw]),
                                          np.array([o.snr_db for o in raw]))
         omega.flags.writeable = acquired.flags.writeable = False  # as the sub-band's
-        self.outputs = [dataclasses.replace(o, omega_hat=omega[p], omega_subband=o.omega_hat,
-                                            acquired=acquired[p]) for p, o in enumerate(raw)]
+        # built directly: dataclasses.replace re-reads every field's definition
+        self.outputs = [EstimatorOutput(omega[p], o.amplitude, o.lock, o.snr_db, o.rejected,
+                                        o.omega_hat, acquired[p]) for p, o in enumerate(raw)]
         return self.outputs
 
     def _schedule(self, k: int) -> None:
