@@ -152,10 +152,9 @@ def estimate_values(sample_t: float, outs: Sequence[EstimatorOutput]) -> np.ndar
     amplitude, snr_db, lock, acquired) x 3 modes per plane]``."""
     out = np.empty(ESTIMATE_SIZE)
     out[0] = float(sample_t)
-    a = out[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
-    for i, o in enumerate(outs):
-        for q in ESTIMATE_QUANTITIES:
-            a[i, estimate_slice(q)] = getattr(o, q)
+    a = out[ESTIMATE_OFFSET:].reshape(2, len(ESTIMATE_QUANTITIES), 3)
+    for i, o in enumerate(outs):  # the order of ESTIMATE_QUANTITIES
+        a[i] = (o.omega_hat, o.omega_subband, o.amplitude, o.snr_db, o.lock, o.acquired)
     return out
 
 
@@ -203,17 +202,12 @@ def estimator_outputs_from(msg: Any) -> list[EstimatorOutput]:
     if d.flags.writeable:  # a message's own buffer: copy (a decoded one is read-only)
         d = d.copy()
         d.flags.writeable = False
-    a = d[ESTIMATE_OFFSET:].reshape(2, NF_ESTIMATE)
-    outs = []
-    for i in (0, 1):
-        q = {name: a[i, estimate_slice(name)] for name in ESTIMATE_QUANTITIES}
-        for name in ("lock", "acquired"):
-            q[name] = q[name] > 0.5
-            q[name].flags.writeable = False
-        outs.append(EstimatorOutput(q["omega_hat"], q["amplitude"], q["lock"], q["snr_db"],
-                                    rejected=0, omega_subband=q["omega_subband"],
-                                    acquired=q["acquired"]))
-    return outs
+    # rows of ESTIMATE_QUANTITIES: omega_hat, omega_subband, amplitude, snr_db, lock, acquired
+    a = d[ESTIMATE_OFFSET:].reshape(2, len(ESTIMATE_QUANTITIES), 3)
+    flags = a[:, 4:6] > 0.5  # (plane, lock/acquired, mode)
+    flags.flags.writeable = False
+    return [EstimatorOutput(a[i, 0], a[i, 2], flags[i, 0], a[i, 3], 0, a[i, 1], flags[i, 1])
+            for i in (0, 1)]
 
 
 # ------------------------------------------------------------------ controller frequency
