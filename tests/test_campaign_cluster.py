@@ -102,10 +102,9 @@ def test_worker_killed_mid_campaign_completes_identically(tmp_path, ref, cluster
     assert_identical(store.read(), ref)
 
 
-def _interrupt_after(out, more: int, sig: int, *extra: str) -> int | None:
+def _interrupt_after(out, more: int, sig: int, *extra: str) -> int:
     """Start the command-line client on the tiny campaign, send ``sig`` once ``more``
-    task files have been added to the store, wait for it; the runs then stored, or None
-    when the client had already finished the campaign (exit 0) before the signal landed."""
+    task files have been added to the store, wait for it; the runs then stored."""
     before = len(list(out.glob("runs/task-*.parquet")))
     cmd = [sys.executable, "-m", "flv_ros.tools.cli", "montecarlo", *TINY_ARGS,
            "--workers", "1", "--out", str(out), *extra]
@@ -117,8 +116,6 @@ def _interrupt_after(out, more: int, sig: int, *extra: str) -> int | None:
         time.sleep(0.05)
     p.send_signal(sig)
     _, err = p.communicate(timeout=120)
-    if p.returncode == 0 and Store(out).stored_runs() == TINY.n_runs:
-        return None  # the last tasks beat the signal: nothing was interrupted
     if sig == signal.SIGINT:  # Ctrl-C: the client says what is stored, exit 130
         assert p.returncode == 130 and "continue with --resume" in err, err[-2000:]
     else:
@@ -126,24 +123,14 @@ def _interrupt_after(out, more: int, sig: int, *extra: str) -> int | None:
     return Store(out).stored_runs()
 
 
-ATTEMPTS = 3  # the interrupted-client test's tries at landing its signals mid-campaign
-
-
 def test_interrupted_client_resumes_only_the_missing_runs(tmp_path, ref):
     """A client killed (SIGKILL) after one task, resumed and interrupted (Ctrl-C) after
-    one more, resumed to the end: each resume computes only the missing runs.  The
-    signals race the tasks (a loaded host can finish the campaign first): an attempt that
-    interrupted nothing is made again, at most ATTEMPTS times."""
-    for attempt in range(ATTEMPTS):
-        out = tmp_path / f"s{attempt}"
-        killed = _interrupt_after(out, 1, signal.SIGKILL)
-        stopped = None if killed is None else _interrupt_after(out, 1, signal.SIGINT,
-                                                               "--resume")
-        if stopped is not None:
-            break
-    else:
-        pytest.fail(f"no attempt of {ATTEMPTS} interrupted the campaign mid-way")
-    assert 4 <= killed < stopped < 20
+    one more, resumed to the end: each resume computes only the missing runs."""
+    out = tmp_path / "s"
+    killed = _interrupt_after(out, 1, signal.SIGKILL)
+    assert 4 <= killed < 20
+    stopped = _interrupt_after(out, 1, signal.SIGINT, "--resume")
+    assert killed < stopped < 20
     assert cli_main(["montecarlo", *TINY_ARGS, "--workers", "2", "--out", str(out),
                      "--resume"]) == 0
     s = json.loads((out / "montecarlo.json").read_text())
