@@ -102,14 +102,20 @@ def test_worker_killed_mid_campaign_completes_identically(tmp_path, ref, cluster
     assert_identical(store.read(), ref)
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _interrupt_after(out, more: int, sig: int, *extra: str) -> int:
     """Start the command-line client on the tiny campaign, send ``sig`` once ``more``
     task files have been added to the store, wait for it; the runs then stored."""
     before = len(list(out.glob("runs/task-*.parquet")))
     cmd = [sys.executable, "-m", "flv_ros.tools.cli", "montecarlo", *TINY_ARGS,
            "--workers", "1", "--out", str(out), *extra]
+    # SIGINT at its default in the client: a suite started in the background inherits
+    # it ignored, and Python then installs no KeyboardInterrupt handler
     p = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
+                         text=True, preexec_fn=_default_sigint)
     t0 = time.monotonic()
     while len(list(out.glob("runs/task-*.parquet"))) < before + more:
         assert p.poll() is None and time.monotonic() - t0 < 300, p.communicate()
