@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from flv_ros.core.autopilot import AutopilotGains, design_gains
-from flv_ros.core.designs.classical import StreamingFilter, classical_design, resolved_gains
+from flv_ros.core.designs.classical import StreamingFilter, classical_design, gain_corrections
 from flv_ros.core.designs.oracle import ORACLE_DESIGN, ORACLE_TRACKER, TrueEstimate, true_estimates
 from flv_ros.core.designs.robust import BlendedController, robust_table
 from flv_ros.core.errors import InputError
@@ -241,12 +241,7 @@ class ClassicalControl(VibrationControl):
         self._dk = [(0.0, 0.0), (0.0, 0.0)]
 
     def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
-        v = self.vehicle
-        for p, name in enumerate(PLANES):
-            g = resolved_gains(state.plane(name), state.servo, self.design,
-                               crossover_rad_s=v.crossover_rad_s,
-                               phase_margin_deg=v.phase_margin_deg)
-            self._dk[p] = (g.k_theta - gains[p].k_theta, g.k_q - gains[p].k_q)
+        self._dk = gain_corrections(state, gains, self.design, self.vehicle)
 
     def feedback(self, plane: int, rate: float, angle: float) -> tuple[float, float]:
         f_rate, f_angle = self.filters[plane]

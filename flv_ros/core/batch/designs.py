@@ -31,7 +31,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from flv_ros.core.autopilot import AutopilotGains
-from flv_ros.core.designs.classical import classical_design, resolved_gains
+from flv_ros.core.designs.classical import classical_design, gain_corrections
 from flv_ros.core.designs.robust import bracket, next_pair, robust_table
 from flv_ros.core.vehicle import PLANES, Vehicle, VehicleState
 
@@ -78,13 +78,9 @@ class ClassicalKernel:
 
     def update_model(self, state: VehicleState, gains: Sequence[AutopilotGains]) -> None:
         """dK per plane at a schedule refresh (``ClassicalControl.update_model``)."""
-        v = self.model
-        for p, name in enumerate(PLANES):
-            g = resolved_gains(state.plane(name), state.servo, self.design,
-                               crossover_rad_s=v.crossover_rad_s,
-                               phase_margin_deg=v.phase_margin_deg)
-            self.dk_theta[p] = g.k_theta - gains[p].k_theta
-            self.dk_q[p] = g.k_q - gains[p].k_q
+        for p, (dk_theta, dk_q) in enumerate(gain_corrections(state, gains, self.design,
+                                                              self.model)):
+            self.dk_theta[p], self.dk_q[p] = dk_theta, dk_q
 
     def feedback(self, rate: np.ndarray, angle: np.ndarray, theta_c: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:

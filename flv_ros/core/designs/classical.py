@@ -28,6 +28,7 @@ The result is cached per vehicle content hash (:mod:`.cache`).
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -48,7 +49,7 @@ from flv_ros.core.linear_loop import (
 )
 from flv_ros.core.requirements import Requirements, load_requirements
 from flv_ros.core.scenario import DEFAULT_RATE_HZ
-from flv_ros.core.vehicle import PlaneModel, Servo, Vehicle
+from flv_ros.core.vehicle import PLANES, PlaneModel, Servo, Vehicle, VehicleState
 
 VERSION = 3
 BOX = tuple(itertools.product((0.7, 1.3), (0.5, 2.0), (0.8, 1.2)))  # omega, zeta, sigma
@@ -89,6 +90,19 @@ def resolved_gains(model: PlaneModel, servo: Servo, design: ClassicalDesign, *,
     x = -np.exp(1j * np.radians(phase_margin_deg)) / (
         rigid_attitude_response(model, servo, s) * design.response(s))
     return AutopilotGains(k_theta=float(x.real), k_q=float(x.imag / crossover_rad_s))
+
+
+def gain_corrections(state: VehicleState, gains: Sequence[AutopilotGains],
+                     design: ClassicalDesign, vehicle: Vehicle) -> list[tuple[float, float]]:
+    """(dK_theta, dK_q) per plane (PLANES order): the rigid gains re-solved around the
+    filter (:func:`resolved_gains`) minus the autopilot's ``gains``."""
+    out = []
+    for p, name in enumerate(PLANES):
+        g = resolved_gains(state.plane(name), state.servo, design,
+                           crossover_rad_s=vehicle.crossover_rad_s,
+                           phase_margin_deg=vehicle.phase_margin_deg)
+        out.append((g.k_theta - gains[p].k_theta, g.k_q - gains[p].k_q))
+    return out
 
 
 def classical_controller_ss(model: PlaneModel, servo: Servo, design: ClassicalDesign,
