@@ -105,18 +105,45 @@ def test_foreign_message_on_dds_reaches_the_local_reader():
     assert [e for e in log if e[0] == "b"] == [("b", b"1"), ("b", b"1"), ("b", b"foreign")]
 
 
-def test_message_objects_and_topics_without_local_readers_go_to_dds():
+def test_message_objects_go_to_dds_and_unread_topics_are_not_written(monkeypatch):
+    monkeypatch.setattr(intra_process, "MATCHED_REFRESH_S", -1.0)  # ask DDS every time
     dds: list = []
+    outside = FakeSub("/z", lambda r: None)
     pub = FakePub("/diagnostics", dds, [])
-    sub = FakeSub("/diagnostics", lambda m: None, raw=False)  # not raw: not local
+    sub = FakeSub("/diagnostics", lambda m, info: None, raw=False)  # takes info: not local
     pub2 = FakePub("/z", dds, [])
     bus = IntraProcessBus(FakeExecutor())
     bus.add_nodes([_node(subs=[sub], pubs=[pub, pub2])])
     obj = object()
     pub.publish(obj)
+    pub2.publish(b"nobody reads this")
+    pub2._matched.append(outside)  # a reader appears on /z
     pub2.publish(b"raw")
     assert pub.written == [obj] and pub2.written == [b"raw"]
-    assert bus.local_deliveries == 0
+    assert bus.local_deliveries == 0 and bus.dds_writes == 1
+
+
+def test_message_object_readers_get_the_message_deserialized_and_drop_their_copies():
+    from rclpy.serialization import deserialize_message
+    from rosgraph_msgs.msg import Clock
+
+    from flv_ros.wire.cdr import clock_cdr
+
+    dds: list = []
+    got: list = []
+    sub = FakeSub("/clock", got.append, raw=False)
+    sub.msg_type = Clock
+    outside = FakeSub("/clock", lambda r: None)
+    pub = FakePub("/clock", dds, [sub, outside])
+    bus = IntraProcessBus(FakeExecutor())
+    bus.add_nodes([_node(subs=[sub]), _node(pubs=[pub])])
+    pub.publish(clock_cdr(1_500_000_002))
+    assert [(m.clock.sec, m.clock.nanosec) for m in got] == [(1, 500_000_002)]
+    for reader, raw in dds:  # the DDS copies: rclpy hands the local reader an object
+        reader.callback(raw if reader is outside else deserialize_message(raw, Clock))
+    assert len(got) == 1  # its own copy dropped
+    sub.callback(Clock())  # a foreign clock message still reaches it
+    assert len(got) == 2 and bus.dds_writes == 1
 
 
 def test_long_drain_yields_to_the_executor_and_resumes(monkeypatch):

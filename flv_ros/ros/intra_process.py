@@ -11,9 +11,13 @@ a reader outside them is matched::
 
 so ``ros2 topic echo``, a recorder, a capture or a monitor in another process see every
 message as before, and the graph's endpoints are the same DDS endpoints (``ros2 topic info``
-and the readiness handshake, which counts matched endpoints, are unchanged).  Messages
-published as message objects (``/diagnostics``) and messages from other processes (a
-foreign publisher, a restarted node) take the DDS path as before.
+and the readiness handshake, which counts matched endpoints, are unchanged).  A topic no
+reader is matched to at all (``/flv/plant/deflection`` with nobody echoing it) is not
+written.  A local reader that takes message objects (the ``/clock`` subscription of each
+node's rclpy time source, with ``use_sim_time``) gets the message deserialized, so the
+nodes' sim time advances in publish order with the tick instead of one DDS hop behind.
+Messages published as message objects (``/diagnostics``) and messages from other
+processes (a foreign publisher, a restarted node) take the DDS path as before.
 
 Two rules keep the delivery exact:
 
@@ -35,6 +39,7 @@ a tick.
 
 from __future__ import annotations
 
+import inspect
 from collections import deque
 from collections.abc import Callable, Iterable
 from time import perf_counter
@@ -49,11 +54,24 @@ MATCHED_REFRESH_S = 0.02
 
 
 class _LocalReader:
-    """A raw subscription of a composed node: local deliveries in, its DDS copies out."""
+    """A subscription of a composed node: local deliveries in, its DDS copies out.
+
+    A raw subscription's callback gets the bytes; any other (``msg_type`` known) gets
+    them deserialized, and its DDS copies are recognised by their serialized bytes.
+    """
 
     def __init__(self, subscription: Any) -> None:
         self.subscription = subscription
-        self.deliver: Callable[[bytes], None] = subscription.callback
+        self.callback: Callable[[Any], None] = subscription.callback
+        self.raw = bool(getattr(subscription, "raw", False))
+        if self.raw:
+            self.deliver: Callable[[bytes], None] = self.callback
+        else:
+            from rclpy.serialization import deserialize_message, serialize_message
+
+            msg_type, callback = subscription.msg_type, self.callback
+            self._serialize = serialize_message
+            self.deliver = lambda raw: callback(deserialize_message(raw, msg_type))
         self.pending: dict[bytes, int] = {}  # bytes written to DDS -> copies to drop
         subscription.callback = self._from_dds
 
@@ -63,17 +81,33 @@ class _LocalReader:
         if len(pending) > MAX_PENDING_COPIES:  # a copy DDS never delivered: forget it
             del pending[next(iter(pending))]
 
-    def _from_dds(self, raw: bytes) -> None:
-        n = self.pending.get(raw)
+    def _from_dds(self, msg: Any) -> None:
+        pending = self.pending
+        if not pending:
+            self.callback(msg)  # not ours: a foreign or restarted publisher's message
+            return
+        raw = msg if self.raw else self._serialize(msg)
+        n = pending.get(raw)
         if n is None:
-            self.deliver(raw)  # not ours: a foreign or restarted publisher's message
+            self.callback(msg)
         elif n > 1:
-            self.pending[raw] = n - 1
+            pending[raw] = n - 1
         else:
-            del self.pending[raw]
+            del pending[raw]
 
     def restore(self) -> None:
-        self.subscription.callback = self.deliver
+        self.subscription.callback = self.callback
+
+
+def _message_only(sub: Any) -> bool:
+    """``sub`` takes deserialized messages with a one-argument callback."""
+    if getattr(sub, "msg_type", None) is None:
+        return False
+    try:
+        inspect.signature(sub.callback).bind(object())
+    except TypeError:
+        return False
+    return True
 
 
 class IntraProcessBus:
@@ -96,9 +130,10 @@ class IntraProcessBus:
         self.dds_writes = 0  # serialized loop messages also written to DDS
 
     def add_node(self, node: Any) -> None:
-        """Make ``node``'s raw subscriptions local readers and its publishers local-first."""
+        """Make ``node``'s subscriptions local readers and its publishers local-first
+        (a callback that also takes the message info stays a plain DDS reader)."""
         for sub in node.subscriptions:
-            if getattr(sub, "raw", False):
+            if getattr(sub, "raw", False) or _message_only(sub):
                 self.readers.setdefault(sub.topic_name, []).append(_LocalReader(sub))
         for pub in node.publishers:
             self._wrap(pub)
@@ -115,7 +150,7 @@ class IntraProcessBus:
         matched = [0, -1.0]  # readers matched on DDS, when last asked (perf_counter s)
 
         def publish(msg: Any) -> None:
-            if not isinstance(msg, bytes) or not readers:
+            if not isinstance(msg, bytes):
                 dds_publish(msg)
                 return
             now = perf_counter()
@@ -126,9 +161,10 @@ class IntraProcessBus:
                 self.dds_writes += 1
                 for r in readers:
                     r.expect_copy(msg)
-            for r in readers:
-                queue.append((r.deliver, msg))
-            drain()
+            if readers:
+                for r in readers:
+                    queue.append((r.deliver, msg))
+                drain()
 
         pub.publish = publish  # the node's own publisher object, local-first
         self._wrapped.append(pub)
