@@ -67,11 +67,11 @@ class _LocalReader:
         if self.raw:
             self.deliver: Callable[[bytes], None] = self.callback
         else:
-            from rclpy.serialization import deserialize_message, serialize_message
+            from rclpy.serialization import serialize_message
 
-            msg_type, callback = subscription.msg_type, self.callback
+            decode, callback = _decoder(subscription.msg_type), self.callback
             self._serialize = serialize_message
-            self.deliver = lambda raw: callback(deserialize_message(raw, msg_type))
+            self.deliver = lambda raw: callback(decode(raw))
         self.pending: dict[bytes, int] = {}  # bytes written to DDS -> copies to drop
         subscription.callback = self._from_dds
 
@@ -97,6 +97,27 @@ class _LocalReader:
 
     def restore(self) -> None:
         self.subscription.callback = self.callback
+
+
+_DECODERS: dict[Any, Callable[[bytes], Any]] = {}
+
+
+def _decoder(msg_type: Any) -> Callable[[bytes], Any]:
+    """Deserializer of ``msg_type`` that decodes each published message once: the readers
+    of one publish share the message object (rclcpp's intra-process ``const`` message;
+    the rclpy time source only reads it)."""
+    if msg_type not in _DECODERS:
+        from rclpy.serialization import deserialize_message
+
+        last: list[Any] = [None, None]  # the bytes last decoded, their message
+
+        def decode(raw: bytes) -> Any:
+            if raw is not last[0]:
+                last[0], last[1] = raw, deserialize_message(raw, msg_type)
+            return last[1]
+
+        _DECODERS[msg_type] = decode
+    return _DECODERS[msg_type]
 
 
 def _message_only(sub: Any) -> bool:
