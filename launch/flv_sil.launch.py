@@ -11,7 +11,8 @@ Arguments:
 * ``duration_s``: simulated run length, s (0: the scenario's);
 * ``record`` / ``bag``: ``record:=true`` starts the recorder, writing the bag folder
   ``bag`` (must not exist; default ``flv_bag_<time>`` in the working directory); the plant
-  waits for it before tick 0;
+  waits for it before tick 0; with ``compose:=true`` it runs inside the ``graph`` process
+  (``graph --record``, its parameters in the override file's ``recorder:`` section);
 * ``params_file``: the nodes' parameter file (default: the packaged
   ``config/flv_ros.yaml``);
 * ``compose``: ``true`` runs the four nodes in one process (``graph``), same topics.
@@ -20,7 +21,8 @@ The run's values go to the nodes in a second, node-specific parameter file writt
 :class:`flv_ros.ros.bringup.Graph` (a plain ``parameters=[{...}]`` dict is a wildcard
 entry and loses against the file's ``plant:`` section: ``duration_s`` was ignored so).
 When the plant (or the composed process) exits, the launch shuts down by itself
-(the recorder closes its bag on the shutdown's SIGINT).
+(a separate recorder closes its bag on the shutdown's SIGINT; the in-process one has
+closed it before the process exits).
 """
 
 import os
@@ -58,24 +60,29 @@ def _nodes(context, *_args, **_kwargs):
         raise RuntimeError(f"duration_s: expected a number, got {arg('duration_s')!r}") from exc
     mode, params_file = arg("vibration_control"), arg("params_file")
     compose, record = arg("compose").lower() in TRUE, arg("record").lower() in TRUE
+    rec = None
+    if record:
+        bag = arg("bag") or f"flv_bag_{time.strftime('%Y%m%d-%H%M%S')}"
+        bag = str(check_output_path(bag, source="bag"))
+        rec = recorder_params(bag_dir=bag, timing=timing, vibration_control=mode,
+                              duration_s=duration, params_file=params_file)
+    # composed: the recorder is a node of the graph process (its recorder: section)
     graph = Graph(timing=timing, duration_s=duration, vibration_control=mode,
                   params_file=params_file, compose=compose,
-                  wait_for_extra=["recorder"] if record else [])
+                  wait_for_extra=["recorder"] if record else [],
+                  recorder=rec if compose else None)
     files = [str(graph.params_file), str(graph._override_file())]
     actions = []
     if compose:  # no name=: a node-name remap would rename all four nodes
-        main = Node(package="flv_ros", executable="graph", output="screen", parameters=files)
+        main = Node(package="flv_ros", executable="graph", output="screen", parameters=files,
+                    arguments=graph.node_args.get("graph", []))
         actions.append(main)
     else:
         for name in NODES:  # the plant waits for the others before tick 0
             actions.append(Node(package="flv_ros", executable=name, name=name,
                                 output="screen", parameters=files))
         main = actions[NODES.index("plant")]
-    if record:
-        bag = arg("bag") or f"flv_bag_{time.strftime('%Y%m%d-%H%M%S')}"
-        bag = str(check_output_path(bag, source="bag"))
-        rec = recorder_params(bag_dir=bag, timing=timing, vibration_control=mode,
-                              duration_s=duration, params_file=params_file)
+    if record and not compose:
         actions.insert(0, Node(package="flv_ros", executable="recorder", name="recorder",
                                output="screen", parameters=[rec]))
     actions.append(RegisterEventHandler(OnProcessExit(

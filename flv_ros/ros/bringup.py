@@ -3,7 +3,7 @@
 Used by ``flv-ros launch``, the main job, the graph tests and the graph benchmark.
 Every node runs as its own process (``python -m flv_ros.ros.<name>_node --ros-args ...``),
 or, composed, the four in one process (``python -m flv_ros.ros.graph_node``, named
-``graph``; it logs the plant's marks).
+``graph``; it logs the plant's marks), the recorder too with ``recorder=``.
 Start order is consumers first (controller, estimator, ins, plant), stop order is
 producers first (plant, ins, estimator, controller), each with SIGINT, then SIGTERM,
 then SIGKILL after a grace period.  FastDDS shared-memory files in ``/dev/shm`` that
@@ -158,6 +158,10 @@ class Graph:
     node_args : mapping
         ``{node: [args]}``: extra arguments after the node's module, before
         ``--ros-args`` (e.g. ``{"graph": ["--capture", FILE]}``).
+    recorder : mapping or None
+        Composed only: run the recorder inside the ``graph`` process (``--record``) with
+        these parameters (:func:`flv_ros.bags.launch_hook.recorder_params`), written to a
+        ``recorder:`` section of the override file; the plant waits for it.
     """
 
     def __init__(
@@ -169,6 +173,7 @@ class Graph:
         nodes: Sequence[str] = NODES, restarts: Sequence[tuple[float, str]] = (),
         wrappers: Mapping[str, Sequence[str]] | None = None, compose: bool = False,
         node_args: Mapping[str, Sequence[str]] | None = None,
+        recorder: Mapping[str, object] | None = None,
     ):
         self.timing = timing
         self.duration_s = float(duration_s)
@@ -191,6 +196,15 @@ class Graph:
             self.nodes = [COMPOSED]
         self.main = COMPOSED if self.compose else "plant"  # the process that logs the marks
         self.node_args = {k: list(v) for k, v in (node_args or {}).items()}
+        self.sections = list(NODES)  # of the override file
+        if recorder is not None:
+            if not self.compose:
+                raise GraphError("the in-process recorder needs the composed graph")
+            self.overrides["recorder"] = {**self.overrides.get("recorder", {}), **recorder}
+            self.node_args.setdefault(COMPOSED, []).append("--record")
+            if "recorder" not in self.wait_for_extra:
+                self.wait_for_extra.append("recorder")
+            self.sections.append("recorder")
         self.procs: dict[str, NodeProc] = {}
         self.shm_before = shm_files()
         self.up = threading.Event()
@@ -238,7 +252,7 @@ class Graph:
 
             import yaml
 
-            doc = {n: {"ros__parameters": self.node_overrides(n)} for n in NODES}
+            doc = {n: {"ros__parameters": self.node_overrides(n)} for n in self.sections}
             folder = self.log_dir or Path(tempfile.mkdtemp(prefix="flv_ros_launch_"))
             folder.mkdir(parents=True, exist_ok=True)
             path = folder / "launch_overrides.yaml"

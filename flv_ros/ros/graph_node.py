@@ -24,12 +24,25 @@ every message in tick order (a capture in another process can fall behind and lo
 messages beyond the queue depth), and its record (``rate_hz``, ``data``, ``arrival``,
 ``health``) is pickled to FILE when the run ends (written to ``FILE.part``, then
 renamed: no half-written file).  :func:`load_capture` reads it back.
+
+With ``--record`` (what ``flv-ros launch --compose --bag`` and ``scripts/run`` use) the
+:class:`~flv_ros.ros.recorder_node.RecorderNode` is one more node of the process, its
+parameters from the ``recorder:`` section of the params files (a ``-p`` would reach
+every node).  Its raw subscriptions are local readers of the bus, so recording writes
+none of the loop's messages to DDS (only ``/clock``, for rclpy's sim-time
+subscriptions).  A bad ``bag_path`` exits 2 before tick 0 (the plant waits for the
+recorder); at the end the loop nodes' final health goes out, the recorder takes
+everything (:func:`~flv_ros.ros.recorder_node.drain_and_finish`) and finishes the bag
+before any node is destroyed; a write failure stops the run and exits 1 with the
+recorder's one-line error.  The last line of the process, ``[graph] intra-process: ...``,
+gives the bus's local deliveries and its DDS writes per topic.
 """
 
 from __future__ import annotations
 
 import contextlib
 import gc
+import json
 import pickle
 import signal
 import sys
@@ -100,6 +113,7 @@ class ComposedGraph:
         self.extra = list(extra)
         self.executor = None
         self.bus: IntraProcessBus | None = None
+        self.nodes_reported = False
         try:
             for name in LOOP_NODES:
                 node = _node_class(name)()
@@ -116,6 +130,7 @@ class ComposedGraph:
         if self.plant.params.get("intra_process", True):
             self.bus = IntraProcessBus(self.executor)
             self.bus.add_nodes(self.nodes + self.extra)
+            self.bus.batched(self.plant, "publish_tick")  # a tick's messages in order
 
     def add(self, node: Any) -> None:
         """Spin an extra node (not destroyed here) with the loop."""
@@ -146,12 +161,27 @@ class ComposedGraph:
             return bad[0].exit_code
         return 128 + signum if signum else 0
 
-    def close(self) -> None:
-        """Final health reports, then destroy the loop nodes (before any shutdown)."""
+    def final_health(self) -> None:
+        """The loop nodes' last health reports (once; e.g. before the recorder ends)."""
         for node in self.nodes:
             if rclpy.ok() and hasattr(node, "publish_final_health"):
                 with contextlib.suppress(Exception):
                     node.publish_final_health()
+        self.nodes_reported = True
+
+    def bus_report(self) -> str:
+        """One line: the bus's local deliveries and DDS writes per topic (or that it is off)."""
+        if self.bus is None:
+            return "intra-process: off"
+        writes = json.dumps(self.bus.dds_writes_by_topic, sort_keys=True)
+        return (f"intra-process: {self.bus.local_deliveries} local deliveries, "
+                f"DDS writes {writes}")
+
+    def close(self) -> None:
+        """Final health reports (unless done), then destroy the loop nodes (before any
+        shutdown)."""
+        if not self.nodes_reported:
+            self.final_health()
         if self.bus is not None:
             self.bus.close()
             self.bus = None
@@ -194,24 +224,58 @@ def load_capture(path: str | Path) -> Any:
     return cap
 
 
-def _split_capture(argv: list[str]) -> tuple[list[str], Path | None]:
-    """``--capture FILE`` (before ``--ros-args``) out of ``argv``."""
+def _split_options(argv: list[str]) -> tuple[list[str], Path | None, bool]:
+    """``--capture FILE`` and ``--record`` (before ``--ros-args``) out of ``argv``."""
     end = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    record = "--record" in argv[:end]
+    if record:
+        argv = [a for i, a in enumerate(argv) if i >= end or a != "--record"]
+        end -= 1
     if "--capture" in argv[:end]:
         i = argv.index("--capture")
         if i + 1 >= end:
             raise InputError("expected a file name", source="--capture")
-        return argv[:i] + argv[i + 2:], Path(argv[i + 1])
-    return argv, None
+        return argv[:i] + argv[i + 2:], Path(argv[i + 1]), record
+    return argv, None, record
+
+
+def _start_recorder(graph: ComposedGraph, nodes: list[Any]) -> Any:
+    """The recorder, configured (a bad parameter raises before tick 0) and spun with the
+    loop; appended to ``nodes`` (destroyed by the caller)."""
+    from flv_ros.ros.recorder_node import RecorderNode
+
+    rec = RecorderNode()
+    nodes.append(rec)
+    rec.configure()
+    graph.add(rec)
+    return rec
+
+
+def _end_run(graph: ComposedGraph, rc: int, cap: Any, capture_path: Path | None, rec: Any,
+             signum: int) -> int:
+    """After the spin: final health, the capture saved, the bag finished; the status."""
+    graph.final_health()  # the bag's graph_diagnostics and the capture hold the last values
+    if cap is not None:
+        t_end = time.monotonic() + 0.2  # the plant's last /diagnostics report
+        while time.monotonic() < t_end:
+            graph.executor.spin_once(timeout_sec=0.02)
+        save_capture(cap, capture_path)
+    if rec is not None:
+        from flv_ros.ros.recorder_node import drain_and_finish
+
+        rec_rc = drain_and_finish(rec, graph.executor, signum)
+        rc = rec_rc or rc
+    print(f"[graph] {graph.bus_report()}", file=sys.stderr, flush=True)
+    return rc
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Console entry point: ``graph [--capture FILE] [--ros-args ...]``; returns the exit
-    status."""
+    """Console entry point: ``graph [--capture FILE] [--record] [--ros-args ...]``;
+    returns the exit status."""
     from rclpy.signals import SignalHandlerOptions
 
     try:
-        argv, capture_path = _split_capture(list(sys.argv if args is None else args))
+        argv, capture_path, record = _split_options(list(sys.argv if args is None else args))
     except InputError as exc:
         print(f"[graph] error: {exc}", file=sys.stderr, flush=True)
         return 2
@@ -222,7 +286,8 @@ def main(args: Sequence[str] | None = None) -> int:
         stop["signal"] = signum
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    graph = cap = None
+    graph = cap = rec = None
+    extra: list[Any] = []  # nodes of the process besides the loop (destroyed here)
     rc = 0
     try:
         graph = ComposedGraph()
@@ -231,25 +296,29 @@ def main(args: Sequence[str] | None = None) -> int:
 
             cap = Capture(rate_hz=graph.plant.rate_hz,
                           qos_depth=int(graph.plant.params["qos_depth"]))
+            extra.append(cap)
             graph.add(cap)
-        graph.spin(lambda: bool(stop["signal"]))
-        rc = graph.exit_code(stop["signal"])
-        if cap is not None:
-            t_end = time.monotonic() + 0.2  # the plant's last /diagnostics report
-            while time.monotonic() < t_end:
-                graph.executor.spin_once(timeout_sec=0.02)
-            save_capture(cap, capture_path)
+        if record:
+            rec = _start_recorder(graph, extra)
+        graph.spin(lambda: bool(stop["signal"]) or (rec is not None and rec.failed is not None))
+        rc = _end_run(graph, graph.exit_code(stop["signal"]), cap, capture_path, rec,
+                      stop["signal"])
     except InputError as exc:
         print(f"[graph] error: {exc}", file=sys.stderr, flush=True)
         rc = 2
     except Exception:
         traceback.print_exc()
+        if rec is not None:
+            from flv_ros.ros.recorder_node import close_writer
+
+            with contextlib.suppress(Exception):
+                close_writer(rec)
         rc = 1
     finally:
         if graph is not None:
             graph.close()
-        if cap is not None:
-            cap.destroy_node()
+        for node in extra:
+            node.destroy_node()
         rclpy.try_shutdown()
         for s, h in old.items():
             signal.signal(s, h)

@@ -27,6 +27,12 @@ Two rules keep the delivery exact:
   the outermost publish drains the queue (FIFO) for at most ``DRAIN_SLICE_S`` and then
   hands the rest to the executor as a task, so the nodes' timers, the parameter services
   and the spin loop's signal check keep running in a lockstep run that never waits.
+* **A step's messages in order.**  :meth:`IntraProcessBus.batched` wraps a function that
+  publishes several messages (the plant's tick: truth, ``/clock``, deflection) so that
+  all of them are queued before the first is delivered.  Otherwise the first publish of
+  a drain slice would run the whole loop, ticks ahead, before the step's next publish:
+  a local reader of ``/clock`` (the recorder) and the DDS ``/clock`` would see t_k after
+  t_k+1 ... t_k+6.
 
 What it saves (``scripts/bench graph``): per message, the DDS write and read and the
 executor's dispatch, about 15-30 us each on this machine, for the eleven loop messages of
@@ -92,8 +98,15 @@ class IntraProcessBus:
         self._draining = False
         self._scheduled = False
         self._wrapped: list[Any] = []
+        self._batched: list[tuple[Any, str]] = []
         self.local_deliveries = 0  # messages handed to a local reader
-        self.dds_writes = 0  # serialized loop messages also written to DDS
+        # serialized messages also written to DDS, per topic (an outside reader was matched)
+        self.dds_writes_by_topic: dict[str, int] = {}
+
+    @property
+    def dds_writes(self) -> int:
+        """Serialized messages with local readers also written to DDS, all topics."""
+        return sum(self.dds_writes_by_topic.values())
 
     def add_node(self, node: Any) -> None:
         """Make ``node``'s raw subscriptions local readers and its publishers local-first."""
@@ -108,10 +121,12 @@ class IntraProcessBus:
             self.add_node(node)
 
     def _wrap(self, pub: Any) -> None:
-        readers = self.readers.setdefault(pub.topic_name, [])
+        topic = pub.topic_name
+        readers = self.readers.setdefault(topic, [])
         dds_publish = pub.publish
         queue = self._queue
         drain = self.drain
+        writes = self.dds_writes_by_topic
         matched = [0, -1.0]  # readers matched on DDS, when last asked (perf_counter s)
 
         def publish(msg: Any) -> None:
@@ -123,7 +138,7 @@ class IntraProcessBus:
                 matched[0], matched[1] = pub.get_subscription_count(), now
             if matched[0] > len(readers):  # a reader outside the process
                 dds_publish(msg)
-                self.dds_writes += 1
+                writes[topic] = writes.get(topic, 0) + 1
                 for r in readers:
                     r.expect_copy(msg)
             for r in readers:
@@ -132,6 +147,27 @@ class IntraProcessBus:
 
         pub.publish = publish  # the node's own publisher object, local-first
         self._wrapped.append(pub)
+
+    def batched(self, owner: Any, name: str) -> None:
+        """Make ``owner.name()`` deliver its publishes after it returns, in order.
+
+        Inside a drain (nested) the call only queues anyway; called from outside, the
+        deliveries are held until it returns and then drained.
+        """
+        step = getattr(owner, name)
+
+        def call(*args: Any, **kwargs: Any) -> Any:
+            if self._draining:
+                return step(*args, **kwargs)
+            self._draining = True
+            try:
+                return step(*args, **kwargs)
+            finally:
+                self._draining = False
+                self.drain()
+
+        setattr(owner, name, call)
+        self._batched.append((owner, name))
 
     def drain(self) -> None:
         """Run the queued local deliveries (FIFO); the outermost call only."""
@@ -165,7 +201,9 @@ class IntraProcessBus:
         self._queue.clear()
         for pub in self._wrapped:
             pub.__dict__.pop("publish", None)
+        for owner, name in self._batched:
+            owner.__dict__.pop(name, None)
         for readers in self.readers.values():
             for r in readers:
                 r.restore()
-        self._wrapped, self.readers = [], {}
+        self._wrapped, self._batched, self.readers = [], [], {}

@@ -187,13 +187,15 @@ class PlantNode(FlvNode):
         if self.n_ticks == 0:
             self._finish()
             return
-        self._publish(self.plant.truth())
+        self.publish_tick(self.plant.truth())
         if not self.lockstep:
             self._t0_ns = self._steady.now().nanoseconds
             self.create_timer(1.0 / self.rate_hz, self._on_timer, clock=self._steady)
 
     # ------------------------------------------------------------ the loop
-    def _publish(self, truth) -> None:
+    def publish_tick(self, truth) -> None:
+        """Publish tick ``truth.k``: truth, ``/clock`` = t_k, deflection (the composed
+        graph delivers the three in this order, :meth:`IntraProcessBus.batched`)."""
         self.truth_pub.publish(m.truth_cdr(truth))  # the INS input first: it paces the loop
         ns = m.tick_to_stamp_ns(truth.k, self.rate_hz)
         self.clock_pub.publish(m.clock_cdr(ns))
@@ -210,7 +212,7 @@ class PlantNode(FlvNode):
         elif self.restarts and truth.k >= self.restarts[0][0]:
             self._start_hold(truth)
         else:
-            self._publish(truth)
+            self.publish_tick(truth)
 
     # ------------------------------------------------------------ node restart (lockstep)
     def _start_hold(self, truth) -> None:
@@ -263,7 +265,7 @@ class PlantNode(FlvNode):
         self.counters["restarts"] += 1
         self._t_last_cmd = now
         self.get_logger().info(f"{RESUME_MARK} at tick {self._held_truth.k} ({node} is back)")
-        self._publish(self._held_truth)
+        self.publish_tick(self._held_truth)
 
     def _stall_check(self) -> None:
         """Lockstep: a tick whose command never comes fails the run instead of hanging."""

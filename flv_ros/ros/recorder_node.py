@@ -9,15 +9,20 @@ What it does (see ``docs/bags.md``):
   as raw serialized messages (no deserialization), with deep keep-last queues; the QoS
   is the contract's (reliable, volatile by default), or for discovered topics the one
   compatible with the offer;
-* stamps each message with the node clock on receipt (sim time in lockstep: with
-  ``timing: lockstep`` the node turns ``use_sim_time`` on);
+* stamps each message with the node clock on receipt; in sim time (with ``timing:
+  lockstep`` the node turns ``use_sim_time`` on) with the latest ``/clock`` it recorded
+  itself, so stamps follow the order in which it received the messages (in the composed
+  graph the loop's messages come straight from the bus, ahead of rclpy's own ``/clock``
+  subscription, which is a DDS reader): a message of tick k is stamped t_k, or t_k-1
+  when it came before that tick's ``/clock`` (the plant's truth);
 * stores each topic's offered QoS profiles and RIHS01 type hash as the publishers report
   them (``get_publishers_info_by_topic``), and the run info of
   :mod:`flv_ros.bags.runinfo` (vehicle and scenario files, parameters,
   vibration-control mode, software version) in ``custom_data`` and on
   ``/flv/recorder/run_info``;
 * writes on a separate thread (:class:`flv_ros.bags.writer.BagWriter`); the bag is
-  finished (``metadata.yaml``) on SIGINT, SIGTERM and normal shutdown;
+  finished (``metadata.yaml``) on SIGINT, SIGTERM and normal shutdown
+  (:func:`drain_and_finish`, also what the composed graph runs with ``graph --record``);
 * refuses an existing or unwritable ``bag_path`` or a full disk before subscribing
   (exit 2); a write failure mid-run publishes an ERROR status on ``/diagnostics`` and
   exits 1, keeping what was written readable;
@@ -51,6 +56,7 @@ from flv_ros.core.errors import InputError
 from flv_ros.ros.params import COMMON_PARAMS, ParamSpec, declare_parameters
 from flv_ros.ros.qos import diagnostics_qos
 from flv_ros.ros.runner import run_node
+from flv_ros.wire.cdr import clock_ns_from_cdr
 
 NODE_NAME = "recorder"
 DIAG_NAME = f"flv_ros: {NODE_NAME}"
@@ -109,6 +115,7 @@ class RecorderNode(Node):
         self._diag_pub = None
         self._was_ready = False
         self._last_health = -1e18
+        self._clock_ns: int | None = None  # sim time: the latest /clock recorded
 
     # ------------------------------------------------------------------ set-up
     def configure(self) -> None:
@@ -203,6 +210,7 @@ class RecorderNode(Node):
         state = {"key": None}
         writer = self.writer
         now = self._now
+        sim_clock = topic == "/clock" and self.get_parameter("use_sim_time").value
 
         def first(data: bytes) -> None:
             # first message: the publishers exist, take their offered QoS and type hash
@@ -215,6 +223,10 @@ class RecorderNode(Node):
             writer.write(state["key"], now(), data)
 
         def callback(data: bytes) -> None:
+            if sim_clock:
+                ns = clock_ns_from_cdr(data)
+                if ns is not None:
+                    self._clock_ns = ns
             key = state["key"]
             if key is None:
                 first(data)
@@ -225,6 +237,8 @@ class RecorderNode(Node):
         self._subs[topic] = sub
 
     def _now(self) -> int:
+        if self._clock_ns is not None:
+            return self._clock_ns
         return self.get_clock().now().nanoseconds
 
     # ------------------------------------------------------------------ health
@@ -314,10 +328,10 @@ def _record_peers(node: RecorderNode) -> None:
                                               diagnostics_qos())
 
 
-def _drain_and_finish(node: RecorderNode, executor: Any, _signum: int) -> int:
+def drain_and_finish(node: RecorderNode, executor: Any, _signum: int = 0) -> int:
     """After the spin: take what DDS still holds (unless writing failed), finish the bag
     and report; the exit status (0 after a clean stop, signal included; 1 on a write
-    failure)."""
+    failure).  ``executor`` spins the recorder (its own, or the composed graph's)."""
     if node.failed is None:
         # take what DDS still holds for us: spin until quiet for 0.2 s (at most 3 s)
         t_end = time.monotonic() + 3.0
@@ -342,7 +356,7 @@ def _drain_and_finish(node: RecorderNode, executor: Any, _signum: int) -> int:
     return 0
 
 
-def _close_writer(node: RecorderNode) -> None:
+def close_writer(node: RecorderNode) -> None:
     """After a crash: finish what can be finished."""
     if node.writer is not None:
         node.writer.close()
@@ -351,7 +365,7 @@ def _close_writer(node: RecorderNode) -> None:
 def main(args: Sequence[str] | None = None) -> int:
     """Console entry point: ``recorder [--ros-args ...]``; returns the exit status."""
     return run_node(RecorderNode, args, done=lambda node: node.failed is not None,
-                    after_spin=_drain_and_finish, on_error=_close_writer)
+                    after_spin=drain_and_finish, on_error=close_writer)
 
 
 if __name__ == "__main__":

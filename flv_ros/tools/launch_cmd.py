@@ -16,7 +16,10 @@ time the summary also holds the late share, the overruns and the sensor-to-comma
 latency percentiles.  A capture missing any tick the plant ran (its own record) is not
 scored: the command exits 1 naming the ticks captured against the ticks run.  With ``--bag DIR`` the
 recorder (:mod:`flv_ros.bags.launch_hook`) records every topic of the contract into a
-bag at DIR; the plant waits for it before tick 0 and it is stopped after the graph.
+bag at DIR; the plant waits for it before tick 0.  Composed, the recorder is a node of
+the ``graph`` process (``graph --record``), so no loop message is written to DDS for it,
+and it finishes the bag before the process exits; with four processes it is its own
+process, stopped after the graph.
 
 Faults: the scenario's ``faults:`` act inside the nodes (INS, plant) exactly as offline;
 a ``node_restart`` fault is carried out here: the named node is killed (SIGKILL) at the
@@ -143,20 +146,25 @@ def launch(
         cap = Capture(rate_hz=cap_rate, qos_depth=depth)
         th, stop_spin, _ex = spin_in_thread(cap)
     extra = (["capture"] if capture else []) + (["recorder"] if bag_path else [])
+    run_kw = {"timing": timing, "duration": duration, "vibration_control": vibration_control,
+              "vehicle": vehicle, "scenario": scenario, "rate": rate}
+    in_process = None  # composed: the recorder is a node of the graph process
+    if bag_path is not None and compose:
+        from flv_ros.ros.bringup import default_params_file
+
+        in_process = _recorder_params(bag_path, params or default_params_file(), run_kw)
     graph = Graph(timing=timing, duration_s=duration or 0.0,
                   vibration_control=vibration_control, params_file=params,
                   overrides=overrides, log_dir=log_dir, echo=echo,
                   wait_for_extra=extra, env=env, restarts=restarts, wrappers=wrappers,
-                  compose=compose, node_args=node_args)
+                  compose=compose, node_args=node_args, recorder=in_process)
     stop = stop_event or threading.Event()
     result: dict[str, Any] = {"status": 0, "failed": [], "interrupted": False}
     t0 = time.perf_counter()
     rec = None
     try:
-        if bag_path is not None:
-            rec = _start_recorder(bag_path, graph, timing=timing, duration=duration,
-                                  vibration_control=vibration_control, vehicle=vehicle,
-                                  scenario=scenario, rate=rate, params=params)
+        if bag_path is not None and in_process is None:
+            rec = _start_recorder(graph, _recorder_params(bag_path, graph.params_file, run_kw))
         graph.start()
         try:
             graph.wait_up(start_timeout + 30.0)
@@ -189,6 +197,9 @@ def launch(
         result["status"] = 1
         result["failed"] = bad
         result["error"] = "exited with " + ", ".join(f"{n} {codes[n]}" for n in bad)
+        said = [x.strip() for x in graph.procs[graph.main].lines if "[recorder] error" in x]
+        if in_process is not None and said:  # the in-process recorder's one line
+            result.update(failed=["recorder"], error=said[-1])
     if graph.t_up is not None and graph.t_done is not None:
         result["run_wall_s"] = graph.t_done - graph.t_up
     result["removed_shm"] = graph.removed_shm
@@ -238,15 +249,23 @@ def node_restarts(scenario: str | None, vehicle: str | None) -> list[tuple[float
     return out
 
 
-def _start_recorder(bag: Path, graph: Any, **kw: Any) -> Any:
+def _recorder_params(bag: Path, params_file: str | Path | None, run_kw: dict[str, Any]
+                     ) -> dict[str, object]:
+    from flv_ros.bags.launch_hook import recorder_params
+
+    return recorder_params(
+        bag_dir=bag, timing=run_kw["timing"], vibration_control=run_kw["vibration_control"],
+        duration_s=run_kw["duration"], vehicle=run_kw["vehicle"], scenario=run_kw["scenario"],
+        rate_hz=run_kw["rate"], params_file=params_file)
+
+
+def _start_recorder(graph: Any, params: dict[str, object]) -> Any:
+    """The recorder as its own process (the 4-process graph)."""
     import subprocess
 
-    from flv_ros.bags.launch_hook import recorder_command, recorder_params
+    from flv_ros.bags.launch_hook import recorder_command
 
-    params = recorder_params(
-        bag_dir=bag, timing=kw["timing"], vibration_control=kw["vibration_control"],
-        duration_s=kw["duration"], vehicle=kw["vehicle"], scenario=kw["scenario"],
-        rate_hz=kw["rate"], params_file=graph.params_file)
+    bag = Path(str(params["bag_path"]))
     log = graph.log_dir / "recorder.log" if graph.log_dir else None
     if log is not None:
         log.parent.mkdir(parents=True, exist_ok=True)

@@ -106,6 +106,15 @@ def clock_cdr(ns: int) -> bytes:
     return _CLOCK.pack(_ENCAP_LE, sec, nanosec)
 
 
+def clock_ns_from_cdr(raw: bytes) -> int | None:
+    """The time (ns) of a little-endian serialized ``rosgraph_msgs/Clock``; None if it is
+    not one."""
+    if len(raw) != _CLOCK.size or raw[:2] != b"\x00\x01":
+        return None
+    _, sec, nanosec = _CLOCK.unpack(raw)
+    return sec * 1_000_000_000 + nanosec
+
+
 def _layout_cdr(layout: ArrayLayout) -> bytes:
     """CDR of a ``MultiArrayLayout`` (offsets relative to the start of the message)."""
     out = bytearray()
