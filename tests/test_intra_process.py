@@ -2,8 +2,10 @@
 for rclpy's publishers, subscriptions and executor (no ROS needed): local readers get
 every serialized message in publish order without recursion; DDS is written only while a
 reader outside the process is matched, and the local readers drop exactly their DDS
-copies while foreign messages still reach them; a long drain yields to the executor and
-resumes; closing restores the plain endpoints."""
+copies while foreign messages still reach them, and the DDS writes are counted per topic;
+a long drain yields to the executor and resumes; a batched step (the plant's tick) has its
+messages delivered in publish order even when a delivery runs the next step; closing
+restores the plain endpoints."""
 
 from __future__ import annotations
 
@@ -163,3 +165,45 @@ def test_every_local_reader_of_a_topic_gets_the_message(n):
     bus.add_nodes([_node(pubs=[pub]), _node(subs=subs)])
     pub.publish(b"m")
     assert got == [(i, b"m") for i in range(n)] and dds == []
+
+
+class _Stepper:
+    """The plant's tick, stand-in: ``step(k)`` publishes k on /t, then on /c; the local
+    reader of /t answers with ``step(k + 1)`` (the lockstep loop, inside the drain)."""
+
+    def __init__(self, bus: IntraProcessBus, ticks: int):
+        self.dds: list = []
+        self.clock: list[int] = []
+        sub_t = FakeSub("/t", lambda r: int(r) + 1 < ticks and self.step(int(r) + 1))
+        sub_c = FakeSub("/c", lambda r: self.clock.append(int(r)))
+        self.pub_t = FakePub("/t", self.dds, [sub_t])
+        self.pub_c = FakePub("/c", self.dds, [sub_c])
+        bus.add_nodes([_node(pubs=[self.pub_t, self.pub_c]), _node(subs=[sub_t, sub_c])])
+
+    def step(self, k: int) -> None:
+        self.pub_t.publish(str(k).encode())
+        self.pub_c.publish(str(k).encode())
+
+
+def test_a_batched_step_delivers_its_messages_in_tick_order():
+    bus = IntraProcessBus(FakeExecutor())
+    plain = _Stepper(bus, ticks=5)
+    plain.step(0)
+    # unbatched, the first publish runs the loop ahead: /c of tick 0 comes last
+    assert plain.clock == [1, 2, 3, 4, 0]
+    bus = IntraProcessBus(FakeExecutor())
+    s = _Stepper(bus, ticks=5)
+    bus.batched(s, "step")
+    s.step(0)
+    assert s.clock == [0, 1, 2, 3, 4] and s.dds == []
+    bus.close()
+    assert "step" not in vars(s)  # the class's method again
+    s.step(7)
+    assert s.clock == [0, 1, 2, 3, 4] and len(s.dds) == 2  # plain DDS after close
+
+
+def test_dds_writes_are_counted_per_topic():
+    bus, pub_a, _pub_b, dds, _log, _ex = _pipeline(outside=1)
+    for i in range(3):
+        pub_a.publish(str(i).encode())
+    assert bus.dds_writes_by_topic == {"/x": 3, "/y": 3} and bus.dds_writes == 6

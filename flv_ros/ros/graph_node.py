@@ -144,13 +144,30 @@ class ComposedGraph:
         return [n.get_name() for n in self.nodes if n.finished and n.exit_code != 0]
 
     def spin(self, stop: Callable[[], bool]) -> None:
-        """Spin until the plant is done, a node failed, or ``stop()`` is true."""
+        """Spin until the plant is done, a node failed, or ``stop()`` is true (looked at
+        every ``SPIN_CHECK_S`` by a steady timer: a lockstep loop keeps the executor busy,
+        and a busy EventsExecutor does not return at the spin's timeout)."""
+        from rclpy.clock import Clock, ClockType
+        from rclpy.task import Future
+
         # what exists now lives as long as the run: keep it out of full collections
         gc.collect()
         gc.freeze()
-        future = self.plant.done_future
-        while not stop() and not self.plant.finished and not self.failed() and rclpy.ok():
-            self.executor.spin_until_future_complete(future, timeout_sec=SPIN_CHECK_S)
+        halt = Future()
+
+        def check(*_: Any) -> None:
+            if not halt.done() and (stop() or self.plant.finished or self.failed()):
+                halt.set_result(True)
+
+        self.plant.done_future.add_done_callback(check)
+        timer = self.plant.create_timer(SPIN_CHECK_S, check,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+        try:
+            while not halt.done() and rclpy.ok():
+                self.executor.spin_until_future_complete(halt, timeout_sec=SPIN_CHECK_S)
+                check()
+        finally:
+            self.plant.destroy_timer(timer)
 
     def exit_code(self, signum: int = 0) -> int:
         """The plant's status when it finished, a failed node's, else 128 + signal."""

@@ -98,7 +98,7 @@ class IntraProcessBus:
         self._draining = False
         self._scheduled = False
         self._wrapped: list[Any] = []
-        self._batched: list[tuple[Any, str]] = []
+        self._batched: list[tuple[Any, str, Any]] = []
         self.local_deliveries = 0  # messages handed to a local reader
         # serialized messages also written to DDS, per topic (an outside reader was matched)
         self.dds_writes_by_topic: dict[str, int] = {}
@@ -166,8 +166,8 @@ class IntraProcessBus:
                 self._draining = False
                 self.drain()
 
+        self._batched.append((owner, name, owner.__dict__.get(name)))
         setattr(owner, name, call)
-        self._batched.append((owner, name))
 
     def drain(self) -> None:
         """Run the queued local deliveries (FIFO); the outermost call only."""
@@ -201,8 +201,11 @@ class IntraProcessBus:
         self._queue.clear()
         for pub in self._wrapped:
             pub.__dict__.pop("publish", None)
-        for owner, name in self._batched:
-            owner.__dict__.pop(name, None)
+        for owner, name, own in self._batched:  # the instance's own attribute, if any
+            if own is None:
+                owner.__dict__.pop(name, None)
+            else:
+                setattr(owner, name, own)
         for readers in self.readers.values():
             for r in readers:
                 r.restore()
