@@ -6,9 +6,10 @@ vibration-control mode registered (``proposed`` when it exists, else ``none``); 
 launching process captures the sample topics and scores them with the same code as
 ``flv-ros sim`` (:func:`flv_ros.tools.summary.summarize`).  Results go to
 ``runs/<timestamp>/`` (``summary.json``, ``timeseries.npz``, ``logs/``, and the rosbag2
-bag of the run in ``bag/`` recorded by the recorder node) and a short summary is
-printed.  A capture missing any tick the plant ran is not scored: exit 1, naming the
-ticks captured against the ticks run.  ``--offline`` runs ``flv-ros sim`` instead (no ROS needed).
+bag of the run in ``bag/`` recorded by the recorder node, inside the composed process, or
+as its own process with ``--processes``) and a short summary is printed.  A capture
+missing any tick the plant ran is not scored: exit 1, naming the ticks captured against
+the ticks run.  ``--offline`` runs ``flv-ros sim`` instead (no ROS needed).
 """
 
 from __future__ import annotations
