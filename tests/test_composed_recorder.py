@@ -55,7 +55,7 @@ def test_in_process_recorder_bag_equals_sim_and_no_loop_message_goes_to_dds(ros_
     assert res["exit_codes"] == {"graph": 0} and "recorder_rc" not in res  # one process
     lines = res["graph"].procs["graph"].lines
     _, writes = _bus_line(lines)
-    assert writes == {"/clock": n}, writes  # no loop message crossed DDS for the recorder
+    assert writes == {}, writes  # nothing outside the process reads: nothing crossed DDS
 
     m = subprocess.run([sys.executable, "-m", "flv_ros.tools.cli", "bag", "metrics", str(bag)],
                        capture_output=True, text=True, timeout=300)

@@ -19,7 +19,7 @@ nodes' sim time advances in publish order with the tick instead of one DDS hop b
 Messages published as message objects (``/diagnostics``) and messages from other
 processes (a foreign publisher, a restarted node) take the DDS path as before.
 
-Two rules keep the delivery exact:
+These rules keep the delivery exact:
 
 * **No duplicates.**  When a DDS write happens (an outside reader exists), the local
   readers, being matched DDS readers too, also get a DDS copy.  Each local reader
