@@ -29,8 +29,7 @@ With ``--record`` (what ``flv-ros launch --compose --bag`` and ``scripts/run`` u
 :class:`~flv_ros.ros.recorder_node.RecorderNode` is one more node of the process, its
 parameters from the ``recorder:`` section of the params files (a ``-p`` would reach
 every node).  Its raw subscriptions are local readers of the bus, so recording writes
-none of the loop's messages to DDS (only ``/clock``, for rclpy's sim-time
-subscriptions).  A bad ``bag_path`` exits 2 before tick 0 (the plant waits for the
+nothing to DDS.  A bad ``bag_path`` exits 2 before tick 0 (the plant waits for the
 recorder); at the end the loop nodes' final health goes out, the recorder takes
 everything (:func:`~flv_ros.ros.recorder_node.drain_and_finish`) and finishes the bag
 before any node is destroyed; a write failure stops the run and exits 1 with the
