@@ -218,6 +218,10 @@ def live(ros2, install, tmp_path_factory):
             yield out, desc
         finally:
             _stop(nodes)
+            # ``topic echo`` and ``param describe`` started the ros2 daemon of this
+            # domain: it would outlive the suite
+            subprocess.run([ros2, "daemon", "stop"], env=env, cwd=cwd, capture_output=True,
+                           timeout=60)
             clean_shm(before)
 
 
