@@ -16,7 +16,10 @@ each for the four node processes and for the composed graph (one process) in one
    (the same message types, counts and QoS per tick, the three tick markers included, no
    numerics) measured in the same run; targets: composed >= 3x real time and >= 5x the
    4-process rate; and the composed graph once more with every message through DDS
-   (plant parameter ``intra_process:=false``), the in-process bus's share.
+   (plant parameter ``intra_process:=false``), the in-process bus's share.  The offline
+   loop and the two graphs run ``--repeat`` times, interleaved, and print the median
+   with the range (a lockstep rate here varies by +-15 % from run to run); the ratios
+   are of the medians.
 """
 
 from __future__ import annotations
@@ -344,11 +347,22 @@ def bare_loop(n_ticks: int) -> float:
     return float(out.split("bare ticks/s")[1].split()[0])
 
 
+def _spread(values: list[float]) -> str:
+    """``median [min-max]`` of rates (just the value for one run); of an even count the
+    lower middle, the run whose figures are printed."""
+    med = sorted(values)[(len(values) - 1) // 2]
+    if len(values) == 1:
+        return f"{med:.0f}"
+    return f"{med:.0f} [{min(values):.0f}-{max(values):.0f}]"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="scripts/bench graph", description=__doc__)
     parser.add_argument("--duration", type=float, default=60.0, help="real-time window, s")
     parser.add_argument("--lockstep-duration", type=float, default=10.0,
                         help="simulated seconds of the lockstep runs")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="runs of each lockstep measurement (median and range)")
     parser.add_argument("--bare-node", nargs=2, metavar=("NAME", "TICKS"), help=argparse.SUPPRESS)
     parser.add_argument("--soak", type=float, default=None, metavar="S",
                         help="soak test instead: real time for S s with the recorder")
@@ -384,17 +398,25 @@ def main(argv: list[str] | None = None) -> int:
     n = int(args.lockstep_duration * RATE)
     bare = bare_loop(n)
     # the modes: the best one, and "none" (no estimator numerics: the transport's share)
+    if args.repeat < 1:
+        parser.error("--repeat: expected at least 1")
     for m_ in dict.fromkeys((mode, "none")):
-        off = offline_rate(args.lockstep_duration, m_)
-        print(f"offline loop ({m_}, the same numerics without ROS): {off:.0f} ticks/s, the "
-              "ceiling of any lockstep graph")
+        offline: list[float] = []
+        runs: dict[bool, list[tuple[float, dict[str, float]]]] = {False: [], True: []}
+        for _ in range(args.repeat):  # interleaved: a slow spell of the host hits all
+            offline.append(offline_rate(args.lockstep_duration, m_))
+            for compose in (False, True):
+                runs[compose].append(lockstep_graph(args.lockstep_duration, m_, compose))
+        print(f"offline loop ({m_}, the same numerics without ROS): {_spread(offline)} "
+              "ticks/s, the ceiling of any lockstep graph")
         rates = {}
         for compose, shape in ((False, "4 node processes"), (True, "composed, 1 process")):
-            rates[compose], cpu_tick = lockstep_graph(args.lockstep_duration, m_, compose)
-            print(f"lockstep, {shape} ({m_}): {rates[compose]:.0f} ticks/s = "
+            got = sorted(runs[compose], key=lambda r: r[0])
+            rates[compose], cpu_tick = got[(len(got) - 1) // 2]  # the median run
+            print(f"lockstep, {shape} ({m_}): {_spread([r for r, _ in got])} ticks/s = "
                   f"{rates[compose] / RATE:.2f}x real time; {rates[compose] / bare:.2f}x the "
                   f"bare 4-process loop ({bare:.0f} ticks/s)")
-            print("  lockstep CPU per tick (us, incl. shutdown): " + ", ".join(
+            print("  lockstep CPU per tick (us, incl. shutdown; the median run): " + ", ".join(
                 f"{k} {c:.0f}" for k, c in cpu_tick.items())
                 + f"; total {sum(cpu_tick.values()):.0f}")
         with tempfile.TemporaryDirectory() as tmp:
