@@ -368,6 +368,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="soak test instead: real time for S s with the recorder")
     parser.add_argument("--bag", default=None, help="soak: bag folder (default: a temp dir)")
     args = parser.parse_args(argv)
+    if args.repeat < 1:
+        parser.error("--repeat: expected at least 1")
     if args.soak:
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         from flv_ros.bench.soak import soak
@@ -398,8 +400,6 @@ def main(argv: list[str] | None = None) -> int:
     n = int(args.lockstep_duration * RATE)
     bare = bare_loop(n)
     # the modes: the best one, and "none" (no estimator numerics: the transport's share)
-    if args.repeat < 1:
-        parser.error("--repeat: expected at least 1")
     for m_ in dict.fromkeys((mode, "none")):
         offline: list[float] = []
         runs: dict[bool, list[tuple[float, dict[str, float]]]] = {False: [], True: []}
