@@ -40,7 +40,7 @@ def _complete_chunk_messages(path) -> dict[str, int]:
 
 
 def test_sigkill_midrun_then_recover(tmp_path, capsys):
-    env = T.ros_env(T.new_domain_id())  # UDP only: the killed process leaves no /dev/shm files
+    env = T.ros_env(T.new_domain_id())  # the files the killed process leaves: conftest
     bag = tmp_path / "bag"
     log = tmp_path / "recorder.log"
     rec = T.start_recorder(bag, env=env, params={"record_all": True, "flush_interval_s": 0.25},

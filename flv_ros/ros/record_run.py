@@ -31,7 +31,9 @@ def new_domain_id() -> int:
 
 def ros_env(domain_id: int, *, shm: bool = False, extra: Mapping[str, str] | None = None
             ) -> dict[str, str]:
-    """Environment of an isolated ROS process (UDP only unless ``shm``)."""
+    """Environment of an isolated ROS process (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``
+    unless ``shm``; with its localhost-only discovery rmw_fastrtps still opens
+    shared-memory ports)."""
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

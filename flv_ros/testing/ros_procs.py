@@ -1,8 +1,9 @@
 """Helpers for the recorder/bag/replay tests and benchmarks: isolated ROS processes.
 
 Every process started here gets its own ``ROS_DOMAIN_ID``, localhost-only discovery and
-the UDP transport only (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``), so a process a test kills
-leaves no Fast DDS shared-memory files in ``/dev/shm`` to clean up.
+``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``.  With localhost-only discovery rmw_fastrtps still
+opens shared-memory ports, so a process a test kills can leave Fast DDS files in
+``/dev/shm``: the graph tests remove them after each test (``tests/conftest.py``).
 """
 
 from __future__ import annotations
