@@ -11,10 +11,10 @@ What it does (see ``docs/bags.md``):
   compatible with the offer;
 * stamps each message with the node clock on receipt; in sim time (with ``timing:
   lockstep`` the node turns ``use_sim_time`` on) with the latest ``/clock`` it recorded
-  itself, so stamps follow the order in which it received the messages (in the composed
-  graph the loop's messages come straight from the bus, ahead of rclpy's own ``/clock``
-  subscription, which is a DDS reader): a message of tick k is stamped t_k, or t_k-1
-  when it came before that tick's ``/clock`` (the plant's truth);
+  itself, so stamps follow the order in which it received the messages (rclpy's own
+  best-effort ``/clock`` subscription is read by the executor on its own schedule): a
+  message of tick k is stamped t_k, or t_k-1 when it came before that tick's ``/clock``
+  (the plant's truth);
 * stores each topic's offered QoS profiles and RIHS01 type hash as the publishers report
   them (``get_publishers_info_by_topic``), and the run info of
   :mod:`flv_ros.bags.runinfo` (vehicle and scenario files, parameters,
