@@ -202,26 +202,36 @@ def track_tick(st: TrackerState, rate: Any, w_hat: np.ndarray, lock: np.ndarray,
     x = highpass_step(st.hp, st.h, rate)
     nominal = st.nominal
     ratio = st.ratio
-    meas = w_hat / nominal
-    first = lock & np.isnan(ratio)
+    never = np.isnan(ratio)
+    first = None  # no first lock this tick (the common case: no mask arithmetic)
     if st.buf.shape[-1]:
         _record(st, x)
+        retry = st.retry
+        st.retry = np.maximum(retry - dt, 0.0)
         # first-lock decisions only on a fixed grid of the record (every refine_every_s):
         # they then do not depend on the tick an estimate arrived at
-        grid = max(1, int(round(d.refine_every_s / dt)))
-        first = first & (st.retry <= 0.5 * dt) & (st.bi % grid == 0)
-        st.retry = np.maximum(st.retry - dt, 0.0)
-        if first.any():
-            w_ref, line = refine_first_lock(st, w_hat, first)
-            st.retry = np.where(first & ~line, d.refine_retry_s, st.retry)
-            first = first & line
-            meas = np.where(first, w_ref / nominal, meas)
-    good = lock & (snr >= d.snr_gate_db) & ~first
+        if st.bi % max(1, int(round(d.refine_every_s / dt))) == 0:
+            first = lock & never & (retry <= 0.5 * dt)
+    else:
+        first = lock & never
+    if first is not None and not first.any():
+        first = None
+    meas = w_hat / nominal
+    if first is not None and st.buf.shape[-1]:
+        w_ref, line = refine_first_lock(st, w_hat, first)
+        st.retry = np.where(first & ~line, d.refine_retry_s, st.retry)
+        first = first & line
+        meas = np.where(first, w_ref / nominal, meas)
+        if not first.any():
+            first = None
+    good = lock & (snr >= d.snr_gate_db)
+    if first is not None:
+        good &= ~first
     k = dt / d.ratio_tau_s if d.ratio_tau_s > 0 else 1.0
     fll_on = d.fll_bandwidth_ratio > 0.0
     if fll_on:
         kf = dt / d.fll_tau_s
-        listening = ~np.isnan(ratio) & (st.fll_wait <= 0.0)
+        listening = ~never & (st.fll_wait <= 0.0)
         fr = st.fr
         # arg R (np.angle's own arctan2) and the clip as min(max()): the same numbers,
         # fewer dispatches on these small arrays
@@ -229,11 +239,14 @@ def track_tick(st: TrackerState, rate: Any, w_hat: np.ndarray, lock: np.ndarray,
         held = np.minimum(np.maximum(ratio + step, 1.0 - d.ratio_limit), 1.0 + d.ratio_limit)
     else:
         held = ratio
-    ratio = np.where(first, meas, np.where(good, ratio + k * (meas - ratio), held))
+    ratio = np.where(good, ratio + k * (meas - ratio), held)
+    fll_wait = np.maximum(st.fll_wait - dt, 0.0)
+    if first is not None:
+        ratio = np.where(first, meas, ratio)
+        # the demodulation jumps to the first-lock frequency: the discriminator restarts
+        # empty and is not listened to until it has settled
+        fll_wait = np.where(first, d.fll_holdoff_s + d.fll_avg_s, fll_wait)
     acquired = ~np.isnan(ratio)
-    # the demodulation jumps to the first-lock frequency: the discriminator restarts
-    # empty and is not listened to until it has settled
-    fll_wait = np.where(first, d.fll_holdoff_s + d.fll_avg_s, np.maximum(st.fll_wait - dt, 0.0))
     st.fll_wait = fll_wait
     st.ratio = ratio
     omega = np.where(acquired, ratio * nominal, w_hat)
@@ -241,16 +254,17 @@ def track_tick(st: TrackerState, rate: Any, w_hat: np.ndarray, lock: np.ndarray,
         st.phi, _, v = demodulate(st.phi, omega, dt, x)
         # narrow discriminator around omega: the baseband rotates at omega_true - omega
         fw = st.fw
-        if first.any():
+        if first is not None:
             fw[:, first] = 0.0
+        f0, f1, f2 = fw
         af = 1.0 - np.exp(-d.fll_bandwidth_ratio * omega * dt)
-        fw[0] = fw[0] + af * (v - fw[0])
-        w2 = fw[1] + af * (fw[0] - fw[1])
+        f0 += af * (v - f0)
+        w2 = f1 + af * (f0 - f1)
         ka = dt / d.fll_avg_s
         st.fr = np.where(acquired & (fll_wait <= d.fll_avg_s),
-                         st.fr + ka * (w2 * fw[2].conj() - st.fr), 0.0)
-        fw[1] = w2
-        fw[2] = w2
+                         st.fr + ka * (w2 * f2.conj() - st.fr), 0.0)
+        f1[...] = w2
+        f2[...] = w2
     return omega, acquired
 
 
