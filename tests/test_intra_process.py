@@ -148,6 +148,25 @@ def test_message_object_readers_get_the_message_deserialized_and_drop_their_copi
     assert len(got) == 2 and bus.dds_writes == 1
 
 
+@pytest.mark.parametrize("ns", [0, 1, 999_999_999, 1_000_000_000, 1_500_000_002,
+                                (1 << 31) * 1_000_000_000 - 1])
+def test_the_bus_builds_clock_messages_as_rclpy_deserializes_them(ns):
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    from flv_ros.wire.cdr import clock_cdr
+
+    raw = clock_cdr(ns)
+    built = intra_process._decoder(Clock)(raw)
+    assert built == deserialize_message(raw, Clock)
+    assert serialize_message(built) == raw
+    # a big-endian clock (another publisher's encoding) takes rclpy's deserializer
+    big = b"\x00\x00\x00\x00" + (ns // 1_000_000_000).to_bytes(4, "big", signed=True) \
+        + (ns % 1_000_000_000).to_bytes(4, "big")
+    assert intra_process._clock_message(big) is None
+    assert intra_process._decoder(Clock)(big) == deserialize_message(big, Clock)
+
+
 def test_long_drain_yields_to_the_executor_and_resumes(monkeypatch):
     bus, pub_a, _pub_b, _dds, log, ex = _pipeline()
     clock = iter(range(1000))

@@ -14,8 +14,10 @@ message as before, and the graph's endpoints are the same DDS endpoints (``ros2 
 and the readiness handshake, which counts matched endpoints, are unchanged).  A topic no
 reader is matched to at all (``/flv/plant/deflection`` with nobody echoing it) is not
 written.  A local reader that takes message objects (the ``/clock`` subscription of each
-node's rclpy time source, with ``use_sim_time``) gets the message deserialized, so the
-nodes' sim time advances in publish order with the tick instead of one DDS hop behind.
+node's rclpy time source, with ``use_sim_time``) gets the message deserialized, once per
+publish for all of them (a ``Clock`` is built from its two fields, a third of the cost of
+rclpy's deserializer), so the nodes' sim time advances in publish order with the tick
+instead of one DDS hop behind.
 Messages published as message objects (``/diagnostics``) and messages from other
 processes (a foreign publisher, a restarted node) take the DDS path as before.
 
@@ -50,6 +52,8 @@ from collections import deque
 from collections.abc import Callable, Iterable
 from time import perf_counter
 from typing import Any
+
+from flv_ros.wire.cdr import clock_ns_from_cdr
 
 DRAIN_SLICE_S = 0.005  # longest stretch of local deliveries before yielding to the executor
 MAX_PENDING_COPIES = 4096  # DDS copies a local reader waits for at most (then forgets)
@@ -108,6 +112,28 @@ class _LocalReader:
 _DECODERS: dict[Any, Callable[[bytes], Any]] = {}
 
 
+def _clock_message(raw: bytes) -> Any:
+    """The ``rosgraph_msgs/Clock`` of a little-endian serialized one (None otherwise):
+    built from its two fields, a third of the cost of rclpy's generic deserializer."""
+    from builtin_interfaces.msg import Time
+    from rosgraph_msgs.msg import Clock
+
+    ns = clock_ns_from_cdr(raw)
+    if ns is None:
+        return None
+    sec, nanosec = divmod(ns, 1_000_000_000)
+    return Clock(clock=Time(sec=sec, nanosec=nanosec))
+
+
+# message types the bus builds itself (one per tick: the nodes' /clock time sources)
+_BUILDERS: dict[str, Callable[[bytes], Any]] = {"rosgraph_msgs/msg/Clock": _clock_message}
+
+
+def _type_name(msg_type: Any) -> str:
+    """``pkg/msg/Name`` of a message class."""
+    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
+
+
 def _decoder(msg_type: Any) -> Callable[[bytes], Any]:
     """Deserializer of ``msg_type`` that decodes each published message once: the readers
     of one publish share the message object (rclcpp's intra-process ``const`` message;
@@ -115,11 +141,14 @@ def _decoder(msg_type: Any) -> Callable[[bytes], Any]:
     if msg_type not in _DECODERS:
         from rclpy.serialization import deserialize_message
 
+        build = _BUILDERS.get(_type_name(msg_type))
         last: list[Any] = [None, None]  # the bytes last decoded, their message
 
         def decode(raw: bytes) -> Any:
             if raw is not last[0]:
-                last[0], last[1] = raw, deserialize_message(raw, msg_type)
+                msg = build(raw) if build is not None else None
+                last[0], last[1] = raw, (msg if msg is not None
+                                         else deserialize_message(raw, msg_type))
             return last[1]
 
         _DECODERS[msg_type] = decode
