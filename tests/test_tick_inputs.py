@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from flv_ros.wire.cdr import INS_MARKER_CODEC, v3_cdr
-from flv_ros.wire.markers import ins_marker_values
+from flv_ros.wire.markers import ins_marker_ints
 from flv_ros.wire.topics import tick_to_stamp_ns
 
 RATE = 500.0
@@ -26,7 +26,7 @@ def sample(s: int, pair) -> tuple[int, float, float, float]:
 
 def marker(k: int, s: int | None, rate=None, angle=None) -> tuple[int, int, int]:
     """(k, sample_k, digest) of the INS's marker ``k`` announcing samples stamped ``s``."""
-    return tuple(int(v) for v in ins_marker_values(k, s, rate, angle))
+    return ins_marker_ints(k, s, rate, angle)
 
 
 def _ins_stream(n: int, dropouts=(), latency: int = 0):

@@ -329,8 +329,8 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
     # the tick markers (Int64MultiArray): labelled layout and values as rclpy reads them
     for raw, layout, want in [
             (m.ins_marker_cdr(7, 6, (0.1, 0.2), (0.3, 0.4)), m.INS_MARKER_LAYOUT,
-             m.ins_marker_values(7, 6, (0.1, 0.2), (0.3, 0.4))),
-            (m.ins_marker_cdr(8, None), m.INS_MARKER_LAYOUT, m.ins_marker_values(8, None)),
+             m.ins_marker_ints(7, 6, (0.1, 0.2), (0.3, 0.4))),
+            (m.ins_marker_cdr(8, None), m.INS_MARKER_LAYOUT, m.ins_marker_ints(8, None)),
             (m.estimate_marker_cdr(9, 2**32 - 1), m.ESTIMATE_MARKER_LAYOUT, [9, 2**32 - 1]),
             (m.command_marker_cdr(2**40, 5), m.COMMAND_MARKER_LAYOUT, [2**40, 5])]:
         msg = deserialize_message(raw, Int64MultiArray)
@@ -340,6 +340,79 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
     assert m.ins_marker_of(m.i64_from_cdr(m.ins_marker_cdr(8, None)))[1] is None
     for bad in ([1, 2], [5, 6, 0], [-1, -1, 0], [5, -2, 0], [5, 4, 2**52]):
         assert m.ins_marker_of(np.array(bad)) is None, bad
+
+
+def test_codec_fast_paths_equal_the_generic_decoders():
+    """Each codec reads a message of exactly its prefix and length at the fixed offset
+    and sends anything else (another layout, a longer message, big endian) to the
+    generic decoder: every codec decoder gives what the generic one gives, a truncated
+    message is rejected by both, and ``pack`` gives ``encode``'s (rclpy's) bytes."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension
+
+    from flv_ros import wire as m
+    from flv_ros.wire.cdr import _typestore
+
+    rng = np.random.default_rng(3)
+    ts = _typestore()
+
+    def variants(raw: bytes, kind) -> list[bytes]:
+        """The codec's own message, a foreign layout, longer, truncated, big endian."""
+        msg = deserialize_message(raw, kind)
+        foreign = deserialize_message(raw, kind)
+        foreign.layout.dim = [MultiArrayDimension(label="foreign", size=len(msg.data),
+                                                  stride=len(msg.data))]
+        name = f"std_msgs/msg/{kind.__name__}"
+        cls, lay, dim = (ts.types[n] for n in (name, "std_msgs/msg/MultiArrayLayout",
+                                              "std_msgs/msg/MultiArrayDimension"))
+        big = ts.serialize_cdr(cls(layout=lay(dim=[dim(label="x", size=1, stride=1)],
+                                              data_offset=0),
+                                   data=np.asarray(msg.data, dtype=np.asarray(msg.data).dtype)),
+                               name, little_endian=False)
+        return [raw, serialize_message(foreign), raw + bytes(8), raw[:-1], raw[:-8],
+                bytes(big)]
+
+    floats = [(m.TRUTH_CODEC, rng.normal(size=m.TRUTH_SIZE)),
+              (m.ESTIMATE_CODEC, rng.normal(size=m.ESTIMATE_SIZE)),
+              (m.FREQUENCY_IN_USE_CODEC, rng.normal(size=m.FREQUENCY_IN_USE_SIZE))]
+    for codec, values in floats:
+        raw = codec.encode(values)
+        assert codec.pack(*values.tolist()) == raw
+        assert codec.unpack(raw) == tuple(values.tolist())
+        for i, v in enumerate(variants(raw, Float64MultiArray)):
+            got, want = codec.decode(v), m.f64_from_cdr(v)
+            assert (got is None) == (want is None) == (i in (3, 4)), i
+            if want is not None:
+                assert got.tobytes() == want.tobytes(), i
+                assert got.flags.writeable == want.flags.writeable, i
+            assert (codec.unpack(v) is None) == (i != 0), i
+    # (values, well formed): the INS's [k, sample_k, digest], the others' [k, digest]
+    markers = [(m.INS_MARKER_CODEC, [((7, 6, 2**51), True), ((8, -1, 5), True),
+                                     ((-1, -1, 0), False), ((5, -2, 0), False),
+                                     ((5, 6, 0), False), ((5, 4, 2**52), False),
+                                     ((2**62, 0, 1), True)]),
+               (m.ESTIMATE_MARKER_CODEC, [((9, 2**32 - 1), True), ((-1, 0), False),
+                                          ((0, -5), False), ((2**40, 0), True)]),
+               (m.COMMAND_MARKER_CODEC, [((9, 5), True), ((-3, 5), False), ((3, -5), False)])]
+    for codec, cases in markers:
+        for values, ok in cases:
+            raw = codec.encode(np.array(values))
+            assert codec.pack(*values) == raw
+            for i, v in enumerate(variants(raw, Int64MultiArray)):
+                d = m.i64_from_cdr(v)
+                assert (d is None) == (i in (3, 4)), i
+                if d is not None:
+                    assert codec.decode(v).tobytes() == d.tobytes(), i
+                if codec is m.INS_MARKER_CODEC:
+                    got, want = m.ins_marker_from_cdr(v), m.ins_marker_of(d)
+                else:
+                    got, want = m.tick_marker_from_cdr(v, codec), m.tick_marker_of(d)
+                assert got == want, (values, i)
+                assert (want is not None) == (ok and d is not None), (values, i)
+    # a marker of the other producer's layout still decodes (the generic path)
+    raw = m.command_marker_cdr(4, 7)
+    assert m.tick_marker_from_cdr(raw, m.ESTIMATE_MARKER_CODEC) == (4, 7)
+    assert m.ins_marker_from_cdr(raw) is None  # 2 values: not an INS marker
 
 
 def test_parameter_spec_refuses_with_name_and_range():

@@ -76,7 +76,7 @@ class InsNode(FlvNode):
         return ""
 
     def _on_truth(self, raw: bytes) -> None:
-        data = m.f64_from_cdr(raw)
+        data = m.TRUTH_CODEC.decode(raw)
         why = self._check(data)
         if why:
             self.counters[f"rejected_{why}"] += 1

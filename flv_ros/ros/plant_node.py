@@ -308,7 +308,7 @@ class PlantNode(FlvNode):
     def _on_marker(self, raw: bytes) -> None:
         if self.state not in ("running", "draining"):
             return
-        mk = m.tick_marker_of(m.i64_from_cdr(raw))
+        mk = m.tick_marker_from_cdr(raw, m.COMMAND_MARKER_CODEC)
         if mk is None or mk[0] > self.plant.k:  # malformed, or for a tick not yet due
             self.counters["foreign_markers"] += 1
             return

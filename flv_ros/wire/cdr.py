@@ -13,7 +13,10 @@ nanosec (uint32), frame_id (uint32 length incl. NUL, bytes, NUL), padding to 8, 
 x, y, z (float64).  ``Float64MultiArray``: dims (uint32 count, then per dim label,
 padding to 4, size, stride), data_offset (uint32), data length (uint32), padding to 8,
 the float64 data; ``Int64MultiArray`` (the tick markers, :mod:`flv_ros.wire.markers`)
-is the same with int64 data.
+is the same with int64 data.  The graph's own arrays (:class:`ArrayCodec`: one layout
+and length per topic) are a fixed prefix and the values, so their decoders read the
+values at that fixed offset (the markers as Python ints, with :mod:`struct`) and walk
+the layout only for a message of any other layout, length or encoding.
 """
 
 from __future__ import annotations
@@ -42,7 +45,11 @@ from flv_ros.wire.markers import (
     INS_MARKER_LAYOUT,
     INS_MARKER_SIZE,
     TICK_MARKER_SIZE,
-    ins_marker_values,
+    ins_marker_checked,
+    ins_marker_ints,
+    ins_marker_of,
+    tick_marker_checked,
+    tick_marker_of,
 )
 from flv_ros.wire.topics import FRAME_ID
 
@@ -130,16 +137,41 @@ def _layout_cdr(layout: ArrayLayout) -> bytes:
 
 class ArrayCodec:
     """Serialized ``Float64MultiArray`` (``dtype`` ``<f8``) or ``Int64MultiArray``
-    (``<i8``) messages of one layout and length."""
+    (``<i8``) messages of one layout and length.
+
+    Such a message is its fixed ``prefix`` (encapsulation, layout, length, padding) and
+    the values, so one of exactly this prefix and length is read at the fixed offset;
+    any other (another layout, length or encoding) goes through the generic decoder."""
 
     def __init__(self, layout: ArrayLayout, size: int, dtype: str = "<f8"):
         head = _layout_cdr(layout) + _U32.pack(size)
         self.prefix = _ENCAP_LE + head + b"\x00" * ((-len(head)) % 8)
         self.size = size
         self.dtype = dtype
+        self._values = struct.Struct(f"<{size}{'q' if dtype == '<i8' else 'd'}")
+        self._nbytes = len(self.prefix) + self._values.size
+        self._np_dtype = np.dtype(dtype)  # positional, not a string: frombuffer's fast call
 
     def encode(self, values: np.ndarray) -> bytes:
         return self.prefix + np.ascontiguousarray(values, dtype=self.dtype).tobytes()
+
+    def pack(self, *values: float) -> bytes:
+        """:meth:`encode` of ``size`` Python numbers (the same bytes, without numpy)."""
+        return self.prefix + self._values.pack(*values)
+
+    def _exact(self, raw: bytes) -> bool:
+        return len(raw) == self._nbytes and raw[:len(self.prefix)] == self.prefix
+
+    def decode(self, raw: bytes) -> np.ndarray | None:
+        """:func:`f64_from_cdr` (or :func:`i64_from_cdr`) of ``raw``."""
+        if self._exact(raw):
+            return np.frombuffer(raw, self._np_dtype, self.size, len(self.prefix))
+        return _array_from_cdr(raw, self.dtype)
+
+    def unpack(self, raw: bytes) -> tuple | None:
+        """The values as Python numbers if ``raw`` is exactly this codec's message, else
+        None (it may still be another well-formed one: :meth:`decode`)."""
+        return self._values.unpack_from(raw, len(self.prefix)) if self._exact(raw) else None
 
 
 _ARRAY_TYPES = {"<f8": "std_msgs/msg/Float64MultiArray", "<i8": "std_msgs/msg/Int64MultiArray"}
@@ -205,15 +237,29 @@ def frequency_in_use_cdr(k: int, t: float, omega_used) -> bytes:
 
 def ins_marker_cdr(k: int, sample_k: int | None, rate=None, angle=None) -> bytes:
     """Serialized ``/flv/ins/tick`` marker ``k``
-    (:func:`flv_ros.wire.markers.ins_marker_values`)."""
-    return INS_MARKER_CODEC.encode(ins_marker_values(k, sample_k, rate, angle))
+    (:func:`flv_ros.wire.markers.ins_marker_ints`)."""
+    return INS_MARKER_CODEC.pack(*ins_marker_ints(k, sample_k, rate, angle))
 
 
 def estimate_marker_cdr(k: int, digest: int) -> bytes:
     """Serialized ``/flv/estimator/tick`` marker: (tick ``k``, the estimate's digest)."""
-    return ESTIMATE_MARKER_CODEC.encode(np.array((k, digest), dtype=np.int64))
+    return ESTIMATE_MARKER_CODEC.pack(k, digest)
 
 
 def command_marker_cdr(k: int, digest: int) -> bytes:
     """Serialized ``/flv/controller/tick`` marker: (tick ``k``, the command's digest)."""
-    return COMMAND_MARKER_CODEC.encode(np.array((k, digest), dtype=np.int64))
+    return COMMAND_MARKER_CODEC.pack(k, digest)
+
+
+def ins_marker_from_cdr(raw: bytes) -> tuple[int, int | None, int] | None:
+    """:func:`flv_ros.wire.markers.ins_marker_of` of a serialized ``/flv/ins/tick``."""
+    v = INS_MARKER_CODEC.unpack(raw)
+    return ins_marker_of(i64_from_cdr(raw)) if v is None else ins_marker_checked(*v)
+
+
+def tick_marker_from_cdr(raw: bytes, codec: ArrayCodec) -> tuple[int, int] | None:
+    """:func:`flv_ros.wire.markers.tick_marker_of` of a serialized estimator or controller
+    marker (``codec``: the producer's, :data:`ESTIMATE_MARKER_CODEC` or
+    :data:`COMMAND_MARKER_CODEC`; a marker of another layout decodes too)."""
+    v = codec.unpack(raw)
+    return tick_marker_of(i64_from_cdr(raw)) if v is None else tick_marker_checked(*v)

@@ -47,31 +47,44 @@ MARKER_COLUMNS = {TOPIC_INS_TICK: ("k", "sample_k", "digest"),
 TICK_MARKER_SIZE = 2  # the estimator's and the controller's markers
 
 
-def ins_marker_values(k: int, sample_k: int | None, rate: Sequence[float] | None = None,
-                      angle: Sequence[float] | None = None) -> np.ndarray:
-    """``[k, sample_k, digest]`` of INS marker ``k`` announcing the (pitch, yaw) ``rate``
+def ins_marker_ints(k: int, sample_k: int | None, rate: Sequence[float] | None = None,
+                    angle: Sequence[float] | None = None) -> tuple[int, int, int]:
+    """``(k, sample_k, digest)`` of INS marker ``k`` announcing the (pitch, yaw) ``rate``
     and ``angle`` samples stamped ``sample_k`` (None: dropout, ``sample_k`` -1)."""
     if sample_k is None:
-        return np.array((k, -1, marker_digest(k, None)), dtype=np.int64)
-    return np.array((k, sample_k, marker_digest(k, sample_k, rate, angle)), dtype=np.int64)
+        return k, -1, marker_digest(k, None)
+    return k, sample_k, marker_digest(k, sample_k, rate, angle)
 
 
-def ins_marker_of(d: np.ndarray | None) -> tuple[int, int | None, int] | None:
-    """(tick, sample tick or None, digest) of an INS marker's data; None if malformed
-    (not 3 values, a negative tick, a sample tick not in [-1, k], a digest out of range)."""
-    if d is None or d.size != INS_MARKER_SIZE:
-        return None
-    k, s, z = (int(x) for x in d)
+def ins_marker_checked(k: int, s: int, z: int) -> tuple[int, int | None, int] | None:
+    """(tick, sample tick or None, digest) of an INS marker's three values; None if
+    malformed (a negative tick, a sample tick not in [-1, k], a digest out of range)."""
+    k, s, z = int(k), int(s), int(z)
     if k < 0 or not 0 <= z < MARKER_Z_MAX or not -1 <= s <= k:
         return None
     return k, (None if s < 0 else s), z
 
 
+def ins_marker_of(d: np.ndarray | None) -> tuple[int, int | None, int] | None:
+    """:func:`ins_marker_checked` of an INS marker's data; None if not 3 values."""
+    if d is None or d.size != INS_MARKER_SIZE:
+        return None
+    return ins_marker_checked(*d)
+
+
+def tick_marker_checked(k: int, z: int) -> tuple[int, int] | None:
+    """(tick, digest) of an estimator or controller marker's two values; None if one is
+    negative."""
+    if k < 0 or z < 0:
+        return None
+    return int(k), int(z)
+
+
 def tick_marker_of(d: np.ndarray | None) -> tuple[int, int] | None:
     """(tick, digest) of an estimator or controller marker's data; None if malformed."""
-    if d is None or d.size != TICK_MARKER_SIZE or d[0] < 0 or d[1] < 0:
+    if d is None or d.size != TICK_MARKER_SIZE:
         return None
-    return int(d[0]), int(d[1])
+    return tick_marker_checked(d[0], d[1])
 
 
 def marker_rows(data: Sequence[np.ndarray] | np.ndarray, size: int) -> np.ndarray:

@@ -13,10 +13,16 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-from flv_ros.wire.cdr import Stamped3, f64_from_cdr, i64_from_cdr, v3_from_cdr
+from flv_ros.wire.cdr import (
+    ESTIMATE_CODEC,
+    ESTIMATE_MARKER_CODEC,
+    Stamped3,
+    ins_marker_from_cdr,
+    tick_marker_from_cdr,
+    v3_from_cdr,
+)
 from flv_ros.wire.digest import angle_matches, marker_digest, rate_matches
 from flv_ros.wire.layouts import estimate_digest_of, estimate_problem, estimate_tick
-from flv_ros.wire.markers import ins_marker_of, tick_marker_of
 from flv_ros.wire.pair_join import PairJoin
 
 FUTURE_TICKS = 2  # a marker further ahead than this (beyond the tick due) is "future"
@@ -135,7 +141,7 @@ class TickInputs:
     # ------------------------------------------------------------ inputs
     def on_marker(self, raw: bytes) -> None:
         """A serialized ``/flv/ins/tick`` message."""
-        mk = ins_marker_of(i64_from_cdr(raw))
+        mk = ins_marker_from_cdr(raw)
         if mk is None:
             self._reject("shape")
             return
@@ -205,7 +211,7 @@ class TickInputs:
 
     def on_estimate(self, raw: bytes) -> None:
         """A serialized ``/flv/estimator/modes`` message (kept as its data array)."""
-        msg = f64_from_cdr(raw)
+        msg = ESTIMATE_CODEC.decode(raw)
         why = "shape" if msg is None else estimate_problem(msg, self.rate_hz)
         k = -1 if why else estimate_tick(msg, self.rate_hz)
         why = why or self._estimate_tick_problem(k)
@@ -216,7 +222,7 @@ class TickInputs:
 
     def on_estimate_marker(self, raw: bytes) -> None:
         """A serialized ``/flv/estimator/tick`` message."""
-        mk = tick_marker_of(i64_from_cdr(raw))
+        mk = tick_marker_from_cdr(raw, ESTIMATE_MARKER_CODEC)
         why = "shape" if mk is None else self._estimate_tick_problem(mk[0])
         if why:
             self._reject(why)
