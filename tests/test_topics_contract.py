@@ -185,6 +185,52 @@ def test_truth_and_estimate_round_trip_bit_for_bit():
     assert m.stamp_ns_to_tick(ns, 500.0) == k and m.tick_time(k, 500.0) == k * (1.0 / 500.0)
 
 
+def test_truth_data_puts_each_field_where_its_label_says():
+    """Each value of ``/flv/plant/truth`` is the truth's field its label names (checked
+    field by field, not through the codec's own index tables); the rebuilt truth owns
+    its values (a message changed afterwards does not change it) and the INS measures
+    it as the plant's own, bit for bit."""
+    from flv_ros import wire as m
+    from flv_ros.core.ins import Ins
+    from flv_ros.core.plant import Plant
+    from flv_ros.core.scenario import load_scenario
+    from flv_ros.core.vehicle import load_vehicle
+    from flv_ros.ros import messages as msgs
+
+    v = load_vehicle()
+    s = load_scenario(vehicle=v)
+    plant = Plant(v, s)
+    ins_a = Ins(s.sensor, seed=s.seed, faults=s.faults)
+    ins_b = Ins(s.sensor, seed=s.seed, faults=s.faults)
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        truth = plant.step(rng.normal(0, 1e-3, 2))
+        d = m.truth_values(truth)
+        assert d.tobytes() == np.array(m.truth_floats(truth)).tobytes()
+        assert d[:m.TRUTH_OFFSET].tolist() == [truth.t, truth.k, truth.flight_time]
+        for p in (0, 1):
+            row = d[m.TRUTH_OFFSET + p * m.NF_TRUTH:][:m.NF_TRUTH]
+            want = {"alpha": truth.rigid[p, 0], "q": truth.rigid[p, 1],
+                    "theta": truth.rigid[p, 2], "delta": truth.delta[p],
+                    "delta_rate": truth.delta_rate[p], "wind": truth.wind[p]}
+            for j in range(3):
+                want |= {f"g{j + 1}": truth.g[p, j], f"g{j + 1}_dot": truth.g_dot[p, j],
+                         f"omega{j + 1}": truth.omega[p, j], f"sigma{j + 1}": truth.sigma[p, j]}
+            assert row.tobytes() == np.array([want[f] for f in m.TRUTH_FIELDS]).tobytes()
+        msg = msgs.truth_message(truth)  # writeable data (rclpy's buffer)
+        back = m.truth_from_message(msg)
+        msg.data[m.TRUTH_OFFSET + 10] += 1.0  # omega2 of pitch
+        msg.data[m.TRUTH_OFFSET + 1] += 1.0  # q of pitch
+        for f in ("state", "omega", "sigma", "wind"):
+            assert getattr(back, f).tobytes() == getattr(truth, f).tobytes(), f
+        assert (back.k, back.t, back.flight_time) == (truth.k, truth.t, truth.flight_time)
+        decoded = m.truth_from_message(m.TRUTH_CODEC.decode(m.truth_cdr(truth)))
+        a, b = ins_a.measure(truth), ins_b.measure(decoded)
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert (a.k, a.floats()) == (b.k, b.floats())
+
+
 def test_frequency_in_use_round_trip_and_rclpy_bit_for_bit():
     """The controller's frequencies survive the message bit for bit; off (NaN in the core)
     travels as 0.0 (a finite message) and comes back as NaN; rclpy reads the node's CDR

@@ -36,8 +36,8 @@ from flv_ros.wire.layouts import (
     TRUTH_LAYOUT,
     TRUTH_SIZE,
     ArrayLayout,
-    frequency_in_use_values,
-    truth_values,
+    frequency_in_use_floats,
+    truth_floats,
 )
 from flv_ros.wire.markers import (
     COMMAND_MARKER_LAYOUT,
@@ -220,7 +220,7 @@ COMMAND_MARKER_CODEC = ArrayCodec(COMMAND_MARKER_LAYOUT, TICK_MARKER_SIZE, "<i8"
 
 def truth_cdr(truth) -> bytes:
     """Serialized ``/flv/plant/truth`` message of one tick."""
-    return TRUTH_CODEC.encode(truth_values(truth))
+    return TRUTH_CODEC.pack(*truth_floats(truth))
 
 
 def estimate_cdr_of(values: np.ndarray) -> bytes:
@@ -232,7 +232,7 @@ def estimate_cdr_of(values: np.ndarray) -> bytes:
 
 def frequency_in_use_cdr(k: int, t: float, omega_used) -> bytes:
     """Serialized ``/flv/controller/frequency_in_use`` message of tick ``k``."""
-    return FREQUENCY_IN_USE_CODEC.encode(frequency_in_use_values(k, t, omega_used))
+    return FREQUENCY_IN_USE_CODEC.pack(*frequency_in_use_floats(k, t, omega_used))
 
 
 def ins_marker_cdr(k: int, sample_k: int | None, rate=None, angle=None) -> bytes:

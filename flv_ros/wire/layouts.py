@@ -16,12 +16,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from operator import itemgetter
 from typing import Any
 
 import numpy as np
 
 from flv_ros.core.estimator import EstimatorOutput
-from flv_ros.core.plant import PlantTruth
+from flv_ros.core.plant import I_DELTA, I_DRATE, I_G, I_GDOT, I_Q, I_THETA, NX, PlantTruth
 from flv_ros.wire.digest import estimate_digest
 from flv_ros.wire.topics import TOPIC_ESTIMATE, TOPIC_FREQUENCY_IN_USE, TOPIC_TRUTH, tick_time
 
@@ -53,13 +54,18 @@ def array_data(msg: Any) -> np.ndarray:
     return np.asarray(d, dtype=float)
 
 
+def finite(d: np.ndarray) -> bool:
+    """``np.isfinite(d).all()``, at half the cost (the reduction's call is the dearer part)."""
+    return b"\x00" not in np.isfinite(d).tobytes()
+
+
 def array_problem(msg: Any, size: int) -> str:
     """Why a sample array (a message or its data) is unusable: ``shape`` (wrong length),
     ``nonfinite`` (NaN/Inf in the header or the values), or ``""`` when well formed."""
     d = array_data(msg)
     if d.size != size:
         return "shape"
-    if not np.isfinite(d).all():
+    if not finite(d):
         return "nonfinite"
     t, k = d[0], d[1]
     if k != math.floor(k) or k < 0 or t < 0:
@@ -84,35 +90,57 @@ TRUTH_LAYOUT = plane_layout(("t_k s", "k", "flight_time s"),
                             [f"{f} {u}" for f, u in zip(TRUTH_FIELDS, TRUTH_UNITS, strict=True)])
 
 
+def _truth_sources() -> tuple[list[int], list[int]]:
+    """Where each value of the truth's data comes from, as indices into its sources
+    ``[t, k, flight_time, state (2, NX; the plant's layout), omega (2, 3), sigma (2, 3),
+    wind (2)]`` flattened, and the data indices of the state's 2 NX values."""
+    state_col = {"alpha": 0, "q": I_Q, "theta": I_THETA, "delta": I_DELTA,
+                 "delta_rate": I_DRATE}
+    for j in range(3):
+        state_col[f"g{j + 1}"] = I_G.start + j
+        state_col[f"g{j + 1}_dot"] = I_GDOT.start + j
+    rest = TRUTH_OFFSET + 2 * NX  # omega, sigma, wind after the header and the state
+    order = list(range(TRUTH_OFFSET))
+    for p in range(2):
+        for f in TRUTH_FIELDS:
+            if f in state_col:
+                order.append(TRUTH_OFFSET + p * NX + state_col[f])
+            elif f == "wind":
+                order.append(rest + 12 + p)
+            else:  # omega1..3, sigma1..3
+                order.append(rest + 6 * f.startswith("sigma") + 3 * p + int(f[-1]) - 1)
+    return order, [order.index(TRUTH_OFFSET + i) for i in range(2 * NX)]
+
+
+_TRUTH_ORDER, _TRUTH_STATE_AT = _truth_sources()
+_truth_gather = itemgetter(*_TRUTH_ORDER)
+
+
+def truth_floats(truth: PlantTruth) -> tuple[float, ...]:
+    """The ``/flv/plant/truth`` data of one tick as Python floats (layout:
+    :data:`TRUTH_FIELDS`)."""
+    return _truth_gather([float(truth.t), float(truth.k), float(truth.flight_time),
+                          *truth.state.ravel().tolist(), *truth.omega.ravel().tolist(),
+                          *truth.sigma.ravel().tolist(), *truth.wind.tolist()])
+
+
 def truth_values(truth: PlantTruth) -> np.ndarray:
-    """The ``/flv/plant/truth`` data of one tick (layout: :data:`TRUTH_FIELDS`)."""
-    out = np.empty(TRUTH_SIZE)
-    out[0:TRUTH_OFFSET] = (float(truth.t), float(truth.k), float(truth.flight_time))
-    rows = out[TRUTH_OFFSET:].reshape(2, NF_TRUTH)
-    rows[:, 0:3] = truth.rigid
-    rows[:, 3:6] = truth.g
-    rows[:, 6:9] = truth.g_dot
-    rows[:, 9:12] = truth.omega
-    rows[:, 12:15] = truth.sigma
-    rows[:, 15] = truth.delta
-    rows[:, 16] = truth.delta_rate
-    rows[:, 17] = truth.wind
-    return out
+    """The ``/flv/plant/truth`` data of one tick (:func:`truth_floats` as an array)."""
+    return np.array(truth_floats(truth))
 
 
 def truth_from_message(msg: Any) -> PlantTruth:
     """Rebuild the :class:`PlantTruth` of a ``/flv/plant/truth`` message (or its data),
-    bit for bit."""
+    bit for bit (omega, sigma and wind read-only views of the data, the state a copy)."""
     d = array_data(msg)
     if d.size != TRUTH_SIZE:
         raise ValueError(f"truth message has {d.size} values, expected {TRUTH_SIZE}")
+    if d.flags.writeable:  # a message's own buffer: copy (a decoded one is read-only)
+        d = d.copy()
+        d.flags.writeable = False
     a = d[TRUTH_OFFSET:].reshape(2, NF_TRUTH)
-    return PlantTruth(
-        k=int(d[1]), t=float(d[0]), flight_time=float(d[2]),
-        rigid=a[:, 0:3].copy(), g=a[:, 3:6].copy(), g_dot=a[:, 6:9].copy(),
-        omega=a[:, 9:12].copy(), sigma=a[:, 12:15].copy(),
-        delta=a[:, 15].copy(), delta_rate=a[:, 16].copy(), wind=a[:, 17].copy(),
-    )
+    return PlantTruth.from_state(int(d[1]), float(d[0]), float(d[2]), d[_TRUTH_STATE_AT],
+                                 a[:, 9:12], a[:, 12:15], a[:, 17])
 
 
 # ------------------------------------------------------------------ estimator
@@ -152,9 +180,10 @@ def estimate_values(sample_t: float, outs: Sequence[EstimatorOutput]) -> np.ndar
     amplitude, snr_db, lock, acquired) x 3 modes per plane]``."""
     out = np.empty(ESTIMATE_SIZE)
     out[0] = float(sample_t)
-    a = out[ESTIMATE_OFFSET:].reshape(2, len(ESTIMATE_QUANTITIES), 3)
-    for i, o in enumerate(outs):  # the order of ESTIMATE_QUANTITIES
-        a[i] = (o.omega_hat, o.omega_subband, o.amplitude, o.snr_db, o.lock, o.acquired)
+    p, y = outs  # the order of ESTIMATE_QUANTITIES
+    np.concatenate((p.omega_hat, p.omega_subband, p.amplitude, p.snr_db, p.lock, p.acquired,
+                    y.omega_hat, y.omega_subband, y.amplitude, y.snr_db, y.lock, y.acquired),
+                   out=out[ESTIMATE_OFFSET:])
     return out
 
 
@@ -174,23 +203,32 @@ def estimate_tick(d: np.ndarray, rate_hz: float) -> int:
     return int(round(t * rate_hz)) if math.isfinite(t) and t >= 0 else -1
 
 
+def estimate_check(d: np.ndarray, rate_hz: float,
+                   size: int = ESTIMATE_SIZE) -> tuple[str, int]:
+    """(:func:`estimate_problem`, the estimate's tick or -1 if it has a problem)."""
+    if d.size != size:
+        return "shape", -1
+    if not finite(d):
+        return "nonfinite", -1
+    k = estimate_tick(d, rate_hz)
+    if k < 0 or d[0] != tick_time(k, rate_hz):
+        return "shape", -1
+    return "", k
+
+
 def estimate_problem(d: np.ndarray, rate_hz: float, size: int = ESTIMATE_SIZE) -> str:
     """Why an estimate's data is unusable: ``shape`` (not ``size`` values, or ``t`` not the
     time of a tick), ``nonfinite``, or ``""``."""
-    if d.size != size:
-        return "shape"
-    if not np.isfinite(d).all():
-        return "nonfinite"
-    k = estimate_tick(d, rate_hz)
-    if k < 0 or d[0] != tick_time(k, rate_hz):
-        return "shape"
-    return ""
+    return estimate_check(d, rate_hz, size)[0]
 
 
 def estimate_digest_of(k: int, d: np.ndarray) -> int:
     """The digest of tick ``k``'s estimate data ``d``, carried by /flv/estimator/tick:
     :func:`flv_ros.wire.digest.estimate_digest` of (k, t, the 36 values)."""
     return estimate_digest(int(k), float(d[0]), d[ESTIMATE_OFFSET:])
+
+
+_HALF = np.float64(0.5)  # a numpy scalar: the compare skips converting a Python float
 
 
 def estimator_outputs_from(msg: Any) -> list[EstimatorOutput]:
@@ -202,12 +240,13 @@ def estimator_outputs_from(msg: Any) -> list[EstimatorOutput]:
     if d.flags.writeable:  # a message's own buffer: copy (a decoded one is read-only)
         d = d.copy()
         d.flags.writeable = False
-    # rows of ESTIMATE_QUANTITIES: omega_hat, omega_subband, amplitude, snr_db, lock, acquired
-    a = d[ESTIMATE_OFFSET:].reshape(2, len(ESTIMATE_QUANTITIES), 3)
-    flags = a[:, 4:6] > 0.5  # (plane, lock/acquired, mode)
+    v = d[ESTIMATE_OFFSET:]
+    flags = v > _HALF  # every value (one contiguous compare); lock and acquired used
     flags.flags.writeable = False
-    return [EstimatorOutput(a[i, 0], a[i, 2], flags[i, 0], a[i, 3], 0, a[i, 1], flags[i, 1])
-            for i in (0, 1)]
+    # rows of ESTIMATE_QUANTITIES: omega_hat, omega_subband, amplitude, snr_db, lock, acquired
+    a, f = v.reshape(-1, 3), flags.reshape(-1, 3)
+    return [EstimatorOutput(a[j], a[j + 2], f[j + 4], a[j + 3], 0, a[j + 1], f[j + 5])
+            for j in (0, len(ESTIMATE_QUANTITIES))]
 
 
 # ------------------------------------------------------------------ controller frequency
@@ -225,14 +264,18 @@ FREQUENCY_IN_USE_LAYOUT = plane_layout(
     ("t_k s", "k"), [f"{f} rad/s (0: off)" for f in FREQUENCY_IN_USE_FIELDS])
 
 
+def frequency_in_use_floats(k: int, t: float,
+                            omega_used: Sequence[np.ndarray]) -> list[float]:
+    """The ``/flv/controller/frequency_in_use`` data of tick ``k`` as Python floats
+    (``omega_used``: per plane the (3,) frequencies, NaN = off, as
+    :meth:`VibrationControl.frequency_in_use`)."""
+    w = np.asarray(omega_used, dtype=float).reshape(2 * NF_FREQUENCY_IN_USE).tolist()
+    return [float(t), float(k), *[x if math.isfinite(x) else 0.0 for x in w]]
+
+
 def frequency_in_use_values(k: int, t: float, omega_used: Sequence[np.ndarray]) -> np.ndarray:
-    """The ``/flv/controller/frequency_in_use`` data of tick ``k`` (``omega_used``: per
-    plane the (3,) frequencies, NaN = off, as :meth:`VibrationControl.frequency_in_use`)."""
-    out = np.empty(FREQUENCY_IN_USE_SIZE)
-    out[0], out[1] = float(t), float(k)
-    w = np.asarray(omega_used, dtype=float).reshape(2, NF_FREQUENCY_IN_USE)
-    out[FREQUENCY_IN_USE_OFFSET:] = np.where(np.isfinite(w), w, 0.0).ravel()
-    return out
+    """:func:`frequency_in_use_floats` as an array."""
+    return np.array(frequency_in_use_floats(k, t, omega_used))
 
 
 def frequency_in_use_from(values: np.ndarray) -> np.ndarray:
