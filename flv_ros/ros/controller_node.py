@@ -124,7 +124,8 @@ class ControllerNode(FlvNode):
         if rate is not None:
             s = m.stamp_ns_to_tick(rate.ns, self.rate_hz)
             sample = InsSample(k=s, t=m.tick_time(s, self.rate_hz),
-                               rate=np.array((rate.y, rate.z)), angle=np.array((angle.y, angle.z)))
+                               rate=np.array((rate.y, rate.z)), angle=np.array((angle.y, angle.z)),
+                               values=(rate.y, rate.z, angle.y, angle.z))
         estimates = m.estimator_outputs_from(est) if est is not None else None
         u = self.controller.command(sample, estimates, k=k)
         u = (float(u[0]), float(u[1]))

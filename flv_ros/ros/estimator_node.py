@@ -77,7 +77,8 @@ class EstimatorNode(FlvNode):
         if rate is not None:
             s = m.stamp_ns_to_tick(rate.ns, self.rate_hz)
             sample = InsSample(k=s, t=m.tick_time(s, self.rate_hz),
-                               rate=np.array((rate.y, rate.z)), angle=ZERO2)
+                               rate=np.array((rate.y, rate.z)), angle=ZERO2,
+                               values=(rate.y, rate.z, 0.0, 0.0))
         outs = self.stage.update(sample, k=k)
         values = m.estimate_values(m.tick_time(k, self.rate_hz), outs)
         self.pub.publish(m.estimate_cdr_of(values))

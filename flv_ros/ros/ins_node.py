@@ -90,8 +90,8 @@ class InsNode(FlvNode):
             self.tick_pub.publish(m.ins_marker_cdr(k, None))
         else:
             s = sample.k
-            rate = (float(sample.rate[0]), float(sample.rate[1]))
-            angle = (float(sample.angle[0]), float(sample.angle[1]))
+            r0, r1, a0, a1 = sample.floats()
+            rate, angle = (r0, r1), (a0, a1)
             sample_ns = m.tick_to_stamp_ns(s, self.rate_hz)
             self.rate_pub.publish(m.v3_cdr(sample_ns, 0.0, *rate))
             self.angle_pub.publish(m.v3_cdr(sample_ns, 0.0, *angle))

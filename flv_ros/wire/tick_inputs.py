@@ -22,7 +22,7 @@ from flv_ros.wire.cdr import (
     v3_from_cdr,
 )
 from flv_ros.wire.digest import angle_matches, marker_digest, rate_matches
-from flv_ros.wire.layouts import estimate_digest_of, estimate_problem, estimate_tick
+from flv_ros.wire.layouts import estimate_check, estimate_digest_of
 from flv_ros.wire.pair_join import PairJoin
 
 FUTURE_TICKS = 2  # a marker further ahead than this (beyond the tick due) is "future"
@@ -92,9 +92,10 @@ class TickInputs:
         self._max = max_queue
         self._pending: dict[int, list[tuple[int | None, int]]] = {}  # tick -> markers
         self._ticks: list[int] = []  # the pending ticks, ascending
-        self._rates: deque = deque()
-        self._angles: deque = deque()
-        self._ests: deque = deque()
+        # the queued samples as (stamp tick, message), estimates as (tick, data)
+        self._rates: deque[tuple[int, Stamped3]] = deque()
+        self._angles: deque[tuple[int, Stamped3]] = deque()
+        self._ests: deque[tuple[int, Any]] = deque()
         # the join's memory, so a waiting head does not re-scan every pending tick
         # against the sample queues on every message (O(ticks x queue) per message, too
         # slow for a backlog of pending ticks, e.g. after a real-time INS restart):
@@ -170,7 +171,8 @@ class TickInputs:
             self.t_marker = self._now()
         self._pump()
 
-    def _sample(self, raw: bytes) -> Stamped3 | None:
+    def _sample(self, raw: bytes) -> tuple[int, Stamped3] | None:
+        """(stamp tick, message) of a sample that may be the INS's; None if not."""
         msg = v3_from_cdr(raw)
         if msg is None:
             self._reject("shape")
@@ -182,22 +184,22 @@ class TickInputs:
         if self.last_marker >= 0 and k > self._due() + self._horizon:
             self._reject("nonfinite" if not msg.finite() else "future")
             return None
-        return msg
+        return k, msg
 
     def on_rate(self, raw: bytes) -> None:
         """A serialized ``/flv/ins/rate`` message."""
-        msg = self._sample(raw)
-        if msg is not None:
-            self._put(self._rates, msg)
-            self._wake(msg)
+        sample = self._sample(raw)
+        if sample is not None:
+            self._put(self._rates, sample)
+            self._wake(sample[0])
             self._pump()
 
     def on_angle(self, raw: bytes) -> None:
         """A serialized ``/flv/ins/angle`` message."""
-        msg = self._sample(raw)
-        if msg is not None:
-            self._put(self._angles, msg)
-            self._wake(msg)
+        sample = self._sample(raw)
+        if sample is not None:
+            self._put(self._angles, sample)
+            self._wake(sample[0])
             self._pump()
 
     def _estimate_tick_problem(self, k: int) -> str:
@@ -212,8 +214,7 @@ class TickInputs:
     def on_estimate(self, raw: bytes) -> None:
         """A serialized ``/flv/estimator/modes`` message (kept as its data array)."""
         msg = ESTIMATE_CODEC.decode(raw)
-        why = "shape" if msg is None else estimate_problem(msg, self.rate_hz)
-        k = -1 if why else estimate_tick(msg, self.rate_hz)
+        why, k = ("shape", -1) if msg is None else estimate_check(msg, self.rate_hz)
         why = why or self._estimate_tick_problem(k)
         if why:
             self._reject(why)
@@ -236,19 +237,19 @@ class TickInputs:
         if self._estimate == "latest":
             self.latest_estimate, self._latest_k = est, k
             return
-        self._put(self._ests, est)
+        self._put(self._ests, (k, est))
         self._pump()
 
-    def _put(self, q: deque, msg: Any) -> None:
-        q.append(msg)
+    def _put(self, q: deque, item: tuple[int, Any]) -> None:
+        q.append(item)
         if len(q) > self._max:
             q.popleft()
             self.overflow += 1
             self._queue_gen += 1
 
-    def _wake(self, msg: Any) -> None:
+    def _wake(self, s: int) -> None:
         """A sample stamped s arrived: the ticks waiting for stamp s may verify now."""
-        for j in self._waiting.pop(_stamp_tick(msg, self.rate_hz), ()):
+        for j in self._waiting.pop(s, ()):
             self._unverified.discard(j)
 
     # ------------------------------------------------------------ the join
@@ -286,9 +287,8 @@ class TickInputs:
     def _find(self, q: deque, k: int, s: int, z: int, matches: Callable) -> int:
         """Index in ``q`` of the first message stamped ``s`` that matches digest ``z``
         of marker ``k``; -1 if none is queued."""
-        rate_hz = self.rate_hz
-        for i, msg in enumerate(q):
-            if _stamp_tick(msg, rate_hz) == s and matches(z, k, s, msg):
+        for i, (stamp, msg) in enumerate(q):
+            if stamp == s and matches(z, k, s, msg):
                 return i
         return -1
 
@@ -296,8 +296,7 @@ class TickInputs:
         """Drop the ``i`` messages queued before the one used (stamp ``s``), counted."""
         self._queue_gen += 1
         for _ in range(i):
-            bad = q.popleft()
-            k = _stamp_tick(bad, self.rate_hz)
+            k, bad = q.popleft()
             self._reject("nonfinite" if not bad.finite() else
                          "stale" if k < s else "future" if k > s else "unverified")
         q.popleft()
@@ -334,7 +333,7 @@ class TickInputs:
                 continue
             est = None
             if self._estimate == "join":
-                while self._ests and self._est_k(self._ests[0]) < k:
+                while self._ests and self._ests[0][0] < k:
                     self._ests.popleft()
                     self._reject("stale")
                 if not self._ests:
@@ -342,12 +341,12 @@ class TickInputs:
                         return
                     self.lost += 1  # produce the tick without an estimate
                     self._est_join.drop_through(k)
-                elif self._est_k(self._ests[0]) > k:  # cannot be ours (ours come in order)
+                elif self._ests[0][0] > k:  # cannot be ours (ours come in order)
                     self._ests.popleft()
                     self._reject("future")
                     continue
                 else:
-                    est = self._ests.popleft()
+                    est = self._ests.popleft()[1]
             elif self._estimate == "latest":
                 est = self.latest_estimate
             self._ticks.pop(0)
@@ -357,19 +356,16 @@ class TickInputs:
             self.foreign["unverified"] += len(cands) - 1  # the markers not used
             rate = angle = None
             if s is not None:
-                rate = self._rates[ir]
+                rate = self._rates[ir][1]
                 self._drop_before(self._rates, ir, s)
                 if self._use_angle:
-                    angle = self._angles[ia]
+                    angle = self._angles[ia][1]
                     self._drop_before(self._angles, ia, s)
                 self.last_sample = s
             if k <= self.last_tick:  # already produced (real-time watchdog): late input
                 continue
             self.last_tick = k
             self._cb(k, rate, angle, est)
-
-    def _est_k(self, est: Any) -> int:
-        return estimate_tick(est, self.rate_hz)
 
     def _stalled(self) -> bool:
         """The head tick waits in vain: ``MAX_PENDING`` later ticks have a marker that
