@@ -90,7 +90,7 @@ TRUTH_LAYOUT = plane_layout(("t_k s", "k", "flight_time s"),
                             [f"{f} {u}" for f, u in zip(TRUTH_FIELDS, TRUTH_UNITS, strict=True)])
 
 
-def _truth_sources() -> tuple[list[int], list[int]]:
+def _truth_sources() -> tuple[list[int], np.ndarray]:
     """Where each value of the truth's data comes from, as indices into its sources
     ``[t, k, flight_time, state (2, NX; the plant's layout), omega (2, 3), sigma (2, 3),
     wind (2)]`` flattened, and the data indices of the state's 2 NX values."""
@@ -109,7 +109,8 @@ def _truth_sources() -> tuple[list[int], list[int]]:
                 order.append(rest + 12 + p)
             else:  # omega1..3, sigma1..3
                 order.append(rest + 6 * f.startswith("sigma") + 3 * p + int(f[-1]) - 1)
-    return order, [order.index(TRUTH_OFFSET + i) for i in range(2 * NX)]
+    state_at = [order.index(TRUTH_OFFSET + i) for i in range(2 * NX)]
+    return order, np.array(state_at, dtype=np.intp)  # as an array: indexing with a list is slower
 
 
 _TRUTH_ORDER, _TRUTH_STATE_AT = _truth_sources()
