@@ -185,6 +185,52 @@ def test_truth_and_estimate_round_trip_bit_for_bit():
     assert m.stamp_ns_to_tick(ns, 500.0) == k and m.tick_time(k, 500.0) == k * (1.0 / 500.0)
 
 
+def test_truth_data_puts_each_field_where_its_label_says():
+    """Each value of ``/flv/plant/truth`` is the truth's field its label names (checked
+    field by field, not through the codec's own index tables); the rebuilt truth owns
+    its values (a message changed afterwards does not change it) and the INS measures
+    it as the plant's own, bit for bit."""
+    from flv_ros import wire as m
+    from flv_ros.core.ins import Ins
+    from flv_ros.core.plant import Plant
+    from flv_ros.core.scenario import load_scenario
+    from flv_ros.core.vehicle import load_vehicle
+    from flv_ros.ros import messages as msgs
+
+    v = load_vehicle()
+    s = load_scenario(vehicle=v)
+    plant = Plant(v, s)
+    ins_a = Ins(s.sensor, seed=s.seed, faults=s.faults)
+    ins_b = Ins(s.sensor, seed=s.seed, faults=s.faults)
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        truth = plant.step(rng.normal(0, 1e-3, 2))
+        d = m.truth_values(truth)
+        assert d.tobytes() == np.array(m.truth_floats(truth)).tobytes()
+        assert d[:m.TRUTH_OFFSET].tolist() == [truth.t, truth.k, truth.flight_time]
+        for p in (0, 1):
+            row = d[m.TRUTH_OFFSET + p * m.NF_TRUTH:][:m.NF_TRUTH]
+            want = {"alpha": truth.rigid[p, 0], "q": truth.rigid[p, 1],
+                    "theta": truth.rigid[p, 2], "delta": truth.delta[p],
+                    "delta_rate": truth.delta_rate[p], "wind": truth.wind[p]}
+            for j in range(3):
+                want |= {f"g{j + 1}": truth.g[p, j], f"g{j + 1}_dot": truth.g_dot[p, j],
+                         f"omega{j + 1}": truth.omega[p, j], f"sigma{j + 1}": truth.sigma[p, j]}
+            assert row.tobytes() == np.array([want[f] for f in m.TRUTH_FIELDS]).tobytes()
+        msg = msgs.truth_message(truth)  # writeable data (rclpy's buffer)
+        back = m.truth_from_message(msg)
+        msg.data[m.TRUTH_OFFSET + 10] += 1.0  # omega2 of pitch
+        msg.data[m.TRUTH_OFFSET + 1] += 1.0  # q of pitch
+        for f in ("state", "omega", "sigma", "wind"):
+            assert getattr(back, f).tobytes() == getattr(truth, f).tobytes(), f
+        assert (back.k, back.t, back.flight_time) == (truth.k, truth.t, truth.flight_time)
+        decoded = m.truth_from_message(m.TRUTH_CODEC.decode(m.truth_cdr(truth)))
+        a, b = ins_a.measure(truth), ins_b.measure(decoded)
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert (a.k, a.floats()) == (b.k, b.floats())
+
+
 def test_frequency_in_use_round_trip_and_rclpy_bit_for_bit():
     """The controller's frequencies survive the message bit for bit; off (NaN in the core)
     travels as 0.0 (a finite message) and comes back as NaN; rclpy reads the node's CDR
@@ -329,8 +375,8 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
     # the tick markers (Int64MultiArray): labelled layout and values as rclpy reads them
     for raw, layout, want in [
             (m.ins_marker_cdr(7, 6, (0.1, 0.2), (0.3, 0.4)), m.INS_MARKER_LAYOUT,
-             m.ins_marker_values(7, 6, (0.1, 0.2), (0.3, 0.4))),
-            (m.ins_marker_cdr(8, None), m.INS_MARKER_LAYOUT, m.ins_marker_values(8, None)),
+             m.ins_marker_ints(7, 6, (0.1, 0.2), (0.3, 0.4))),
+            (m.ins_marker_cdr(8, None), m.INS_MARKER_LAYOUT, m.ins_marker_ints(8, None)),
             (m.estimate_marker_cdr(9, 2**32 - 1), m.ESTIMATE_MARKER_LAYOUT, [9, 2**32 - 1]),
             (m.command_marker_cdr(2**40, 5), m.COMMAND_MARKER_LAYOUT, [2**40, 5])]:
         msg = deserialize_message(raw, Int64MultiArray)
@@ -340,6 +386,79 @@ def test_serialized_messages_are_rclpys_bit_for_bit():
     assert m.ins_marker_of(m.i64_from_cdr(m.ins_marker_cdr(8, None)))[1] is None
     for bad in ([1, 2], [5, 6, 0], [-1, -1, 0], [5, -2, 0], [5, 4, 2**52]):
         assert m.ins_marker_of(np.array(bad)) is None, bad
+
+
+def test_codec_fast_paths_equal_the_generic_decoders():
+    """Each codec reads a message of exactly its prefix and length at the fixed offset
+    and sends anything else (another layout, a longer message, big endian) to the
+    generic decoder: every codec decoder gives what the generic one gives, a truncated
+    message is rejected by both, and ``pack`` gives ``encode``'s (rclpy's) bytes."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension
+
+    from flv_ros import wire as m
+    from flv_ros.wire.cdr import _typestore
+
+    rng = np.random.default_rng(3)
+    ts = _typestore()
+
+    def variants(raw: bytes, kind) -> list[bytes]:
+        """The codec's own message, a foreign layout, longer, truncated, big endian."""
+        msg = deserialize_message(raw, kind)
+        foreign = deserialize_message(raw, kind)
+        foreign.layout.dim = [MultiArrayDimension(label="foreign", size=len(msg.data),
+                                                  stride=len(msg.data))]
+        name = f"std_msgs/msg/{kind.__name__}"
+        cls, lay, dim = (ts.types[n] for n in (name, "std_msgs/msg/MultiArrayLayout",
+                                              "std_msgs/msg/MultiArrayDimension"))
+        big = ts.serialize_cdr(cls(layout=lay(dim=[dim(label="x", size=1, stride=1)],
+                                              data_offset=0),
+                                   data=np.asarray(msg.data, dtype=np.asarray(msg.data).dtype)),
+                               name, little_endian=False)
+        return [raw, serialize_message(foreign), raw + bytes(8), raw[:-1], raw[:-8],
+                bytes(big)]
+
+    floats = [(m.TRUTH_CODEC, rng.normal(size=m.TRUTH_SIZE)),
+              (m.ESTIMATE_CODEC, rng.normal(size=m.ESTIMATE_SIZE)),
+              (m.FREQUENCY_IN_USE_CODEC, rng.normal(size=m.FREQUENCY_IN_USE_SIZE))]
+    for codec, values in floats:
+        raw = codec.encode(values)
+        assert codec.pack(*values.tolist()) == raw
+        assert codec.unpack(raw) == tuple(values.tolist())
+        for i, v in enumerate(variants(raw, Float64MultiArray)):
+            got, want = codec.decode(v), m.f64_from_cdr(v)
+            assert (got is None) == (want is None) == (i in (3, 4)), i
+            if want is not None:
+                assert got.tobytes() == want.tobytes(), i
+                assert got.flags.writeable == want.flags.writeable, i
+            assert (codec.unpack(v) is None) == (i != 0), i
+    # (values, well formed): the INS's [k, sample_k, digest], the others' [k, digest]
+    markers = [(m.INS_MARKER_CODEC, [((7, 6, 2**51), True), ((8, -1, 5), True),
+                                     ((-1, -1, 0), False), ((5, -2, 0), False),
+                                     ((5, 6, 0), False), ((5, 4, 2**52), False),
+                                     ((2**62, 0, 1), True)]),
+               (m.ESTIMATE_MARKER_CODEC, [((9, 2**32 - 1), True), ((-1, 0), False),
+                                          ((0, -5), False), ((2**40, 0), True)]),
+               (m.COMMAND_MARKER_CODEC, [((9, 5), True), ((-3, 5), False), ((3, -5), False)])]
+    for codec, cases in markers:
+        for values, ok in cases:
+            raw = codec.encode(np.array(values))
+            assert codec.pack(*values) == raw
+            for i, v in enumerate(variants(raw, Int64MultiArray)):
+                d = m.i64_from_cdr(v)
+                assert (d is None) == (i in (3, 4)), i
+                if d is not None:
+                    assert codec.decode(v).tobytes() == d.tobytes(), i
+                if codec is m.INS_MARKER_CODEC:
+                    got, want = m.ins_marker_from_cdr(v), m.ins_marker_of(d)
+                else:
+                    got, want = m.tick_marker_from_cdr(v, codec), m.tick_marker_of(d)
+                assert got == want, (values, i)
+                assert (want is not None) == (ok and d is not None), (values, i)
+    # a marker of the other producer's layout still decodes (the generic path)
+    raw = m.command_marker_cdr(4, 7)
+    assert m.tick_marker_from_cdr(raw, m.ESTIMATE_MARKER_CODEC) == (4, 7)
+    assert m.ins_marker_from_cdr(raw) is None  # 2 values: not an INS marker
 
 
 def test_parameter_spec_refuses_with_name_and_range():
