@@ -24,6 +24,14 @@ from flv_ros.core.errors import InputError
 SPIN_CHECK_S = 0.05  # run_node: longest time between checks of the signal flag, s
 
 
+def freeze_setup() -> None:
+    """Keep what exists after set-up (modules, the core's tables, the nodes) out of the
+    cyclic collector's full passes: it lives as long as the process, and a full pass over
+    it pauses the tick loop for tens of ms (50 ms measured in the composed graph)."""
+    gc.collect()
+    gc.freeze()
+
+
 def make_executor(kind: str):
     """EventsExecutor (``events``, when this rclpy has it) or SingleThreadedExecutor."""
     if kind == "events":
@@ -86,10 +94,7 @@ def run_node(
     try:
         node = node_class()
         node.configure()
-        # what exists now (modules, the core's tables) lives as long as the process: keep
-        # it out of the collector's full passes (no multi-ms pauses in the tick loop)
-        gc.collect()
-        gc.freeze()
+        freeze_setup()
         executor = make_executor(node.params.get("executor", "events"))
         executor.add_node(node)
         # spin inside the executor (C++) until the node finishes, returning to Python
