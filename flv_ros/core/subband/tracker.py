@@ -130,7 +130,9 @@ def demodulate(phi: np.ndarray, omega: np.ndarray, dt: float, x: Any
     x (...) at it: (phi, rot = e^{j phi}, v = x e^{-j phi}) (..., 3)."""
     phi = phi + omega * dt
     phi = np.where(phi > math.pi, phi - 2.0 * math.pi, phi)
-    rot = np.cos(phi) + 1j * np.sin(phi)
+    # exp(j phi) = exp(0) (cos phi + j sin phi): the same bits as the two real calls
+    # (libm's cexp is its sincos times 1), in one call
+    rot = np.exp(1j * phi)
     return phi, rot, np.asarray(x)[..., None] * rot.conj()
 
 
