@@ -131,7 +131,9 @@ class ControllerNode(FlvNode):
         u = (float(u[0]), float(u[1]))
         self.pub.publish(m.v3_cdr(m.tick_to_stamp_ns(k, self.rate_hz), 0.0, *u))
         self.marker_pub.publish(m.command_marker_cdr(k, m.command_digest(k, u)))
-        if self.publishes_frequencies:
+        # built only when a reader is matched (rclcpp's idiom: 1 us to ask, 10 to build;
+        # unread, DDS would drop it anyway)
+        if self.publishes_frequencies and self.freq_pub.get_subscription_count():
             vib = self.controller.vibration
             self.freq_pub.publish(m.frequency_in_use_cdr(
                 k, m.tick_time(k, self.rate_hz), (vib.frequency_in_use(0),
