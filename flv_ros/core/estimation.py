@@ -21,6 +21,8 @@ loop and the ROS estimator node both use this class, so they agree sample for sa
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from flv_ros.core.estimator import EstimatorOutput, SubbandEstimator, bands_from_table
@@ -72,35 +74,46 @@ class EstimationStage:
         self._rate: np.ndarray | None = None  # the last accepted rate (pitch, yaw)
         self.guard = InputGuard(n_values=2)
         self.outputs: list[EstimatorOutput] | None = None
+        self._raw: list[Any] = [None] * len(self.estimators)  # the sub-band outputs stacked
+        self._raw_stacked: tuple[np.ndarray, ...] = ()
 
     def update(self, sample: InsSample | None, *, k: int) -> list[EstimatorOutput]:
         """Tracked estimates after tick ``k`` given the sample held for it (or ``None``)."""
         ok = False
         if sample is not None:
-            ok = self.guard.check(sample.k, [float(v) for v in sample.rate], k_expected=k) == ""
+            rate = sample.floats()[:2]
+            ok = self.guard.check(sample.k, rate, k_expected=k) == ""
         else:
             self.guard.rejected["missing"] += 1
         if ok:
-            self._rate = np.array([float(v) for v in sample.rate])
-            raw = [est.update(float(r)) for r, est in zip(self._rate, self.estimators,
-                                                          strict=True)]
+            self._rate = np.array(rate)
+            raw = [est.update(r) for r, est in zip(rate, self.estimators, strict=True)]
         else:
             raw = [est.update(NAN) for est in self.estimators]
         if k // self.update_every != self._block:
             self._schedule(k)
+        w_hat, lock, snr = self._stacked(raw)
         if self._rate is None:  # no sample accepted yet: nothing to track
-            omega = np.array([o.omega_hat for o in raw])
+            omega = w_hat.copy()
             acquired = np.zeros(omega.shape, dtype=bool)
         else:  # both planes in one (2, 3) call: per element the per-plane arithmetic
-            omega, acquired = track_tick(self.tracker, self._rate,
-                                         np.array([o.omega_hat for o in raw]),
-                                         np.array([o.lock for o in raw]),
-                                         np.array([o.snr_db for o in raw]))
+            omega, acquired = track_tick(self.tracker, self._rate, w_hat, lock, snr)
         omega.flags.writeable = acquired.flags.writeable = False  # as the sub-band's
         # built directly: dataclasses.replace re-reads every field's definition
         self.outputs = [EstimatorOutput(omega[p], o.amplitude, o.lock, o.snr_db, o.rejected,
                                         o.omega_hat, acquired[p]) for p, o in enumerate(raw)]
         return self.outputs
+
+    def _stacked(self, raw: list[EstimatorOutput]) -> tuple[np.ndarray, ...]:
+        """The planes' sub-band (omega_hat, lock, snr_db) as (2, 3) arrays, built again only
+        when an output changed (a sub-band output is the same object between its
+        decimation instants)."""
+        if any(a is not b for a, b in zip(raw, self._raw, strict=True)):
+            self._raw = raw
+            self._raw_stacked = (np.array([o.omega_hat for o in raw]),
+                                 np.array([o.lock for o in raw]),
+                                 np.array([o.snr_db for o in raw]))
+        return self._raw_stacked
 
     def _schedule(self, k: int) -> None:
         """The trackers' nominal frequencies (2, 3) of tick ``k``'s schedule block."""
