@@ -151,7 +151,7 @@ class TrackerState:
     h: np.ndarray = field(init=False)  # (2, ...) high-pass state
     ratio: np.ndarray = field(init=False)  # omega_track / nominal (nan: never locked)
     phi: np.ndarray = field(init=False)  # demodulation phase, rad
-    fw: np.ndarray = field(init=False)  # FLL: 2 narrow stages, previous output
+    fw: np.ndarray = field(init=False)  # FLL: the 2 narrow stages (the 2nd: w[k-1])
     fr: np.ndarray = field(init=False)  # FLL: averaged lag-1 product
     buf: np.ndarray = field(init=False)  # ring of the high-passed rate (first lock)
     bi: int = field(init=False)  # samples written to the ring so far
@@ -168,7 +168,7 @@ class TrackerState:
         self.h = np.zeros((2,) + tuple(self.lead))
         self.ratio = np.full(sh, np.nan)
         self.phi = np.zeros(sh)
-        self.fw = np.zeros((3,) + sh, dtype=complex)
+        self.fw = np.zeros((2,) + sh, dtype=complex)
         self.fr = np.zeros(sh, dtype=complex)
         self.buf = np.zeros(tuple(self.lead) + (refine_buffer_len(self.design, self.dt),))
         self.bi = 0
@@ -258,15 +258,14 @@ def track_tick(st: TrackerState, rate: Any, w_hat: np.ndarray, lock: np.ndarray,
         fw = st.fw
         if first is not None:
             fw[:, first] = 0.0
-        f0, f1, f2 = fw
+        f0, f1 = fw  # f1: the second stage's last output w[k-1]
         af = 1.0 - np.exp(-d.fll_bandwidth_ratio * omega * dt)
         f0 += af * (v - f0)
         w2 = f1 + af * (f0 - f1)
         ka = dt / d.fll_avg_s
         st.fr = np.where(acquired & (fll_wait <= d.fll_avg_s),
-                         st.fr + ka * (w2 * f2.conj() - st.fr), 0.0)
+                         st.fr + ka * (w2 * f1.conj() - st.fr), 0.0)
         f1[...] = w2
-        f2[...] = w2
     return omega, acquired
 
 
