@@ -13,6 +13,7 @@
     qos_depth: 1000         # queue depth of the loop topics [10, 100000]
     executor: events        # events | single
     intra_process: true     # composed graph: loop messages handed over in the process
+    rt_priority: 0          # real time: SCHED_FIFO priority of the process [0, 98]; 0: off
 plant:
   ros__parameters:
     duration_s: 0.0         # simulated run length, s; 0: the scenario's

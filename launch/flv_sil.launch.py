@@ -15,7 +15,10 @@ Arguments:
   (``graph --record``, its parameters in the override file's ``recorder:`` section);
 * ``params_file``: the nodes' parameter file (default: the packaged
   ``config/flv_ros.yaml``);
-* ``compose``: ``true`` runs the four nodes in one process (``graph``), same topics.
+* ``compose``: ``true`` runs the four nodes in one process (``graph``), same topics;
+* ``rt_priority``: real time: the node processes' threads under SCHED_FIFO at this
+  priority (1-98; 0, the default: the normal scheduler; needs CAP_SYS_NICE or an rtprio
+  limit, else the nodes exit 2 saying so).
 
 The run's values go to the nodes in a second, node-specific parameter file written by
 :class:`flv_ros.ros.bringup.Graph` (a plain ``parameters=[{...}]`` dict is a wildcard
@@ -58,6 +61,10 @@ def _nodes(context, *_args, **_kwargs):
         duration = float(arg("duration_s"))
     except ValueError as exc:
         raise RuntimeError(f"duration_s: expected a number, got {arg('duration_s')!r}") from exc
+    try:
+        rt_priority = int(arg("rt_priority"))
+    except ValueError as exc:
+        raise RuntimeError(f"rt_priority: expected an integer, got {arg('rt_priority')!r}") from exc
     mode, params_file = arg("vibration_control"), arg("params_file")
     compose, record = arg("compose").lower() in TRUE, arg("record").lower() in TRUE
     rec = None
@@ -69,6 +76,7 @@ def _nodes(context, *_args, **_kwargs):
     # composed: the recorder is a node of the graph process (its recorder: section)
     graph = Graph(timing=timing, duration_s=duration, vibration_control=mode,
                   params_file=params_file, compose=compose,
+                  overrides={"*": {"rt_priority": rt_priority}} if rt_priority else None,
                   wait_for_extra=["recorder"] if record else [],
                   recorder=rec if compose else None)
     files = [str(graph.params_file), str(graph._override_file())]
@@ -108,5 +116,8 @@ def generate_launch_description():
                               description="bag folder to create with record:=true"),
         DeclareLaunchArgument("compose", default_value="false",
                               description="true: the four nodes in one process (graph)"),
+        DeclareLaunchArgument("rt_priority", default_value="0",
+                              description="real time: SCHED_FIFO priority of the node "
+                                          "processes (0: normal scheduler)"),
     ]
     return LaunchDescription([*args, OpaqueFunction(function=_nodes)])

@@ -159,6 +159,58 @@ def test_ros2_launch_composed_ends_by_itself(ros2, install, tmp_path, ros_domain
     assert "[graph-1]" in r.stdout and "[plant-" not in r.stdout  # one process
 
 
+def test_ros2_launch_real_time_under_sched_fifo(ros2, install, tmp_path, ros_domain):
+    from flv_ros.ros.rt_sched import rt_priority_refused
+
+    why = rt_priority_refused(20)
+    if why:
+        pytest.skip(f"SCHED_FIFO not available here: {why}")
+    p = subprocess.Popen([ros2, "launch", "flv_ros", "flv_sil.launch.py", "timing:=real-time",
+                          "duration_s:=3.0", "rt_priority:=20"], env=_env(install), cwd=tmp_path,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         start_new_session=True)
+    policies: dict[str, set] = {}
+    try:
+        t_end = time.monotonic() + 120
+        while p.poll() is None and time.monotonic() < t_end:  # the last look at each node
+            for pid, name in _node_processes(ros_domain):
+                with contextlib.suppress(OSError):  # a process or thread that just ended
+                    policies[name] = {_policy(t) for t in Path(f"/proc/{pid}/task").iterdir()}
+            time.sleep(0.5)
+        out, _ = p.communicate(timeout=120)  # it must end by itself
+    finally:
+        _stop([p])
+    assert p.returncode == 0, out[-3000:]
+    assert "run complete: 1500 ticks" in out, out[-3000:]
+    assert sorted(policies) == ["controller", "estimator", "ins", "plant"], policies
+    # every thread of every node: SCHED_FIFO (policy 1) at priority 20
+    assert all(v == {(1, 20)} for v in policies.values()), policies
+
+
+def _node_processes(domain: int) -> list[tuple[int, str]]:
+    """(pid, node) of the live flv_ros node processes of ROS domain ``domain``."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        try:
+            env = (proc / "environ").read_bytes().split(b"\0")
+            cmd = (proc / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if f"ROS_DOMAIN_ID={domain}".encode() not in env:
+            continue
+        for name in ("controller", "estimator", "ins", "plant"):
+            if any(c.endswith(f"/{name}".encode()) or c.endswith(f"{name}_node".encode())
+                   for c in cmd[:3]):
+                found.append((int(proc.name), name))
+    return found
+
+
+def _policy(task: Path) -> tuple[int, int]:
+    """(scheduling policy, real-time priority) of a thread (/proc stat fields 41, 40)."""
+    f = (task / "stat").read_text().rsplit(")", 1)[1].split()
+    return int(f[38]), int(f[37])
+
+
 # ------------------------------------------------------------------ ros2 run + echo
 def _echo_topics() -> list[dict]:
     """The physical (sample) topics of the contract."""
@@ -211,7 +263,7 @@ def live(ros2, install, tmp_path_factory):
                 out[name] = (p.returncode, so, se)
             desc = {}
             for node, param in (("controller", "vibration_control"), ("plant", "rate_hz"),
-                                ("plant", "duration_s")):
+                                ("plant", "duration_s"), ("ins", "rt_priority")):
                 d = subprocess.run([ros2, "param", "describe", f"/{node}", param], env=env,
                                    cwd=cwd, capture_output=True, text=True, timeout=120)
                 desc[(node, param)] = d.stdout + d.stderr
@@ -343,3 +395,5 @@ def test_param_describe_shows_descriptors(live):
     assert "Type: double" in text and "Min value: 10.0" in text and "Max value: 5000.0" in text
     text = desc[("plant", "duration_s")]
     assert "Min value: 0.0" in text, text
+    text = desc[("ins", "rt_priority")]
+    assert "Type: integer" in text and "SCHED_FIFO" in text and "Max value: 98" in text, text

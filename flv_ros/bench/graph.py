@@ -4,7 +4,9 @@ each for the four node processes and for the composed graph (one process) in one
     scripts/bench graph [-- --duration 60 --lockstep-duration 10]
 
 1. Real time, the four nodes as processes, then composed, at ``rate_hz`` for
-   ``--duration`` s each: a monitor in this process subscribes to ``/flv/ins/rate`` and
+   ``--duration`` s each, with the normal scheduler and again under SCHED_FIFO at
+   ``--rt-priority`` (the nodes' ``rt_priority``, the monitor's thread too; skipped, saying
+   why, where the kernel refuses it): a monitor in this process subscribes to ``/flv/ins/rate`` and
    ``/flv/controller/command`` like ``ros2 topic echo``; drops = ticks missing on either
    topic (and the nodes' own counters); sensor-to-command latency = arrival of the
    command minus arrival of the INS sample it answers (same stamp), both in the
@@ -47,11 +49,12 @@ def _cpu_s(pid: int) -> float:
         return float("nan")
 
 
-def real_time(duration: float, compose: bool = False) -> dict:
+def real_time(duration: float, compose: bool = False, rt_priority: int = 0) -> dict:
     import rclpy
 
     from flv_ros import wire as m
     from flv_ros.ros.capture import Capture, spin_in_thread
+    from flv_ros.ros.rt_sched import monitor_threads_fifo
     from flv_ros.tools.launch_cmd import launch
 
     rclpy.init(args=["flv-bench-graph"])
@@ -70,11 +73,13 @@ def real_time(duration: float, compose: bool = False) -> dict:
         window["cpu"] = {n: 100.0 * (c1[n] - c0[n]) / dt for n in pids}
         window["health"] = {k: dict(v) for k, v in mon.health.items()}
 
-    res = launch(timing="real-time", duration=duration + 2.0, echo=False, on_up=on_up,
-                 capture=False, compose=compose)
-    time.sleep(0.2)
-    stop.set()
-    th.join(2.0)
+    # a monitor slower to wake than the loop would shorten the latencies it measures
+    with monitor_threads_fifo(rt_priority, source="--rt-priority"):
+        res = launch(timing="real-time", duration=duration + 2.0, echo=False, on_up=on_up,
+                     capture=False, compose=compose, rt_priority=rt_priority)
+        time.sleep(0.2)
+        stop.set()
+        th.join(2.0)
     rates = {s: t for s, t in zip(mon.stamps_ns(m.TOPIC_INS_RATE), mon.arrival[m.TOPIC_INS_RATE],
                                   strict=True)}
     cmds = dict(zip(mon.stamps_ns(m.TOPIC_COMMAND), mon.arrival[m.TOPIC_COMMAND], strict=True))
@@ -356,6 +361,20 @@ def _spread(values: list[float]) -> str:
     return f"{med:.0f} [{min(values):.0f}-{max(values):.0f}]"
 
 
+def _print_real_time(rt: dict, duration: float, compose: bool, shape: str) -> None:
+    ticks = int(rt["ticks"] or 0)
+    late = int(rt["late_commands"] or 0)
+    target = "<= 0.1 %" if compose else "<= 1 %"
+    print(f"real time {RATE:g} Hz, {duration:g} s, {shape}: drops {rt['drops']} "
+          f"({rt['samples']} samples seen), plant ticks {ticks}, commands late for their "
+          f"tick {late} ({100.0 * late / max(ticks, 1):.2f} %, target {target}), timer "
+          f"overruns {rt['overruns']}")
+    print(f"  sensor-to-command latency: median {rt['latency_ms_median']:.3f} ms, "
+          f"p99 {rt['latency_ms_p99']:.3f} ms" + (" (target p99 <= 2 ms)" if compose else ""))
+    print("  CPU per process (% of one core): " + ", ".join(
+        f"{n} {c:.1f}" for n, c in rt["cpu_percent"].items()))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="scripts/bench graph", description=__doc__)
     parser.add_argument("--duration", type=float, default=60.0, help="real-time window, s")
@@ -363,6 +382,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="simulated seconds of the lockstep runs")
     parser.add_argument("--repeat", type=int, default=3,
                         help="runs of each lockstep measurement (median and range)")
+    parser.add_argument("--rt-priority", type=int, default=20, metavar="P",
+                        help="real time once more with the nodes under SCHED_FIFO at P "
+                             "(rt_priority; 0: not)")
     parser.add_argument("--bare-node", nargs=2, metavar=("NAME", "TICKS"), help=argparse.SUPPRESS)
     parser.add_argument("--soak", type=float, default=None, metavar="S",
                         help="soak test instead: real time for S s with the recorder")
@@ -382,21 +404,18 @@ def main(argv: list[str] | None = None) -> int:
 
     mode = "proposed" if "proposed" in VIBRATION_MODES else "none"
     status = 0
+    from flv_ros.ros.rt_sched import rt_priority_refused
+
+    refused = rt_priority_refused(args.rt_priority) if args.rt_priority else "--rt-priority 0"
     for compose, shape in ((False, "4 node processes"), (True, "composed, 1 process")):
-        rt = real_time(args.duration, compose)
-        status = status or rt["status"]
-        ticks = int(rt["ticks"] or 0)
-        late = int(rt["late_commands"] or 0)
-        target = "<= 0.1 %" if compose else "<= 1 %"
-        print(f"real time {RATE:g} Hz, {args.duration:g} s, {shape}: drops {rt['drops']} "
-              f"({rt['samples']} samples seen), plant ticks {ticks}, commands late for their "
-              f"tick {late} ({100.0 * late / max(ticks, 1):.2f} %, target {target}), timer "
-              f"overruns {rt['overruns']}")
-        print(f"  sensor-to-command latency: median {rt['latency_ms_median']:.3f} ms, "
-              f"p99 {rt['latency_ms_p99']:.3f} ms"
-              + (" (target p99 <= 2 ms)" if compose else ""))
-        print("  CPU per process (% of one core): " + ", ".join(
-            f"{n} {c:.1f}" for n, c in rt["cpu_percent"].items()))
+        for prio in (0, args.rt_priority):
+            if prio and refused:
+                print(f"real time, {shape}, SCHED_FIFO: not measured ({refused})")
+                continue
+            rt = real_time(args.duration, compose, prio)
+            status = status or rt["status"]
+            _print_real_time(rt, args.duration, compose,
+                             shape + (f", SCHED_FIFO {prio} (rt_priority)" if prio else ""))
     n = int(args.lockstep_duration * RATE)
     bare = bare_loop(n)
     # the modes: the best one, and "none" (no estimator numerics: the transport's share)

@@ -55,6 +55,7 @@ import rclpy
 
 from flv_ros.core.errors import InputError
 from flv_ros.ros.intra_process import IntraProcessBus
+from flv_ros.ros.rt_sched import set_rt_priority
 from flv_ros.ros.runner import SPIN_CHECK_S, freeze_setup, make_executor
 from flv_ros.wire.nodes import START_ORDER
 from flv_ros.wire.nodes import node as node_spec
@@ -316,6 +317,9 @@ def main(args: Sequence[str] | None = None) -> int:
             graph.add(cap)
         if record:
             rec = _start_recorder(graph, extra)
+        plant = graph.plant.params
+        set_rt_priority(int(plant.get("rt_priority", 0)), timing=str(plant.get("timing")),
+                        source="node plant")
         freeze_setup()
         graph.spin(lambda: bool(stop["signal"]) or (rec is not None and rec.failed is not None))
         rc = _end_run(graph, graph.exit_code(stop["signal"]), cap, capture_path, rec,

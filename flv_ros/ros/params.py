@@ -118,6 +118,9 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("intra_process", True, "composed graph: hand the loop messages between the "
               "process's nodes directly, writing them to DDS only for readers outside it "
               "(false: every message through DDS)"),
+    ParamSpec("rt_priority", 0, "real time: SCHED_FIFO priority of the node process's threads "
+              "(0: the normal scheduler; lockstep: not used); needs CAP_SYS_NICE or an rtprio "
+              "limit", minimum=0, maximum=98),
 )
 
 

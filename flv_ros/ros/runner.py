@@ -20,6 +20,7 @@ import rclpy
 from rclpy.node import Node
 
 from flv_ros.core.errors import InputError
+from flv_ros.ros.rt_sched import set_rt_priority
 
 SPIN_CHECK_S = 0.05  # run_node: longest time between checks of the signal flag, s
 
@@ -94,6 +95,8 @@ def run_node(
     try:
         node = node_class()
         node.configure()
+        set_rt_priority(int(node.params.get("rt_priority", 0)),
+                        timing=str(node.params.get("timing")), source=f"node {node.get_name()}")
         freeze_setup()
         executor = make_executor(node.params.get("executor", "events"))
         executor.add_node(node)

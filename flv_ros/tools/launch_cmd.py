@@ -21,6 +21,11 @@ the ``graph`` process (``graph --record``), so no loop message is written to DDS
 and it finishes the bag before the process exits; with four processes it is its own
 process, stopped after the graph.
 
+With ``--rt-priority P`` (real time) every node process runs its threads under
+SCHED_FIFO at priority P (the nodes' ``rt_priority`` parameter), and so does the
+capture's thread; the command refuses before anything starts when the kernel would
+refuse (no CAP_SYS_NICE, no rtprio limit).
+
 Faults: the scenario's ``faults:`` act inside the nodes (INS, plant) exactly as offline;
 a ``node_restart`` fault is carried out here: the named node is killed (SIGKILL) at the
 fault's time and started again (lockstep: the plant holds the tick until the new
@@ -30,6 +35,7 @@ instance reports ready; real time: at that wall time after the graph came up).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import signal
 import sys
@@ -65,6 +71,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bag", metavar="DIR", help="record the run into a bag at DIR")
     parser.add_argument("--compose", action="store_true",
                         help="run the four nodes in one process (the composed graph)")
+    parser.add_argument("--rt-priority", type=int, default=0, metavar="P",
+                        help="real time: run the node processes under SCHED_FIFO at priority "
+                             "P (1-98; needs CAP_SYS_NICE or an rtprio limit)")
     parser.add_argument("--node-wrapper", action="append", default=[], metavar="NODE=CMD",
                         help="start NODE under the command CMD (split on spaces), e.g. "
                              "'estimator=ip netns exec ns_b'; repeatable")
@@ -85,6 +94,18 @@ def _check(args: argparse.Namespace) -> None:
             raise InputError("file not found", source=f"{flag} {path}")
     if args.rate is not None and not 10.0 <= args.rate <= 5000.0:
         raise InputError(f"must be in [10, 5000], got {args.rate:g}", source="--rate")
+    if args.rt_priority:
+        from flv_ros.ros.rt_sched import rt_priority_refused
+
+        if not 1 <= args.rt_priority <= 98:
+            raise InputError(f"must be in [1, 98], got {args.rt_priority}",
+                             source="--rt-priority")
+        if args.mode != "real-time":
+            raise InputError("real time only (a lockstep run has no deadline)",
+                             source="--rt-priority")
+        why = rt_priority_refused(args.rt_priority)
+        if why:
+            raise InputError(why, source="--rt-priority")
 
 
 def launch(
@@ -94,7 +115,7 @@ def launch(
     start_timeout: float = START_TIMEOUT_S,
     echo: bool = True, capture: bool = False, stop_event: threading.Event | None = None,
     on_up: Any = None, env: dict[str, str] | None = None, bag: str | Path | None = None,
-    wrappers: dict[str, list[str]] | None = None, compose: bool = False,
+    wrappers: dict[str, list[str]] | None = None, compose: bool = False, rt_priority: int = 0,
 ) -> dict[str, Any]:
     """Run the graph once; returns ``{"status", "failed", "wall_s", "ticks_per_s", ...}``.
 
@@ -114,6 +135,8 @@ def launch(
         common["scenario_file"] = str(Path(scenario).resolve())
     if rate:
         common["rate_hz"] = float(rate)
+    if rt_priority:
+        common["rt_priority"] = int(rt_priority)
     out_dir = Path(out) if out else None
     log_dir = out_dir / "logs" if out_dir else None
     overrides = {"*": common, "plant": {"start_timeout_s": float(start_timeout)}}
@@ -127,6 +150,7 @@ def launch(
 
         bag_path = check_output_path(bag, source="--bag")  # refused before anything starts
     cap = th = stop_spin = None
+    monitor_rt = contextlib.ExitStack()  # the capture's threads under rt_priority, for the run
     node_args: dict[str, list[str]] = {}
     if capture:
         rclpy.init(args=["flv-ros-launch"])
@@ -145,6 +169,10 @@ def launch(
             common["qos_depth"] = depth  # in another process that falls behind loses nothing
         cap = Capture(rate_hz=cap_rate, qos_depth=depth)
         th, stop_spin, _ex = spin_in_thread(cap)
+        if timing == "real-time":  # its arrival times are the latency figures
+            from flv_ros.ros.rt_sched import monitor_threads_fifo
+
+            monitor_rt.enter_context(monitor_threads_fifo(rt_priority, source="--rt-priority"))
     extra = (["capture"] if capture else []) + (["recorder"] if bag_path else [])
     run_kw = {"timing": timing, "duration": duration, "vibration_control": vibration_control,
               "vehicle": vehicle, "scenario": scenario, "rate": rate}
@@ -188,6 +216,7 @@ def launch(
             time.sleep(0.1)
             stop_spin.set()
             th.join(2.0)
+            monitor_rt.close()
         elif node_args.get("graph"):
             cap = _load_capture(Path(node_args["graph"][1]))
     result["wall_s"] = time.perf_counter() - t0
@@ -326,6 +355,7 @@ def run(args: argparse.Namespace) -> int:
             capture=capture, stop_event=stop, bag=getattr(args, "bag", None),
             wrappers=_wrappers(getattr(args, "node_wrapper", [])),
             compose=bool(getattr(args, "compose", False)),
+            rt_priority=int(getattr(args, "rt_priority", 0)),
         )
         if capture and result["status"] == 0 and not result["interrupted"]:
             try:
