@@ -89,8 +89,10 @@ def test_late_warning_threshold_and_remedy():
     text = late_warning(120, 1000, 15, 500.0, False)
     assert text.startswith("12.0 % of commands late for their tick (120 of 1000, 15 timer")
     assert "cannot hold 500 Hz with 4 processes; use the composed graph" in text
+    assert "run under SCHED_FIFO (rt_priority, --rt-priority 20)" in text
     text = late_warning(120, 1000, 15, 500.0, True)
     assert "even with the nodes composed" in text and "lower rate_hz" in text
+    assert "SCHED_FIFO" not in late_warning(120, 1000, 15, 500.0, False, rt_priority=20)
     assert late_warning(0, 0, 0, 500.0, False) is None
 
 

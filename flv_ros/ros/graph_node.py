@@ -65,7 +65,7 @@ LATE_WARN_SHARE = 0.01  # real time: the plant warns once when more commands are
 
 
 def late_warning(late: int, ticks: int, overruns: int, rate_hz: float,
-                 composed: bool) -> str | None:
+                 composed: bool, rt_priority: int = 0) -> str | None:
     """The plant's once-per-run warning when real time does not hold, or ``None``.
 
     Parameters
@@ -76,15 +76,18 @@ def late_warning(late: int, ticks: int, overruns: int, rate_hz: float,
         The graph rate.
     composed : bool
         The plant runs in the composed graph (the advice differs).
+    rt_priority : int
+        The nodes' SCHED_FIFO priority (0: the normal scheduler, which is then advised).
     """
     if ticks <= 0 or late <= LATE_WARN_SHARE * ticks:
         return None
     head = (f"{100.0 * late / ticks:.1f} % of commands late for their tick ({late} of "
             f"{ticks}, {overruns} timer overruns): this host cannot hold {rate_hz:g} Hz")
+    fifo = "" if rt_priority else ", run under SCHED_FIFO (rt_priority, --rt-priority 20)"
     if composed:
-        return f"{head} even with the nodes composed in one process; lower rate_hz"
+        return f"{head} even with the nodes composed in one process; lower rate_hz{fifo}"
     return (f"{head} with 4 processes; use the composed graph (ros2 run flv_ros graph, "
-            f"flv-ros launch --compose, compose:=true) or lower rate_hz")
+            f"flv-ros launch --compose, compose:=true){fifo} or lower rate_hz")
 
 
 def _node_class(name: str) -> type:

@@ -353,7 +353,7 @@ class PlantNode(FlvNode):
 
         text = None if getattr(self, "_late_warned", False) else late_warning(
             self.counters["late_commands"], self.plant.k, self.counters["overruns"],
-            self.rate_hz, getattr(self, "composed", False))
+            self.rate_hz, getattr(self, "composed", False), int(self.params["rt_priority"]))
         if text:
             self._late_warned = True
             self.get_logger().warning(text)

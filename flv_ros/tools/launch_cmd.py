@@ -94,16 +94,16 @@ def _check(args: argparse.Namespace) -> None:
             raise InputError("file not found", source=f"{flag} {path}")
     if args.rate is not None and not 10.0 <= args.rate <= 5000.0:
         raise InputError(f"must be in [10, 5000], got {args.rate:g}", source="--rate")
-    if args.rt_priority:
+    prio = getattr(args, "rt_priority", 0)  # scripts/run has no --rt-priority
+    if prio:
         from flv_ros.ros.rt_sched import rt_priority_refused
 
-        if not 1 <= args.rt_priority <= 98:
-            raise InputError(f"must be in [1, 98], got {args.rt_priority}",
-                             source="--rt-priority")
+        if not 1 <= prio <= 98:
+            raise InputError(f"must be in [1, 98], got {prio}", source="--rt-priority")
         if args.mode != "real-time":
             raise InputError("real time only (a lockstep run has no deadline)",
                              source="--rt-priority")
-        why = rt_priority_refused(args.rt_priority)
+        why = rt_priority_refused(prio)
         if why:
             raise InputError(why, source="--rt-priority")
 
