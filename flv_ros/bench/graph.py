@@ -400,15 +400,24 @@ def main(argv: list[str] | None = None) -> int:
     if args.bare_node:
         return bare_node(args.bare_node[0], int(args.bare_node[1]))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from flv_ros.ros.bringup import clean_shm, shm_files
+
+    before = shm_files()
+    try:
+        return _measure(args)
+    finally:  # the monitors' FastDDS port files, which rclpy's shutdown leaves behind
+        clean_shm(before)
+
+
+def _measure(args: argparse.Namespace) -> int:
     from flv_ros.core.controller import VIBRATION_MODES
+    from flv_ros.ros.rt_sched import rt_priority_refused
 
     mode = "proposed" if "proposed" in VIBRATION_MODES else "none"
     status = 0
-    from flv_ros.ros.rt_sched import rt_priority_refused
-
-    refused = rt_priority_refused(args.rt_priority) if args.rt_priority else "--rt-priority 0"
+    refused = rt_priority_refused(args.rt_priority) if args.rt_priority else None
     for compose, shape in ((False, "4 node processes"), (True, "composed, 1 process")):
-        for prio in (0, args.rt_priority):
+        for prio in dict.fromkeys((0, args.rt_priority)):  # --rt-priority 0: once
             if prio and refused:
                 print(f"real time, {shape}, SCHED_FIFO: not measured ({refused})")
                 continue
