@@ -158,8 +158,12 @@ def test_real_time_ins_restart_completes(ros_domain, tmp_path):
     try:
         assert res["status"] == 0, res.get("error")
         assert [r["node"] for r in res["graph"].restarted] == ["ins"]
-        h = res["capture"].health
+        cap = res["capture"]
+        h = cap.health
         assert int(h["plant"]["tick"]) == int(duration * RATE) - 1
-        assert int(h["ins"]["ticks"]) < int((duration - 1.5) * RATE)  # the new instance's
+        # the new instance reports at the end: another process, which missed the ticks
+        # before it started (how many is the host's: the kill is on the launcher's clock)
+        assert h["ins"]["instance"] != cap.health_log["ins"][0]["instance"]
+        assert int(h["ins"]["ticks"]) < int(duration * RATE)
     finally:
         _finish(res)
