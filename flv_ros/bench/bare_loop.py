@@ -14,7 +14,8 @@ import subprocess
 import sys
 import time
 
-RATE = 500.0
+from flv_ros.bench.graph import RATE
+
 STALL_S = 30.0  # no tick for this long is a stall (a lost message), s
 
 
